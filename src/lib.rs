@@ -1,0 +1,20 @@
+//! photofuse colours 3D scans of heritage objects from ordinary photographs.
+//!
+//! Stage 2 of the pipeline lives here now: [`registration::register`] maps an SfM cloud
+//! into a scan's frame with bidirectional scaling ICP (Zhu et al. 2010) after an automatic
+//! coarse alignment. [`io::ply`] reads and writes the PLY files that MeshLab and
+//! CloudCompare open. [`ffi`] is the C ABI (`include/photofuse.h`).
+
+pub mod cloud;
+pub mod error;
+pub mod ffi;
+pub mod io;
+pub mod neighbors;
+pub mod normals;
+pub mod registration;
+pub mod synthetic;
+pub mod transform;
+
+pub use cloud::{Colors, PointCloud};
+pub use error::{Error, Result};
+pub use transform::Similarity;

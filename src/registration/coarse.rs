@@ -1,0 +1,143 @@
+//! Automatic coarse alignment: no one drags the clouds together by hand.
+//!
+//! Scale from robust spreads, rotation hypotheses from principal axes (four sign
+//! combinations) plus an even cover of SO(3), each refined briefly with SICP on small
+//! subsamples, the best kept by a trimmed bidirectional error (successive halving).
+
+use rayon::prelude::*;
+
+use super::correspondence::{Problem, trimmed_mean_in_place};
+use super::refine::{Estimator, RefineSettings, refine};
+use super::sampling::{robust_frame, sample_indices, uniform_rotations};
+use crate::error::Result;
+use crate::neighbors::NeighborIndex;
+use crate::transform::Similarity;
+use nalgebra::{Matrix3, Vector3};
+
+/// Sizes of the coarse search. Fixed counts: the search costs the same whatever the clouds' size.
+const SOURCE_SAMPLES: usize = 1500;
+const TARGET_SAMPLES: usize = 3000;
+const UNIFORM_ROTATIONS: usize = 128;
+/// Stages of successive halving: hypotheses kept, iterations run on each, and how. The
+/// point-to-plane stages converge fast, so the true basin stands out by its score.
+const STAGES: [(usize, u32, Estimator); 3] =
+    [(usize::MAX, 6, Estimator::PointToPlane), (16, 10, Estimator::PointToPlane), (4, 15, Estimator::PointToPlane)];
+/// Neighbours for the target subsample's normals.
+const NORMAL_NEIGHBOURS: usize = 12;
+/// Fraction of each direction's distances kept by the score (overlap may be partial).
+const SCORE_KEEP: f64 = 0.5;
+/// Fraction of farthest points dropped when measuring each cloud's frame.
+const FRAME_TRIM: f64 = 0.1;
+
+/// The robust scale ratio target/source, the start of the scale bounds.
+pub fn spread_ratio(source: &[[f64; 3]], target: &[[f64; 3]]) -> f64 {
+    let (s, t) = subsamples(source, target);
+    robust_frame(&t, FRAME_TRIM).spread / robust_frame(&s, FRAME_TRIM).spread
+}
+
+/// A start pose near the global optimum, and its score (a trimmed bidirectional mean distance).
+pub fn coarse_align(
+    source: &[[f64; 3]],
+    target: &[[f64; 3]],
+    scale: f64,
+    scale_bounds: (f64, f64),
+    inlier_multiplier: f64,
+    progress: &(dyn Fn(f64) + Sync),
+) -> Result<(Similarity, f64)> {
+    let (src, tgt) = subsamples(source, target);
+    let fs = robust_frame(&src, FRAME_TRIM);
+    let ft = robust_frame(&tgt, FRAME_TRIM);
+    let src_index = NeighborIndex::build(&src)?;
+    let tgt_index = NeighborIndex::build(&tgt)?;
+    let all_src: Vec<u32> = (0..src.len() as u32).collect();
+    let all_tgt: Vec<u32> = (0..tgt.len() as u32).collect();
+    let normals = crate::normals::estimate_normals(&tgt_index, &tgt, NORMAL_NEIGHBOURS);
+    let problem = Problem {
+        source_index: &src_index,
+        target_index: &tgt_index,
+        source_samples: &all_src,
+        target_samples: &all_tgt,
+        target_normals: Some(&normals),
+    };
+    let diagonal = crate::cloud::bounds_of(&tgt).map(|b| b.diagonal()).unwrap_or(1.0);
+
+    let flips = [
+        Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, 1.0)),
+        Matrix3::from_diagonal(&Vector3::new(-1.0, -1.0, 1.0)),
+        Matrix3::from_diagonal(&Vector3::new(-1.0, 1.0, -1.0)),
+        Matrix3::from_diagonal(&Vector3::new(1.0, -1.0, -1.0)),
+    ];
+    let mut rotations: Vec<Matrix3<f64>> = flips.iter().map(|f| ft.axes * f * fs.axes.transpose()).collect();
+    rotations.extend(uniform_rotations(UNIFORM_ROTATIONS));
+    let centre_s = Vector3::from(fs.centre);
+    let centre_t = Vector3::from(ft.centre);
+    let mut candidates: Vec<(Similarity, f64)> = rotations
+        .into_iter()
+        .map(|r| (Similarity::new(scale, r, centre_t - scale * (r * centre_s)), f64::INFINITY))
+        .collect();
+
+    let total_work: f64 = STAGES
+        .iter()
+        .scan(candidates.len(), |n, &(keep, it, _)| {
+            *n = (*n).min(keep);
+            Some(*n as f64 * it as f64)
+        })
+        .sum();
+    let mut done = 0.0;
+    for &(keep, iterations, estimator) in &STAGES {
+        candidates.truncate(keep);
+        let settings = RefineSettings {
+            estimator,
+            max_iterations: iterations,
+            anderson_depth: 5,
+            criteria: Default::default(),
+            scale_bounds,
+            inlier_multiplier,
+            max_distance: f64::INFINITY,
+            min_distance: 1e-9 * diagonal,
+            target_diagonal: diagonal,
+        };
+        let refined: Vec<Option<(Similarity, f64)>> = candidates
+            .par_iter()
+            .map(|(start, _)| {
+                let outcome = refine(&problem, *start, &settings).ok()?;
+                Some((outcome.transform, score(&problem, &outcome.transform)))
+            })
+            .collect();
+        candidates = refined.into_iter().flatten().collect();
+        // Stable sort: equal scores keep hypothesis order, so the pick is deterministic.
+        candidates.sort_by(|a, b| a.1.total_cmp(&b.1));
+        if std::env::var_os("PF_DEBUG_ICP").is_some() {
+            eprintln!(
+                "coarse stage keep {keep} it {iterations}: {:?}",
+                candidates.iter().take(6).map(|c| (c.1, c.0.scale, c.0.rotation[(0, 0)])).collect::<Vec<_>>()
+            );
+        }
+        done += candidates.len() as f64 * iterations as f64;
+        progress((done / total_work).min(1.0));
+        if candidates.is_empty() {
+            break;
+        }
+    }
+    candidates.into_iter().next().ok_or_else(|| crate::error::Error::TooFewCorrespondences {
+        found: 0,
+        required: 3,
+        context: "no rotation hypothesis of the coarse alignment could be refined".into(),
+    })
+}
+
+/// Trimmed bidirectional mean distance in target units: low when the clouds overlap well,
+/// and high for a collapsed source, whose few points cannot explain the target.
+pub fn score(problem: &Problem<'_>, t: &Similarity) -> f64 {
+    let m = problem.find_matches(t);
+    let mut fwd: Vec<f64> = m.forward.iter().map(|p| p.distance).collect();
+    let mut rev: Vec<f64> = m.reverse.iter().map(|p| p.distance).collect();
+    trimmed_mean_in_place(&mut fwd, SCORE_KEEP) + trimmed_mean_in_place(&mut rev, SCORE_KEEP)
+}
+
+fn subsamples(source: &[[f64; 3]], target: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+    let pick = |pts: &[[f64; 3]], k: usize, seed: u64| -> Vec<[f64; 3]> {
+        sample_indices(pts.len(), k, seed).into_iter().map(|i| pts[i as usize]).collect()
+    };
+    (pick(source, SOURCE_SAMPLES, 0x5eed_0001), pick(target, TARGET_SAMPLES, 0x5eed_0002))
+}

@@ -1,0 +1,52 @@
+//! What registration returns.
+
+use crate::transform::Similarity;
+
+/// Which convergence criterion stopped the refinement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Criterion {
+    /// Every parameter change (translation, rotation, scale) fell below its threshold.
+    ParametersStable,
+    /// The relative change of the robust energy fell below its threshold.
+    RmseRelativeChange,
+}
+
+/// Why refinement stopped. Reaching the cap is not an error.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum StopReason {
+    Converged(Criterion),
+    MaxIterations,
+}
+
+impl StopReason {
+    /// The name written to JSON and shown to users.
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            StopReason::Converged(Criterion::ParametersStable) => "converged_parameters",
+            StopReason::Converged(Criterion::RmseRelativeChange) => "converged_rmse",
+            StopReason::MaxIterations => "max_iterations",
+        }
+    }
+}
+
+/// The outcome of [`super::register`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct IcpResult {
+    /// Maps source points into the target frame: x_target = s R x_source + t.
+    pub target_from_source: Similarity,
+    /// RMS source-to-target distance over inlier source points, in target units.
+    pub rmse: f64,
+    /// Fraction of source points with an inlier partner in the target.
+    pub fitness: f64,
+    /// Source points with an inlier partner.
+    pub n_correspondences: usize,
+    /// Refinement iterations run (coarse-search iterations not counted).
+    pub iterations: u32,
+    pub stop_reason: StopReason,
+    /// The inlier distance at the end, in target units.
+    pub inlier_distance: f64,
+    /// The scale ended on one of its bounds (a sign that the bounds are too tight).
+    pub scale_at_bound: bool,
+    /// Robust energy after each refinement iteration (for convergence plots).
+    pub energy_history: Vec<f64>,
+}
