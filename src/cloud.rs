@@ -72,6 +72,19 @@ impl PointCloud {
     pub fn centroid(&self) -> Option<[f64; 3]> {
         centroid_of(&self.points)
     }
+
+    /// The cloud mapped by `t`: points transformed, normals rotated, colours kept.
+    pub fn transformed(&self, t: &crate::transform::Similarity) -> PointCloud {
+        let normals = self.normals.as_ref().map(|ns| {
+            ns.iter()
+                .map(|n| {
+                    let v = t.rotation * nalgebra::Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64);
+                    [v.x as f32, v.y as f32, v.z as f32]
+                })
+                .collect()
+        });
+        PointCloud { points: self.points.iter().map(|p| t.apply(p)).collect(), normals, colors: self.colors.clone() }
+    }
 }
 
 /// Bounds of a point slice; `None` when empty.

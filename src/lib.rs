@@ -5,6 +5,11 @@
 //! coarse alignment. [`io::ply`] reads and writes the PLY files that MeshLab and
 //! CloudCompare open. [`ffi`] is the C ABI (`include/photofuse.h`).
 
+// `!(x > 0.0)` is deliberate: it is true for NaN, which a positive-check must reject.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over the three coordinates read as the formulas do.
+#![allow(clippy::needless_range_loop)]
+
 pub mod cloud;
 pub mod error;
 pub mod ffi;

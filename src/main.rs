@@ -1,1 +1,267 @@
-fn main() {}
+//! The `photofuse` command-line tool: parses arguments, shows progress, calls the library.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use photofuse::io::ply::{self, PlyData};
+use photofuse::io::transform_json::{self, TransformFile};
+use photofuse::registration::{self, IcpParams, IcpResult, Stage};
+use photofuse::synthetic::{self, RegistrationSceneSpec};
+use photofuse::{Error, Result};
+
+#[derive(Parser)]
+#[command(name = "photofuse", version, about = "Colours 3D scans of heritage objects from ordinary photographs")]
+struct Cli {
+    /// No progress bars.
+    #[arg(long, global = true)]
+    quiet: bool,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Register an SfM cloud (source) onto a scan (target) with scale ICP (SICP).
+    Register(RegisterArgs),
+    /// Generate an SfM-like cloud and a scan with a known similarity between them, register
+    /// them, and print the recovered transform and its error against the truth.
+    Demo(DemoArgs),
+}
+
+#[derive(clap::Args)]
+struct RegisterArgs {
+    /// The cloud to move (PLY), e.g. the SfM points.
+    #[arg(long)]
+    source: PathBuf,
+    /// The fixed cloud (PLY), e.g. the scan.
+    #[arg(long)]
+    target: PathBuf,
+    /// Start from this transform (JSON with scale, rotation, translation); skips the coarse search.
+    #[arg(long)]
+    init: Option<PathBuf>,
+    /// Without --init: start from the identity instead of searching for the start pose.
+    #[arg(long)]
+    no_coarse: bool,
+    /// Absolute scale bounds MIN,MAX (default: the start scale divided and multiplied by 4).
+    #[arg(long, value_parser = parse_bounds)]
+    scale_bounds: Option<(f64, f64)>,
+    /// Keep the scale fixed (rigid ICP).
+    #[arg(long)]
+    rigid: bool,
+    /// Iteration cap of the refinement.
+    #[arg(long, default_value_t = IcpParams::default().max_iterations)]
+    max_iterations: u32,
+    /// Write the transform and figures as JSON.
+    #[arg(long)]
+    out_transform: Option<PathBuf>,
+    /// Write the source moved into the target frame as PLY.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(clap::Args)]
+struct DemoArgs {
+    /// Write the generated clouds, the truth and the result here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Scene seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Points in the generated scan.
+    #[arg(long, default_value_t = 1_000_000)]
+    target_points: usize,
+    /// Points in the generated SfM cloud.
+    #[arg(long, default_value_t = 20_000)]
+    source_points: usize,
+}
+
+fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s.split_once(',').ok_or("expected MIN,MAX")?;
+    let lo: f64 = a.trim().parse().map_err(|_| format!("`{a}` is not a number"))?;
+    let hi: f64 = b.trim().parse().map_err(|_| format!("`{b}` is not a number"))?;
+    if !(lo > 0.0 && hi >= lo && hi.is_finite()) {
+        return Err(format!("need 0 < MIN <= MAX, got {lo},{hi}"));
+    }
+    Ok((lo, hi))
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let outcome = match cli.command {
+        Command::Register(args) => run_register(&args, cli.quiet),
+        Command::Demo(args) => run_demo(&args, cli.quiet),
+    };
+    match outcome {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("photofuse: error: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+/// A progress bar on stderr for the registration stages (hidden when quiet or not a terminal).
+struct StageProgress {
+    bar: ProgressBar,
+}
+
+impl StageProgress {
+    fn new(quiet: bool) -> Self {
+        let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
+        bar.set_style(ProgressStyle::with_template("{spinner} {msg:24} [{bar:30}] {percent:>3}% {elapsed}").expect("template"));
+        bar.enable_steady_tick(Duration::from_millis(120));
+        StageProgress { bar }
+    }
+
+    fn update(&self, stage: Stage, fraction: f64) {
+        let name = match stage {
+            Stage::Index => "building kd-trees",
+            Stage::Coarse => "coarse alignment",
+            Stage::Refine => "refining (SICP)",
+        };
+        self.bar.set_message(name);
+        self.bar.set_position((fraction * 1000.0) as u64);
+    }
+}
+
+fn load_points(path: &Path, quiet: bool) -> Result<PlyData> {
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new_spinner() };
+    bar.set_message(format!("reading {}", path.display()));
+    bar.enable_steady_tick(Duration::from_millis(120));
+    let data = ply::read_ply(path);
+    bar.finish_and_clear();
+    data
+}
+
+fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
+    let source = load_points(&args.source, quiet)?;
+    let target = load_points(&args.target, quiet)?;
+    if args.init.is_some() && args.no_coarse {
+        return Err(Error::invalid_param("--no-coarse", "has no effect with --init (which already skips the coarse search)"));
+    }
+    let initial = args.init.as_deref().map(transform_json::read_transform).transpose()?;
+    let params = IcpParams {
+        max_iterations: args.max_iterations,
+        scale_bounds: args.scale_bounds,
+        estimate_scale: !args.rigid,
+        coarse_alignment: !args.no_coarse,
+        ..IcpParams::default()
+    };
+    let start = Instant::now();
+    let progress = StageProgress::new(quiet);
+    let result = registration::register_with_progress(
+        &source.cloud.points,
+        &target.cloud.points,
+        &params,
+        initial.as_ref(),
+        &|stage, f| progress.update(stage, f),
+    )
+    .map_err(|e| name_clouds(e, &args.source, &args.target))?;
+    progress.bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+
+    if let Some(path) = &args.out_transform {
+        transform_json::write_transform(path, &TransformFile::from_result(&result))?;
+    }
+    if let Some(path) = &args.out {
+        let moved = PlyData { cloud: source.cloud.transformed(&result.target_from_source), ..source.clone() };
+        ply::write_ply(path, &moved)?;
+    }
+    println!("{}", summary(&result, seconds));
+    Ok(())
+}
+
+/// Registration errors say "source"/"target"; the user knows the files.
+fn name_clouds(e: Error, source: &Path, target: &Path) -> Error {
+    let name = |what: &str| match what {
+        "source" => format!("source {}", source.display()),
+        "target" => format!("target {}", target.display()),
+        other => other.to_string(),
+    };
+    match e {
+        Error::NonFinitePoint { what, index, x, y, z } => Error::NonFinitePoint { what: name(&what), index, x, y, z },
+        Error::TooFewPoints { what, found, required } => Error::TooFewPoints { what: name(&what), found, required },
+        Error::DegenerateCloud { what, reason } => Error::DegenerateCloud { what: name(&what), reason },
+        other => other,
+    }
+}
+
+fn summary(r: &IcpResult, seconds: f64) -> String {
+    let t = &r.target_from_source;
+    let axis_angle = nalgebra::Rotation3::from_matrix_unchecked(t.rotation).angle().to_degrees();
+    format!(
+        "registered: scale {:.6e}, rotation {:.3} deg, translation ({:.6e}, {:.6e}, {:.6e}); rmse {:.4e}, fitness {:.3}, {} iterations ({}){}, {:.2} s",
+        t.scale,
+        axis_angle,
+        t.translation.x,
+        t.translation.y,
+        t.translation.z,
+        r.rmse,
+        r.fitness,
+        r.iterations,
+        r.stop_reason.as_str(),
+        if r.scale_at_bound { ", scale at its bound: widen --scale-bounds" } else { "" },
+        seconds
+    )
+}
+
+fn run_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
+    let spec = RegistrationSceneSpec {
+        seed: args.seed,
+        target_points: args.target_points,
+        source_points: args.source_points,
+        ..Default::default()
+    };
+    println!(
+        "demo: generating a scan of {} points and an SfM-like cloud of {} points ({:.0} % overlap, {:.1} % noise, {:.0} % outliers)",
+        spec.target_points,
+        spec.source_points,
+        100.0 * spec.overlap,
+        100.0 * spec.source_noise,
+        100.0 * spec.outlier_fraction
+    );
+    let scene = synthetic::registration_scene(&spec);
+    let start = Instant::now();
+    let progress = StageProgress::new(quiet);
+    let result = registration::register_with_progress(&scene.source, &scene.target, &IcpParams::default(), None, &|s, f| {
+        progress.update(s, f)
+    })?;
+    progress.bar.finish_and_clear();
+    let seconds = start.elapsed().as_secs_f64();
+    println!("{}", summary(&result, seconds));
+    let truth = &scene.target_from_source;
+    println!(
+        "truth:      scale {:.6e}, rotation {:.3} deg, translation ({:.6e}, {:.6e}, {:.6e})",
+        truth.scale,
+        nalgebra::Rotation3::from_matrix_unchecked(truth.rotation).angle().to_degrees(),
+        truth.translation.x,
+        truth.translation.y,
+        truth.translation.z
+    );
+    let e = synthetic::transform_error(&result.target_from_source, truth, &scene.source, scene.target_diagonal);
+    println!(
+        "error:      rotation {:.4} deg, scale {:.4} %, translation {:.4} % of the scan diagonal",
+        e.rotation_deg,
+        100.0 * e.scale_rel,
+        100.0 * e.translation_rel
+    );
+    if let Some(dir) = &args.out {
+        std::fs::create_dir_all(dir).map_err(|err| Error::io(dir, err))?;
+        let cloud = |pts: &[[f64; 3]]| PlyData { cloud: photofuse::PointCloud::from_points(pts.to_vec()), ..Default::default() };
+        ply::write_ply(&dir.join("scan.ply"), &cloud(&scene.target))?;
+        ply::write_ply(&dir.join("sfm.ply"), &cloud(&scene.source))?;
+        let aligned: Vec<[f64; 3]> = scene.source.iter().map(|p| result.target_from_source.apply(p)).collect();
+        ply::write_ply(&dir.join("sfm_aligned.ply"), &cloud(&aligned))?;
+        transform_json::write_transform(&dir.join("truth.json"), &TransformFile::from_similarity(truth))?;
+        transform_json::write_transform(&dir.join("transform.json"), &TransformFile::from_result(&result))?;
+        println!(
+            "files:      {} (scan.ply, sfm.ply, sfm_aligned.ply, truth.json, transform.json)",
+            dir.display()
+        );
+    }
+    Ok(())
+}

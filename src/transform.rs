@@ -94,7 +94,7 @@ impl Similarity {
     /// From row-major rotation rows (which must be orthonormal with det +1, to 1e-6).
     pub fn from_parts_row_major(scale: f64, rotation_rows: &[[f64; 3]; 3], translation: &[f64; 3]) -> Option<Self> {
         let r = Matrix3::from_fn(|i, j| rotation_rows[i][j]);
-        if !(scale.is_finite() && scale > 0.0) || !is_rotation(&r, 1e-6) || translation.iter().any(|v| !v.is_finite()) {
+        if !(scale.is_finite() && scale > 0.0 && is_rotation(&r, 1e-6)) || translation.iter().any(|v| !v.is_finite()) {
             return None;
         }
         Some(Similarity::new(scale, r, Vector3::from(*translation)))
