@@ -112,7 +112,9 @@ struct StageProgress {
 impl StageProgress {
     fn new(quiet: bool) -> Self {
         let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1000) };
-        bar.set_style(ProgressStyle::with_template("{spinner} {msg:24} [{bar:30}] {percent:>3}% {elapsed}").expect("template"));
+        bar.set_style(
+            ProgressStyle::with_template("{spinner} {msg:24} [{bar:30}] {percent:>3}% {elapsed}").expect("template"),
+        );
         bar.enable_steady_tick(Duration::from_millis(120));
         StageProgress { bar }
     }
@@ -141,7 +143,10 @@ fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
     let source = load_points(&args.source, quiet)?;
     let target = load_points(&args.target, quiet)?;
     if args.init.is_some() && args.no_coarse {
-        return Err(Error::invalid_param("--no-coarse", "has no effect with --init (which already skips the coarse search)"));
+        return Err(Error::invalid_param(
+            "--no-coarse",
+            "has no effect with --init (which already skips the coarse search)",
+        ));
     }
     let initial = args.init.as_deref().map(transform_json::read_transform).transpose()?;
     let params = IcpParams {
@@ -227,9 +232,10 @@ fn run_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
     let scene = synthetic::registration_scene(&spec);
     let start = Instant::now();
     let progress = StageProgress::new(quiet);
-    let result = registration::register_with_progress(&scene.source, &scene.target, &IcpParams::default(), None, &|s, f| {
-        progress.update(s, f)
-    })?;
+    let result =
+        registration::register_with_progress(&scene.source, &scene.target, &IcpParams::default(), None, &|s, f| {
+            progress.update(s, f)
+        })?;
     progress.bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
     println!("{}", summary(&result, seconds));
@@ -251,17 +257,17 @@ fn run_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
     );
     if let Some(dir) = &args.out {
         std::fs::create_dir_all(dir).map_err(|err| Error::io(dir, err))?;
-        let cloud = |pts: &[[f64; 3]]| PlyData { cloud: photofuse::PointCloud::from_points(pts.to_vec()), ..Default::default() };
+        let cloud = |pts: &[[f64; 3]]| PlyData {
+            cloud: photofuse::PointCloud::from_points(pts.to_vec()),
+            ..Default::default()
+        };
         ply::write_ply(&dir.join("scan.ply"), &cloud(&scene.target))?;
         ply::write_ply(&dir.join("sfm.ply"), &cloud(&scene.source))?;
         let aligned: Vec<[f64; 3]> = scene.source.iter().map(|p| result.target_from_source.apply(p)).collect();
         ply::write_ply(&dir.join("sfm_aligned.ply"), &cloud(&aligned))?;
         transform_json::write_transform(&dir.join("truth.json"), &TransformFile::from_similarity(truth))?;
         transform_json::write_transform(&dir.join("transform.json"), &TransformFile::from_result(&result))?;
-        println!(
-            "files:      {} (scan.ply, sfm.ply, sfm_aligned.ply, truth.json, transform.json)",
-            dir.display()
-        );
+        println!("files:      {} (scan.ply, sfm.ply, sfm_aligned.ply, truth.json, transform.json)", dir.display());
     }
     Ok(())
 }

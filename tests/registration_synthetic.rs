@@ -16,7 +16,8 @@ const MAX_TRANSLATION_REL: f64 = 0.002;
 fn check_case(spec: &RegistrationSceneSpec) {
     let scene = registration_scene(spec);
     let result = register(&scene.source, &scene.target, &IcpParams::default(), None).expect("registration");
-    let e = transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
+    let e =
+        transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
     eprintln!(
         "seed {} overlap {:.2} scale {:.3e}: rotation {:.4} deg, scale {:.4} %, translation {:.4} %, fitness {:.3}, {} iterations",
         spec.seed,
@@ -57,7 +58,12 @@ fn recovers_a_half_turn() {
 }
 
 fn small_scene(seed: u64) -> photofuse::synthetic::RegistrationScene {
-    registration_scene(&RegistrationSceneSpec { seed, target_points: 50_000, source_points: 5_000, ..Default::default() })
+    registration_scene(&RegistrationSceneSpec {
+        seed,
+        target_points: 50_000,
+        source_points: 5_000,
+        ..Default::default()
+    })
 }
 
 #[test]
@@ -78,11 +84,16 @@ fn same_result_whatever_the_thread_count() {
 fn initial_transform_skips_the_coarse_search() {
     let scene = small_scene(402);
     // A start 5 degrees and 3 % of scale off the truth.
-    let nudge = Similarity::new(1.03, Rotation3::from_axis_angle(&Vector3::x_axis(), 5f64.to_radians()).into_inner(), Vector3::zeros());
+    let nudge = Similarity::new(
+        1.03,
+        Rotation3::from_axis_angle(&Vector3::x_axis(), 5f64.to_radians()).into_inner(),
+        Vector3::zeros(),
+    );
     let start = nudge.compose(&scene.target_from_source);
     let params = IcpParams { coarse_alignment: false, ..Default::default() };
     let result = register(&scene.source, &scene.target, &params, Some(&start)).unwrap();
-    let e = transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
+    let e =
+        transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
     assert!(e.rotation_deg < 0.5 && e.scale_rel < 0.005, "{e:?}");
 }
 
@@ -123,7 +134,9 @@ fn bad_inputs_are_errors_never_identity() {
     let bad = IcpParams { max_iterations: 0, ..Default::default() };
     assert!(register(&scene.source, &scene.target, &bad, None).unwrap_err().to_string().contains("max_iterations"));
     let bad_init = Similarity::new(-1.0, nalgebra::Matrix3::identity(), Vector3::zeros());
-    assert!(register(&scene.source, &scene.target, &p, Some(&bad_init)).unwrap_err().to_string().contains("initial.scale"));
+    assert!(
+        register(&scene.source, &scene.target, &p, Some(&bad_init)).unwrap_err().to_string().contains("initial.scale")
+    );
 
     // Clouds that never come within the user's correspondence distance: an error, not identity.
     let far: Vec<[f64; 3]> = scene.target.iter().map(|q| [q[0] + 1e6, q[1], q[2]]).collect();

@@ -68,7 +68,8 @@ impl TransformFile {
 /// Reads a transform; the error names the file and what is wrong.
 pub fn read_transform(path: &Path) -> Result<Similarity> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let file: TransformFile = serde_json::from_str(&text).map_err(|e| Error::parse(path, format!("not a transform JSON file: {e}")))?;
+    let file: TransformFile =
+        serde_json::from_str(&text).map_err(|e| Error::parse(path, format!("not a transform JSON file: {e}")))?;
     Similarity::from_parts_row_major(file.scale, &file.rotation, &file.translation).ok_or_else(|| {
         Error::parse(
             path,
@@ -96,13 +97,18 @@ mod tests {
     fn round_trip_and_errors() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("t.json");
-        let t = Similarity::new(0.25, Rotation3::from_euler_angles(1.0, 2.0, -0.5).into_inner(), Vector3::new(1.0, 2.0, 3.0));
+        let t = Similarity::new(
+            0.25,
+            Rotation3::from_euler_angles(1.0, 2.0, -0.5).into_inner(),
+            Vector3::new(1.0, 2.0, 3.0),
+        );
         write_transform(&path, &TransformFile::from_similarity(&t)).unwrap();
         let back = read_transform(&path).unwrap();
         assert!((back.rotation - t.rotation).abs().max() < 1e-15);
         assert_eq!(back.scale, 0.25);
 
-        std::fs::write(&path, r#"{"scale": 1, "rotation": [[1,0,0],[0,1,0],[0,0,2]], "translation": [0,0,0]}"#).unwrap();
+        std::fs::write(&path, r#"{"scale": 1, "rotation": [[1,0,0],[0,1,0],[0,0,2]], "translation": [0,0,0]}"#)
+            .unwrap();
         let e = read_transform(&path).unwrap_err().to_string();
         assert!(e.contains("t.json") && e.contains("orthonormal"), "{e}");
         std::fs::write(&path, r#"{"scale": 1}"#).unwrap();

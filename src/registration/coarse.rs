@@ -15,8 +15,8 @@ use crate::transform::Similarity;
 use nalgebra::{Matrix3, Vector3};
 
 /// Sizes of the coarse search. Fixed counts: the search costs the same whatever the clouds' size.
-const SOURCE_SAMPLES: usize = 1500;
-const TARGET_SAMPLES: usize = 3000;
+const SOURCE_SAMPLES: usize = 1000;
+const TARGET_SAMPLES: usize = 2000;
 const UNIFORM_ROTATIONS: usize = 128;
 /// Stages of successive halving: hypotheses kept, iterations run on each, and how. The
 /// point-to-plane stages converge fast, so the true basin stands out by its score.
@@ -107,12 +107,6 @@ pub fn coarse_align(
         candidates = refined.into_iter().flatten().collect();
         // Stable sort: equal scores keep hypothesis order, so the pick is deterministic.
         candidates.sort_by(|a, b| a.1.total_cmp(&b.1));
-        if std::env::var_os("PF_DEBUG_ICP").is_some() {
-            eprintln!(
-                "coarse stage keep {keep} it {iterations}: {:?}",
-                candidates.iter().take(6).map(|c| (c.1, c.0.scale, c.0.rotation[(0, 0)])).collect::<Vec<_>>()
-            );
-        }
         done += candidates.len() as f64 * iterations as f64;
         progress((done / total_work).min(1.0));
         if candidates.is_empty() {

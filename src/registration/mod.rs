@@ -161,11 +161,13 @@ pub fn register_with_progress(
     progress(Stage::Refine, 1.0);
     outcome.energy_history.shrink_to_fit();
 
-    // Report on every source point, not just the samples.
+    // Figures against the full target, over the source sample (up to `max_samples` points:
+    // the fitness of a 30k sample is within a few tenths of a percent of the whole cloud's).
     let t = outcome.transform;
     let tau = outcome.inlier_distance;
-    let inlier_sq: Vec<Option<f64>> = source
+    let inlier_sq: Vec<Option<f64>> = source_samples
         .par_iter()
+        .map(|&i| &source[i as usize])
         .with_min_len(1024)
         .map(|p| {
             let (_, d) = target_index.nearest(&t.apply(p));
@@ -184,7 +186,7 @@ pub fn register_with_progress(
     Ok(IcpResult {
         target_from_source: t,
         rmse,
-        fitness: n_correspondences as f64 / source.len() as f64,
+        fitness: n_correspondences as f64 / source_samples.len() as f64,
         n_correspondences,
         iterations: outcome.iterations,
         stop_reason: outcome.stop_reason,

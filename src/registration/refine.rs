@@ -122,14 +122,6 @@ pub fn refine(problem: &Problem<'_>, start: Similarity, settings: &RefineSetting
         } else {
             convergence::check(&accepted, &candidate, &settings.criteria, settings.target_diagonal)
         };
-        if std::env::var_os("PF_DEBUG_ICP").is_some() {
-            eprintln!(
-                "it {iterations} {:?} tau {tau:.4e} E {energy:.6e} s {:.6} aa_ok {} changed {tau_changed}",
-                settings.estimator,
-                next.scale,
-                next == proposal
-            );
-        }
         accepted = candidate;
         history.push(energy);
         current = next;

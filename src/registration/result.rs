@@ -34,11 +34,12 @@ impl StopReason {
 pub struct IcpResult {
     /// Maps source points into the target frame: x_target = s R x_source + t.
     pub target_from_source: Similarity,
-    /// RMS source-to-target distance over inlier source points, in target units.
+    /// RMS source-to-target distance over inlier source points, in target units (measured
+    /// on the source sample of up to `max_samples` points, against the full target).
     pub rmse: f64,
-    /// Fraction of source points with an inlier partner in the target.
+    /// Fraction of source points with an inlier partner in the target (same sample).
     pub fitness: f64,
-    /// Source points with an inlier partner.
+    /// Sampled source points with an inlier partner.
     pub n_correspondences: usize,
     /// Refinement iterations run (coarse-search iterations not counted).
     pub iterations: u32,
