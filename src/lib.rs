@@ -10,6 +10,7 @@
 // Index loops over the three coordinates read as the formulas do.
 #![allow(clippy::needless_range_loop)]
 
+pub mod camera;
 pub mod cloud;
 pub mod error;
 pub mod ffi;

@@ -1,5 +1,9 @@
 //! Every file format in one place, each with round-trip tests.
 
 pub mod atomic;
+pub mod bundler;
+pub mod cameras;
+pub mod colmap;
+pub mod mlp;
 pub mod ply;
 pub mod transform_json;
