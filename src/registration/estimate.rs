@@ -93,15 +93,23 @@ mod tests {
             Rotation3::from_euler_angles(2.9, -0.4, 1.3).into_inner(),
             Vector3::new(10.0, -5.0, 2.0),
         );
-        let mut sums = PairSums::with_origins([1e4, 0.0, 0.0], [0.0, -3e4, 0.0]);
+        // Georeferenced-style coordinates far from the origin, with origins near the data.
+        let far = [1e6, -3e5, 2e4];
+        let mut sums = PairSums::with_origins(far, truth.apply(&far));
         for i in 0..50 {
-            let p = [(i as f64 * 0.37).sin(), (i as f64 * 0.71).cos(), (i as f64 * 0.13).sin() * 2.0];
+            let p = [
+                far[0] + (i as f64 * 0.37).sin(),
+                far[1] + (i as f64 * 0.71).cos(),
+                far[2] + (i as f64 * 0.13).sin() * 2.0,
+            ];
             sums.add(&p, &truth.apply(&p), 1.0 + (i % 3) as f64);
         }
         let est = sums.solve(Some((1e-3, 1e3))).unwrap();
         assert!((est.scale - 3.7).abs() < 1e-10);
         assert!((est.rotation - truth.rotation).abs().max() < 1e-10);
-        assert!((est.translation - truth.translation).norm() < 1e-9);
+        // Where the data is, the estimate maps like the truth to ~1e-12 relative to the coordinates.
+        let (a, b) = (est.apply(&far), truth.apply(&far));
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-5), "{a:?} vs {b:?}");
         // Clamping holds the scale at the bound.
         let clamped = sums.solve(Some((0.5, 2.0))).unwrap();
         assert_eq!(clamped.scale, 2.0);
