@@ -197,7 +197,7 @@ fn name_clouds(e: Error, source: &Path, target: &Path) -> Error {
 
 fn summary(r: &IcpResult, seconds: f64) -> String {
     let t = &r.target_from_source;
-    let axis_angle = nalgebra::Rotation3::from_matrix_unchecked(t.rotation).angle().to_degrees();
+    let axis_angle = photofuse::transform::rotation_angle(&t.rotation).to_degrees();
     format!(
         "registered: scale {:.6e}, rotation {:.3} deg, translation ({:.6e}, {:.6e}, {:.6e}); rmse {:.4e}, fitness {:.3}, {} iterations ({}){}, {:.2} s",
         t.scale,
@@ -243,7 +243,7 @@ fn run_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
     println!(
         "truth:      scale {:.6e}, rotation {:.3} deg, translation ({:.6e}, {:.6e}, {:.6e})",
         truth.scale,
-        nalgebra::Rotation3::from_matrix_unchecked(truth.rotation).angle().to_degrees(),
+        photofuse::transform::rotation_angle(&truth.rotation).to_degrees(),
         truth.translation.x,
         truth.translation.y,
         truth.translation.z

@@ -1,6 +1,6 @@
 //! Similarity transforms x' = s R x + t, and their row-major forms for the C ABI and JSON.
 
-use nalgebra::{Matrix3, Rotation3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 /// A similarity `x_to = scale * rotation * x_from + translation`.
 ///
@@ -137,14 +137,18 @@ pub fn orthonormalize(m: &Matrix3<f64>) -> Matrix3<f64> {
     u * d * vt
 }
 
-/// Angle of a rotation matrix in radians, robust near 0 and pi.
+/// Angle of a rotation matrix in radians, robust near 0 and pi (atan2 of the skew and
+/// symmetric parts, where acos of the trace would lose precision or return NaN).
 pub fn rotation_angle(r: &Matrix3<f64>) -> f64 {
-    Rotation3::from_matrix_unchecked(orthonormalize(r)).angle()
+    let r = orthonormalize(r);
+    let skew = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    (0.5 * skew.norm()).atan2(0.5 * (r.trace() - 1.0))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::Rotation3;
 
     #[test]
     fn inverse_and_compose_round_trip() {
@@ -163,6 +167,15 @@ mod tests {
         assert!((b.rotation - r).abs().max() < 1e-12);
         assert_eq!(m[3], 1.0);
         assert_eq!(m[7], -2.0);
+    }
+
+    #[test]
+    fn rotation_angle_is_exact_at_the_ends() {
+        assert_eq!(rotation_angle(&Matrix3::identity()), 0.0);
+        let half = Rotation3::from_axis_angle(&Vector3::y_axis(), std::f64::consts::PI).into_inner();
+        assert!((rotation_angle(&half) - std::f64::consts::PI).abs() < 1e-12);
+        let small = Rotation3::from_axis_angle(&Vector3::x_axis(), 1e-9).into_inner();
+        assert!((rotation_angle(&small) - 1e-9).abs() < 1e-18);
     }
 
     #[test]

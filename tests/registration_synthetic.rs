@@ -149,3 +149,30 @@ fn bad_inputs_are_errors_never_identity() {
     let e = register(&far[..5000], &scene.target, &rigid_tight, None).unwrap_err();
     assert!(matches!(e, Error::TooFewCorrespondences { .. }), "{e:?}");
 }
+
+#[test]
+fn exact_copies_register_exactly() {
+    // Zero residuals, then f32-quantised ones: the cut-off must not fall below the data's precision.
+    let scene = small_scene(405);
+    let target = &scene.target[..20_000];
+    let same = register(target, target, &IcpParams::default(), None).unwrap();
+    let e = transform_error(&same.target_from_source, &Similarity::identity(), target, scene.target_diagonal);
+    assert!(e.rotation_deg < 1e-6 && e.scale_rel < 1e-9 && e.translation_rel < 1e-9, "{e:?}");
+    assert!(same.rmse < 1e-9 * scene.target_diagonal && same.fitness > 0.999);
+
+    let truth = Similarity::new(
+        0.37,
+        Rotation3::from_euler_angles(0.4, 0.7, -0.2).into_inner(),
+        Vector3::new(12.5, -7.25, 30.0),
+    );
+    let moved: Vec<[f64; 3]> = target
+        .iter()
+        .map(|p| {
+            let q = truth.inverse().apply(p);
+            [q[0] as f32 as f64, q[1] as f32 as f64, q[2] as f32 as f64]
+        })
+        .collect();
+    let r = register(&moved, target, &IcpParams::default(), None).unwrap();
+    let e = transform_error(&r.target_from_source, &truth, &moved, scene.target_diagonal);
+    assert!(e.rotation_deg < 1e-3 && e.scale_rel < 1e-5 && e.translation_rel < 1e-5, "{e:?}");
+}

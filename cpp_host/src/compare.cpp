@@ -203,6 +203,7 @@ private:
       return i_ > d;
     };
     if (i_ < s_.size() && s_[i_] == '-') ++i_;
+    if (i_ + 1 < s_.size() && s_[i_] == '0' && s_[i_ + 1] >= '0' && s_[i_ + 1] <= '9') fail("leading zero");
     if (!digits()) fail("expected a value");
     if (i_ < s_.size() && s_[i_] == '.') {
       ++i_;

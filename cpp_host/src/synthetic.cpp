@@ -10,6 +10,7 @@
 #include <cmath>
 #include <random>
 #include <stdexcept>
+#include <utility>
 #include <vector>
 
 namespace pfh {
@@ -111,10 +112,12 @@ SyntheticCase make_synthetic(const SyntheticOptions& o) {
 
 void write_synthetic(const SyntheticCase& c, const std::string& dir, const std::string& prefix) {
   const std::string base = dir.empty() ? prefix : dir + "/" + prefix;
-  if (pcl::io::savePLYFileBinary(base + "target.ply", *c.target) < 0)
-    throw std::runtime_error(base + "target.ply: pcl::io::savePLYFileBinary failed");
-  if (pcl::io::savePLYFileBinary(base + "source.ply", *c.source) < 0)
-    throw std::runtime_error(base + "source.ply: pcl::io::savePLYFileBinary failed");
+  // What pcl::io::savePLYFileBinary writes, minus its `camera` element (use_camera = false):
+  // plain binary x/y/z vertex files that any PLY reader takes, photofuse's included.
+  pcl::PLYWriter writer;
+  for (const auto& [name, cloud] : {std::pair{"target.ply", c.target}, std::pair{"source.ply", c.source}})
+    if (writer.write<pcl::PointXYZ>(base + name, *cloud, /*binary=*/true, /*use_camera=*/false) < 0)
+      throw std::runtime_error(base + name + ": pcl::PLYWriter::write (binary) failed");
   write_similarity_json(base + "gt.json", c.target_from_source);
 }
 

@@ -7,7 +7,7 @@
 use rayon::prelude::*;
 
 use super::correspondence::{Problem, trimmed_mean_in_place};
-use super::refine::{Estimator, RefineSettings, refine};
+use super::refine::{Estimator, MIN_INLIER_DISTANCE, RefineSettings, refine};
 use super::sampling::{robust_frame, sample_indices, uniform_rotations};
 use crate::error::Result;
 use crate::neighbors::NeighborIndex;
@@ -94,7 +94,7 @@ pub fn coarse_align(
             scale_bounds,
             inlier_multiplier,
             max_distance: f64::INFINITY,
-            min_distance: 1e-9 * diagonal,
+            min_distance: MIN_INLIER_DISTANCE * diagonal,
             target_diagonal: diagonal,
         };
         let refined: Vec<Option<(Similarity, f64)>> = candidates

@@ -25,7 +25,7 @@ use crate::error::{Error, Result};
 use crate::neighbors::NeighborIndex;
 use crate::transform::Similarity;
 use correspondence::Problem;
-use refine::{Estimator, RefineSettings};
+use refine::{Estimator, MIN_INLIER_DISTANCE, RefineSettings};
 
 /// A long step of registration, for progress reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -134,7 +134,7 @@ pub fn register_with_progress(
         scale_bounds,
         inlier_multiplier: params.inlier_multiplier,
         max_distance: params.max_correspondence_distance.unwrap_or(f64::INFINITY),
-        min_distance: 1e-9 * diagonal,
+        min_distance: MIN_INLIER_DISTANCE * diagonal,
         target_diagonal: diagonal,
     };
     progress(Stage::Refine, 0.0);

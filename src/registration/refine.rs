@@ -49,6 +49,11 @@ pub struct RefineOutcome {
     pub energy_history: Vec<f64>,
 }
 
+/// The inlier cut-off's floor, as a fraction of the target's diagonal. Exact data (a cloud
+/// registered onto a copy of itself) has zero residuals, and data stored as `f32` (PLY, PCL)
+/// is quantised to about 6e-8 of its extent: the floor sits above both.
+pub const MIN_INLIER_DISTANCE: f64 = 1e-6;
+
 /// The smallest number of weighted pairs that determine a similarity.
 const MIN_PAIRS: usize = 3;
 

@@ -1,0 +1,41 @@
+# A minimal outside consumer of the staged package (C only, no PCL), configured by
+# cmake/check_relocatable.cmake against a copy of the stage in another directory.
+cmake_minimum_required(VERSION 3.25)
+project(photofuse_consumer C)
+
+# SameMinorVersion: 0.2 and 1.0 are not compatible with 0.1.x; unknown components fail.
+foreach(v 0.2 1.0)
+  find_package(photofuse ${v} CONFIG QUIET)
+  if(photofuse_FOUND)
+    message(FATAL_ERROR "find_package(photofuse ${v}) accepted version ${photofuse_VERSION}")
+  endif()
+endforeach()
+find_package(photofuse CONFIG QUIET COMPONENTS no_such_component)
+if(photofuse_FOUND)
+  message(FATAL_ERROR "find_package(photofuse COMPONENTS no_such_component) succeeded")
+endif()
+
+find_package(photofuse 0.1 CONFIG REQUIRED COMPONENTS shared static)
+
+if(DEFINED EXPECTED_PREFIX)
+  file(REAL_PATH "${EXPECTED_PREFIX}" _expected)
+  file(REAL_PATH "${photofuse_DIR}" _dir)
+  get_target_property(_loc photofuse::photofuse IMPORTED_LOCATION)
+  get_target_property(_sloc photofuse::photofuse_static IMPORTED_LOCATION)
+  foreach(p "${_dir}" "${_loc}" "${_sloc}")
+    string(FIND "${p}" "${_expected}/" _at)
+    if(NOT _at EQUAL 0)
+      message(FATAL_ERROR "${p} is not inside the relocated prefix ${_expected}")
+    endif()
+  endforeach()
+  message(STATUS "photofuse ${photofuse_VERSION} (ABI ${photofuse_ABI_VERSION}) from ${_dir}")
+endif()
+
+add_executable(consumer_shared consumer.c)
+target_link_libraries(consumer_shared PRIVATE photofuse::photofuse)
+add_executable(consumer_static consumer.c)
+target_link_libraries(consumer_static PRIVATE photofuse::photofuse_static)
+target_link_libraries(consumer_shared PRIVATE m)
+target_link_libraries(consumer_static PRIVATE m)
+target_compile_definitions(consumer_shared PRIVATE PF_EXPECT_VERSION="${photofuse_VERSION}")
+target_compile_definitions(consumer_static PRIVATE PF_EXPECT_VERSION="${photofuse_VERSION}")
