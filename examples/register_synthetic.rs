@@ -18,12 +18,17 @@ fn main() {
     let t0 = std::time::Instant::now();
     let report = |stage, f: f64| {
         if f == 0.0 || f == 1.0 {
-            eprintln!("  {stage:?} {} at {:.3} s", if f == 0.0 { "starts" } else { "ends" }, t0.elapsed().as_secs_f64());
+            eprintln!(
+                "  {stage:?} {} at {:.3} s",
+                if f == 0.0 { "starts" } else { "ends" },
+                t0.elapsed().as_secs_f64()
+            );
         }
     };
     let result = register_with_progress(&scene.source, &scene.target, &IcpParams::default(), None, &report)
         .expect("registration");
-    let e = transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
+    let e =
+        transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
     println!(
         "seed {} scale {:.4e}: {:.3} s, {} iterations ({}), rotation {:.4} deg, scale {:.4} %, translation {:.4} % of diagonal, rmse {:.4e}, fitness {:.3}",
         spec.seed,
