@@ -327,7 +327,9 @@ CompareResult compare_icp(const Cloud::ConstPtr& source, const Cloud::ConstPtr& 
   const double inlier_distance = o.inlier_fraction_of_diagonal * r.target_diagonal;
 
   // photofuse through the C ABI, on views of the PCL clouds (no copy on this side).
-  r.photofuse.name = o.coarse ? "photofuse (C ABI, coarse search)" : "photofuse (C ABI, from identity)";
+  r.photofuse.name = o.initial ? "photofuse (C ABI, from --init)"
+                     : o.coarse ? "photofuse (C ABI, coarse search)"
+                                : "photofuse (C ABI, from identity)";
   {
     pf_icp_params params = pf_icp_params_default();
     params.coarse_alignment = o.coarse;
@@ -335,7 +337,7 @@ CompareResult compare_icp(const Cloud::ConstPtr& source, const Cloud::ConstPtr& 
     const pf_points sv = view_of(*source), tv = view_of(*target);
     const auto t0 = Clock::now();
     try {
-      const pf_icp_result res = pf::register_points(sv, tv, &params, nullptr);
+      const pf_icp_result res = pf::register_points(sv, tv, &params, o.initial ? &*o.initial : nullptr);
       r.photofuse.seconds = seconds_since(t0);
       r.photofuse.ok = true;
       r.photofuse.target_from_source = res.target_from_source;
@@ -351,7 +353,7 @@ CompareResult compare_icp(const Cloud::ConstPtr& source, const Cloud::ConstPtr& 
   }
 
   // PCL: point-to-point ICP with the SVD+scale estimator, from the centroid/RMS guess.
-  r.pcl_start = centroid_rms_guess(*source, *target);
+  r.pcl_start = o.initial ? *o.initial : centroid_rms_guess(*source, *target);
   r.pcl.name = "pcl::IterativeClosestPoint + TransformationEstimationSVDScale";
   {
     using Te = pcl::registration::TransformationEstimationSVDScale<pcl::PointXYZ, pcl::PointXYZ>;

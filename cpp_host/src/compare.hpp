@@ -33,6 +33,9 @@ struct CompareOptions {
   /// The shared metric: a source point is an inlier when its nearest target point (after
   /// the estimated transform) is within this fraction of the target's diagonal.
   double inlier_fraction_of_diagonal = 0.02;
+  /// A start for both methods (photofuse then skips its coarse search; PCL starts there
+  /// instead of its centroid/RMS guess), so that both refine from the same pose.
+  std::optional<pf_similarity> initial;
   /// Ground truth target_from_source, for the error figures.
   std::optional<pf_similarity> ground_truth;
 };

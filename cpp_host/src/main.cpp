@@ -24,14 +24,15 @@ namespace {
 const char* const kUsage =
     "usage:\n"
     "  photofuse_host compare-icp --source S.ply --target T.ply [--gt GT.json]\n"
-    "                             [--max-iterations N] [--no-coarse]\n"
+    "                             [--init START.json] [--max-iterations N] [--no-coarse]\n"
     "      Registers S onto T with photofuse (C ABI; coarse search unless --no-coarse) and\n"
     "      with PCL's IterativeClosestPoint + TransformationEstimationSVDScale. PCL starts\n"
     "      from a centroid + RMS-radius guess (source centroid onto target centroid, scale =\n"
     "      ratio of RMS radii, identity rotation): it has no coarse search. --max-iterations\n"
     "      caps both (default: photofuse's own default, 50 for PCL). Prints wall time, the\n"
     "      same RMSE/inlier metric for both and, with --gt (photofuse's transform JSON), the\n"
-    "      rotation, scale and translation errors.\n"
+    "      rotation, scale and translation errors. --init START.json starts both methods\n"
+    "      from the same transform (photofuse then skips its coarse search).\n"
     "  photofuse_host make-synthetic --out-dir DIR [--prefix P] [--seed N] [--rotation-deg A]\n"
     "                                [--scale S] [--translation X Y Z]\n"
     "      Writes DIR/<P>target.ply, <P>source.ply and <P>gt.json: the tests' problem, whose\n"
@@ -61,7 +62,7 @@ bool parse_double(const std::string& s, double& out) {
 }
 
 int compare_icp_main(const std::vector<std::string>& args) {
-  std::string source, target, gt;
+  std::string source, target, gt, init;
   pfh::CompareOptions options;
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
@@ -77,6 +78,8 @@ int compare_icp_main(const std::vector<std::string>& args) {
       if (!value(target)) return usage_error("--target needs a file");
     } else if (a == "--gt") {
       if (!value(gt)) return usage_error("--gt needs a file");
+    } else if (a == "--init") {
+      if (!value(init)) return usage_error("--init needs a file");
     } else if (a == "--max-iterations") {
       if (!value(v) || !parse_u32(v, options.max_iterations) || options.max_iterations == 0)
         return usage_error("--max-iterations needs a positive integer");
@@ -93,6 +96,7 @@ int compare_icp_main(const std::vector<std::string>& args) {
 
   try {
     if (!gt.empty()) options.ground_truth = pfh::read_similarity_json(gt);
+    if (!init.empty()) options.initial = pfh::read_similarity_json(init);
     const pfh::Cloud::ConstPtr s = pfh::load_ply(source);
     const pfh::Cloud::ConstPtr t = pfh::load_ply(target);
     std::cout << "photofuse " << pf::version() << " (ABI " << pf_abi_version() << "), source " << source
