@@ -7,6 +7,7 @@ use std::time::{Duration, Instant};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 
+use photofuse::io::cameras;
 use photofuse::io::ply::{self, PlyData};
 use photofuse::io::transform_json::{self, TransformFile};
 use photofuse::registration::{self, IcpParams, IcpResult, Stage};
@@ -27,9 +28,36 @@ struct Cli {
 enum Command {
     /// Register an SfM cloud (source) onto a scan (target) with scale ICP (SICP).
     Register(RegisterArgs),
+    /// Read, convert and move camera sets (Bundler .out + list.txt, COLMAP folders, MeshLab .mlp).
+    #[command(subcommand)]
+    Cameras(CamerasCommand),
     /// Generate an SfM-like cloud and a scan with a known similarity between them, register
     /// them, and print the recovered transform and its error against the truth.
     Demo(DemoArgs),
+}
+
+#[derive(Subcommand)]
+enum CamerasCommand {
+    /// Convert a camera set between formats, chosen from each path: `X.out` is Bundler (with
+    /// its list.txt beside it), `X.mlp` a MeshLab project, anything else a COLMAP model folder
+    /// (binary when its name ends in `_bin`, text otherwise).
+    Convert {
+        /// The camera set to read.
+        input: PathBuf,
+        /// Where to write it.
+        output: PathBuf,
+    },
+    /// Move a camera set (and its SfM points) by a transform JSON, e.g. the result of
+    /// `photofuse register`, so that the cameras see the scan as they saw the SfM cloud.
+    Transform {
+        /// The camera set to read.
+        input: PathBuf,
+        /// The transform (scale, rotation, translation: target_from_source).
+        #[arg(long)]
+        transform: PathBuf,
+        /// Where to write the moved set (format from the path, as for convert).
+        output: PathBuf,
+    },
 }
 
 #[derive(clap::Args)]
@@ -93,6 +121,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let outcome = match cli.command {
         Command::Register(args) => run_register(&args, cli.quiet),
+        Command::Cameras(command) => run_cameras(&command),
         Command::Demo(args) => run_demo(&args, cli.quiet),
     };
     match outcome {
@@ -102,6 +131,33 @@ fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+fn run_cameras(command: &CamerasCommand) -> Result<()> {
+    let (input, output, transform) = match command {
+        CamerasCommand::Convert { input, output } => (input, output, None),
+        CamerasCommand::Transform { input, transform, output } => (input, output, Some(transform)),
+    };
+    let target_from_source = transform.map(|t| transform_json::read_transform(t)).transpose()?;
+    let (set, warnings) = cameras::read_camera_set(input)?;
+    for w in &warnings {
+        eprintln!("photofuse: warning: {w}");
+    }
+    let set = match &target_from_source {
+        Some(t) => set.transformed(t),
+        None => set,
+    };
+    cameras::write_camera_set(output, &set)?;
+    let points = set.points.as_ref().map_or(0, |p| p.cloud.len());
+    println!(
+        "{} {} cameras and {} points from {} to {}",
+        if target_from_source.is_some() { "moved" } else { "converted" },
+        set.cameras.len(),
+        points,
+        input.display(),
+        output.display()
+    );
+    Ok(())
 }
 
 /// A progress bar on stderr for the registration stages (hidden when quiet or not a terminal).

@@ -232,6 +232,10 @@ fn py_str(p: &Path) -> String {
 #[test]
 fn colmap_model_converter_agrees() {
     if !on_path("colmap") {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "colmap is not installed, and CI must run this cross-check (.ci/run installs it)"
+        );
         println!("skipped: colmap not installed");
         return;
     }
@@ -293,6 +297,10 @@ fn colmap_model_converter_agrees() {
 #[test]
 fn pymeshlab_bundler_import_agrees() {
     if !have_pymeshlab() {
+        assert!(
+            std::env::var_os("CI").is_none(),
+            "pymeshlab is not installed, and CI must run this cross-check (.ci/run installs it)"
+        );
         println!("skipped: pymeshlab not installed");
         return;
     }
