@@ -17,6 +17,7 @@ pub mod ffi;
 pub mod io;
 pub mod neighbors;
 pub mod normals;
+pub mod projection;
 pub mod registration;
 pub mod synthetic;
 pub mod transform;

@@ -1,0 +1,1 @@
+//! Stage 3a: colour projection (being written).
