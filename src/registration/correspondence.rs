@@ -99,6 +99,13 @@ impl Matches {
         origins: ([f64; 3], [f64; 3]),
     ) -> PairSums {
         let mut sums = PairSums::with_origins(origins.0, origins.1);
+        self.for_each_weighted(tau, |p, w| sums.add(&source[p.source as usize], &target[p.target as usize], w));
+        sums
+    }
+
+    /// Calls `f` on every pair with a positive weight: its Tukey weight times 1/N of its
+    /// direction, in a fixed order (forward, then reverse) so sums are deterministic.
+    pub fn for_each_weighted(&self, tau: f64, mut f: impl FnMut(&Pair, f64)) {
         for pairs in [&self.forward, &self.reverse] {
             if pairs.is_empty() {
                 continue;
@@ -107,11 +114,10 @@ impl Matches {
             for p in pairs.iter() {
                 let w = tukey_weight(p.distance, tau);
                 if w > 0.0 {
-                    sums.add(&source[p.source as usize], &target[p.target as usize], w * per_pair);
+                    f(p, w * per_pair);
                 }
             }
         }
-        sums
     }
 
     /// Median source-to-target distance (the robust residual scale); 0 when empty.

@@ -2,7 +2,7 @@
 
 use super::anderson::{Anderson, Chart};
 use super::convergence::{self, Iterate};
-use super::correspondence::{Matches, Problem, tukey_weight};
+use super::correspondence::{Matches, Problem};
 use super::estimate::PlaneSums;
 use super::params::ConvergenceCriteria;
 use super::result::StopReason;
@@ -159,19 +159,12 @@ fn plane_step(
     settings: &RefineSettings,
 ) -> Result<Similarity> {
     let mut sums = PlaneSums::new(current.apply(&source_centroid));
-    for pairs in [&matches.forward, &matches.reverse] {
-        if pairs.is_empty() {
-            continue;
+    matches.for_each_weighted(tau, |p, w| {
+        let n = &normals[p.target as usize];
+        if n != &[0.0; 3] {
+            sums.add(&current.apply(&source[p.source as usize]), &target[p.target as usize], n, w);
         }
-        let per_pair = 1.0 / pairs.len() as f64;
-        for p in pairs.iter() {
-            let w = tukey_weight(p.distance, tau);
-            let n = &normals[p.target as usize];
-            if w > 0.0 && n != &[0.0; 3] {
-                sums.add(&current.apply(&source[p.source as usize]), &target[p.target as usize], n, w * per_pair);
-            }
-        }
-    }
+    });
     let fixed = settings.scale_bounds.0 == settings.scale_bounds.1;
     let step = sums.solve(fixed).filter(|_| sums.count() >= 7).ok_or_else(|| too_few(sums.count(), tau))?;
     Ok(clamp_scale(step.compose(current), settings.scale_bounds))
