@@ -1,0 +1,272 @@
+//! CPU depth buffers (camera-space z per pixel, top-left origin) and the visibility test.
+//!
+//! Meshes are rasterised triangle by triangle: vertices are projected with the camera's full
+//! model (distortion included), edges are straight in the image (right for small triangles), and
+//! depth is interpolated as 1/z, which is perspective-correct. A triangle with a vertex behind the
+//! camera (z ≤ 0) is skipped, not clipped. Clouds are splatted: each point is a disc of constant
+//! depth with radius r_px = f · factor · spacing / z (at least 1 px, at most [`MAX_SPLAT_PX`]),
+//! spacing being the median distance to its k nearest neighbours.
+
+use rayon::prelude::*;
+
+use crate::camera::Camera;
+use crate::error::Result;
+use crate::neighbors::NeighborIndex;
+
+/// Largest splat radius in pixels (a point very near the camera would otherwise cover the image).
+pub const MAX_SPLAT_PX: f64 = 64.0;
+
+/// Camera-space depth per pixel; `f32::INFINITY` where the model covers nothing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DepthBuffer {
+    pub width: u32,
+    pub height: u32,
+    pub depth: Vec<f32>,
+}
+
+impl DepthBuffer {
+    /// An empty buffer.
+    pub fn new(width: u32, height: u32) -> Self {
+        DepthBuffer { width, height, depth: vec![f32::INFINITY; width as usize * height as usize] }
+    }
+
+    /// Depth at pixel (col, row).
+    #[inline]
+    pub fn at(&self, col: u32, row: u32) -> f32 {
+        self.depth[row as usize * self.width as usize + col as usize]
+    }
+
+    /// Depth of the pixel that contains the internal pixel coordinates `pixel`; `None` outside the
+    /// image.
+    #[inline]
+    pub fn depth_at(&self, pixel: [f64; 2]) -> Option<f32> {
+        let [x, y] = pixel;
+        if !(x >= 0.0 && y >= 0.0 && x < self.width as f64 && y < self.height as f64) {
+            return None;
+        }
+        Some(self.at(x as u32, y as u32))
+    }
+
+    /// Pixels the model covers.
+    pub fn covered(&self) -> usize {
+        self.depth.iter().filter(|d| d.is_finite()).count()
+    }
+
+    /// Rasterises a triangle mesh as seen by `camera`.
+    pub fn rasterise_mesh(camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) -> DepthBuffer {
+        let proj = project_all(camera, points);
+        let mut buf = DepthBuffer::new(camera.width, camera.height);
+        for f in faces {
+            let (Some(a), Some(b), Some(c)) = (proj[f[0] as usize], proj[f[1] as usize], proj[f[2] as usize]) else {
+                continue;
+            };
+            buf.triangle(a, b, c);
+        }
+        buf
+    }
+
+    /// Splats a point cloud as seen by `camera`; `spacing[i]` is point i's local spacing (see
+    /// [`local_spacing`]) and `radius_factor` scales it into the disc radius r. With `normals`
+    /// (one per point; a zero normal falls back), each point is a disc of world radius r in its
+    /// tangent plane and each pixel gets the depth where its ray meets that plane, so slanted
+    /// surfaces do not occlude themselves; otherwise a screen-space disc of constant depth.
+    pub fn splat_points(
+        camera: &Camera,
+        points: &[[f64; 3]],
+        normals: Option<&[[f32; 3]]>,
+        spacing: &[f64],
+        radius_factor: f64,
+    ) -> DepthBuffer {
+        let proj = project_all(camera, points);
+        let k = &camera.intrinsics;
+        let f = 0.5 * (k.fx + k.fy);
+        let rot = &camera.camera_from_world.rotation;
+        let mut buf = DepthBuffer::new(camera.width, camera.height);
+        let (w, h) = (camera.width as f64, camera.height as f64);
+        for (i, p) in proj.iter().enumerate() {
+            let Some([u, v, z]) = *p else { continue };
+            let r_world = radius_factor * spacing[i];
+            // Oriented disc: the normal in the camera frame and the point's camera coordinates.
+            let plane = normals.and_then(|ns| {
+                let n = ns[i];
+                let n = rot * nalgebra::Vector3::new(n[0] as f64, n[1] as f64, n[2] as f64);
+                let l = n.norm();
+                (l > 0.0 && l.is_finite()).then(|| (n / l, camera.to_camera(points[i])))
+            });
+            let r = match plane {
+                // The disc's projection lies within f r / (z − r) of its centre.
+                Some(_) => f * r_world / (z - r_world).max(0.5 * z),
+                None => f * r_world / z,
+            }
+            .clamp(1.0, MAX_SPLAT_PX);
+            if u + r < 0.0 || v + r < 0.0 || u - r > w || v - r > h {
+                continue;
+            }
+            let c0 = (u - r - 0.5).floor().max(0.0) as u32;
+            let c1 = ((u + r - 0.5).ceil().min(w - 1.0)).max(0.0) as u32;
+            let r0 = (v - r - 0.5).floor().max(0.0) as u32;
+            let r1 = ((v + r - 0.5).ceil().min(h - 1.0)).max(0.0) as u32;
+            let r_px_flat = (f * r_world / z).max(1.0);
+            for row in r0..=r1 {
+                let dy = row as f64 + 0.5 - v;
+                for col in c0..=c1 {
+                    let dx = col as f64 + 0.5 - u;
+                    let depth = match &plane {
+                        Some((n, pc)) => {
+                            // Ray through the pixel, linearised around the point's projection
+                            // (exact without distortion).
+                            let d = nalgebra::Vector3::new(pc[0] / z + dx / k.fx, pc[1] / z + dy / k.fy, 1.0);
+                            let pcv = nalgebra::Vector3::new(pc[0], pc[1], pc[2]);
+                            let denom = n.dot(&d);
+                            let t = n.dot(&pcv) / denom;
+                            let hit = d * t;
+                            let inside = t > 0.0 && (hit - pcv).norm() <= r_world;
+                            // Grazing discs (or a sub-pixel radius) fall back to the flat test.
+                            if inside && denom.abs() > 0.05 {
+                                t
+                            } else if dx * dx + dy * dy <= 1.0 || (denom.abs() <= 0.05 && dx * dx + dy * dy <= r * r) {
+                                z
+                            } else {
+                                continue;
+                            }
+                        }
+                        None if dx * dx + dy * dy <= r_px_flat * r_px_flat => z,
+                        None => continue,
+                    };
+                    let zf = depth as f32;
+                    let cell = &mut buf.depth[row as usize * camera.width as usize + col as usize];
+                    if zf < *cell {
+                        *cell = zf;
+                    }
+                }
+            }
+        }
+        buf
+    }
+
+    /// Rasterises one triangle given as projected (u, v, z).
+    fn triangle(&mut self, a: [f64; 3], b: [f64; 3], c: [f64; 3]) {
+        let area = edge(a, b, c);
+        if !(area.abs() > 1e-12) {
+            return;
+        }
+        let (w, h) = (self.width as f64, self.height as f64);
+        let minx = a[0].min(b[0]).min(c[0]);
+        let maxx = a[0].max(b[0]).max(c[0]);
+        let miny = a[1].min(b[1]).min(c[1]);
+        let maxy = a[1].max(b[1]).max(c[1]);
+        if maxx < 0.0 || maxy < 0.0 || minx > w || miny > h {
+            return;
+        }
+        let c0 = (minx - 0.5).ceil().max(0.0);
+        let c1 = (maxx - 0.5).floor().min(w - 1.0);
+        let r0 = (miny - 0.5).ceil().max(0.0);
+        let r1 = (maxy - 0.5).floor().min(h - 1.0);
+        if c0 > c1 || r0 > r1 {
+            return;
+        }
+        let inv = 1.0 / area;
+        let (iza, izb, izc) = (1.0 / a[2], 1.0 / b[2], 1.0 / c[2]);
+        for row in r0 as u32..=r1 as u32 {
+            let py = row as f64 + 0.5;
+            for col in c0 as u32..=c1 as u32 {
+                let p = [col as f64 + 0.5, py, 0.0];
+                let wa = edge(b, c, p) * inv;
+                let wb = edge(c, a, p) * inv;
+                let wc = 1.0 - wa - wb;
+                if wa >= 0.0 && wb >= 0.0 && wc >= -1e-12 {
+                    let z = (1.0 / (wa * iza + wb * izb + wc * izc)) as f32;
+                    let d = &mut self.depth[row as usize * self.width as usize + col as usize];
+                    if z < *d {
+                        *d = z;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[inline]
+fn edge(a: [f64; 3], b: [f64; 3], p: [f64; 3]) -> f64 {
+    (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
+}
+
+/// (u, v, z) of each point, `None` behind the camera.
+pub fn project_all(camera: &Camera, points: &[[f64; 3]]) -> Vec<Option<[f64; 3]>> {
+    points
+        .par_iter()
+        .with_min_len(4096)
+        .map(|p| {
+            let c = camera.to_camera(*p);
+            camera.project_camera_point(c).map(|uv| [uv[0], uv[1], c[2]])
+        })
+        .collect()
+}
+
+/// Each point's local spacing: the median distance to its `k` nearest other points (0 for a
+/// lone point).
+pub fn local_spacing(points: &[[f64; 3]], k: usize) -> Result<Vec<f64>> {
+    let index = NeighborIndex::build(points)?;
+    Ok(points
+        .par_iter()
+        .with_min_len(1024)
+        .map(|p| {
+            let hood = index.k_nearest(p, k + 1);
+            let d: Vec<f64> = hood.iter().skip(1).map(|h| h.1).collect();
+            if d.is_empty() { 0.0 } else { d[d.len() / 2] }
+        })
+        .collect())
+}
+
+/// Where a world point is visible in a photo: it projects inside the image, is in front, and its
+/// depth is within `tolerance` (world units) of the buffer's at the pixel that contains it.
+/// Returns the pixel and the camera-space depth.
+#[inline]
+pub fn visible(camera: &Camera, buffer: &DepthBuffer, world: [f64; 3], tolerance: f64) -> Option<([f64; 2], f64)> {
+    let c = camera.to_camera(world);
+    let uv = camera.project_camera_point(c)?;
+    let zb = buffer.depth_at(uv)?;
+    ((c[2] - zb as f64).abs() < tolerance).then_some((uv, c[2]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Distortion, Intrinsics, Pose};
+
+    fn cam() -> Camera {
+        Camera::new("c", 64, 48, Intrinsics::centred(50.0, 64, 48), Distortion::None, Pose::default()).unwrap()
+    }
+
+    #[test]
+    fn triangle_depth_is_perspective_correct() {
+        // A slanted plane z = 2 + x; a big square of two triangles.
+        let pts = [[-1.0, -1.0, 1.0], [1.0, -1.0, 3.0], [1.0, 1.0, 3.0], [-1.0, 1.0, 1.0]];
+        let buf = DepthBuffer::rasterise_mesh(&cam(), &pts, &[[0, 1, 2], [0, 2, 3]]);
+        let c = cam();
+        for row in 0..48 {
+            for col in 0..64 {
+                let d = buf.at(col, row);
+                if d.is_finite() {
+                    let n = c.pixel_to_normalised([col as f64 + 0.5, row as f64 + 0.5]).unwrap();
+                    // Ray (n x, n y, 1) t meets z = 2 + x at t = 2 / (1 - n_x).
+                    let truth = 2.0 / (1.0 - n[0]);
+                    assert!((d as f64 - truth).abs() < 1e-5, "{d} vs {truth}");
+                }
+            }
+        }
+        assert!(buf.covered() > 500);
+    }
+
+    #[test]
+    fn nearer_triangle_wins() {
+        let far = [[-5.0, -5.0, 10.0], [5.0, -5.0, 10.0], [0.0, 5.0, 10.0]];
+        let near = [[-0.5, -0.5, 2.0], [0.5, -0.5, 2.0], [0.0, 0.5, 2.0]];
+        let pts: Vec<[f64; 3]> = far.iter().chain(near.iter()).copied().collect();
+        let buf = DepthBuffer::rasterise_mesh(&cam(), &pts, &[[3, 4, 5], [0, 1, 2]]);
+        assert_eq!(buf.at(32, 24), 2.0);
+        assert_eq!(buf.at(1, 47), f32::INFINITY);
+        assert!(visible(&cam(), &buf, [0.0, 0.0, 2.0], 0.01).is_some());
+        assert!(visible(&cam(), &buf, [0.0, 0.0, 10.0], 0.01).is_none());
+    }
+}
