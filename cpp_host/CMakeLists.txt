@@ -47,8 +47,8 @@ add_library(photofuse_cpp INTERFACE)
 target_include_directories(photofuse_cpp INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(photofuse_cpp INTERFACE ${PF_LIB})
 
-# What main.cpp and the end-to-end test share: the comparison, the synthetic problem, files.
-add_library(photofuse_host_core STATIC src/compare.cpp src/synthetic.cpp)
+# What main.cpp and the tests share: the comparison, the synthetic problem, files, cameras.
+add_library(photofuse_host_core STATIC src/cameras.cpp src/compare.cpp src/synthetic.cpp)
 target_include_directories(photofuse_host_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(photofuse_host_core PUBLIC photofuse_cpp pf_host_thirdparty)
 # GCC 12 reports -Warray-bounds false positives inside Eigen's SSE packet loads as
@@ -88,13 +88,13 @@ add_executable(error_paths tests/error_paths.cpp)
 target_compile_options(error_paths PRIVATE ${PF_WARNINGS} -Werror)
 target_link_libraries(error_paths PRIVATE photofuse_cpp Threads::Threads)
 
-foreach(t bridge_roundtrip gt_json e2e_registration)
+foreach(t bridge_roundtrip gt_json e2e_registration cameras_colmap)
   add_executable(${t} tests/${t}.cpp)
   target_compile_options(${t} PRIVATE ${PF_WARNINGS})
   target_link_libraries(${t} PRIVATE photofuse_host_core)
 endforeach()
 
-foreach(t header_c11 header_cxx17 double_include abi_check error_paths bridge_roundtrip gt_json)
+foreach(t header_c11 header_cxx17 double_include abi_check error_paths bridge_roundtrip gt_json cameras_colmap)
   add_test(NAME ${t} COMMAND ${t} WORKING_DIRECTORY ${PF_TEST_DIR})
   set_tests_properties(${t} PROPERTIES TIMEOUT 60)
 endforeach()
@@ -123,6 +123,21 @@ add_test(NAME cli_bad_gt COMMAND ${PF_CHECK} -DEXPECT_RC=1 "-DMATCH=cli_40_sourc
   ${PF_CHECK_SCRIPT} compare-icp --source cli_40_source.ply --target cli_40_target.ply --gt cli_40_source.ply)
 set_tests_properties(cli_compare_icp cli_compare_icp_no_coarse cli_missing_file cli_bad_gt
   PROPERTIES FIXTURES_REQUIRED cli_data TIMEOUT 600)
+
+# The camera set: cameras_colmap writes a COLMAP model by hand (and a PLY of points inside
+# every image); `photofuse_host cameras` reads them back, and fails on a missing folder.
+set_tests_properties(cameras_colmap PROPERTIES FIXTURES_SETUP cameras_data)
+add_test(NAME cli_cameras COMMAND ${PF_CHECK} -DEXPECT_RC=0
+  "-DMATCH=^cameras_colmap_model: 3 cameras$"
+  "-DMATCH2=^camera 1: sub dir/cam b[.]jpg 1024x768 focal=[(]900, 905[)] principal=[(]510, 390[.]5[)] distortion=none centre=[(].*[)] inside=27/27$"
+  ${PF_CHECK_SCRIPT} cameras --in cameras_colmap_model --points cameras_points.ply)
+add_test(NAME cli_cameras_no_points COMMAND ${PF_CHECK} -DEXPECT_RC=0
+  "-DMATCH=^camera 0: cam_a[.]png 640x480 focal=[(]700, 690[)] principal=[(]322[.]5, 237[.]25[)] distortion=none centre=[(][^)]*[)]$"
+  ${PF_CHECK_SCRIPT} cameras --in cameras_colmap_model)
+add_test(NAME cli_cameras_missing COMMAND ${PF_CHECK} -DEXPECT_RC=1
+  "-DMATCH=i/o error [(]status 200[)]: no_such_model: No such file"
+  ${PF_CHECK_SCRIPT} cameras --in no_such_model)
+set_tests_properties(cli_cameras cli_cameras_no_points PROPERTIES FIXTURES_REQUIRED cameras_data)
 
 # How the executables reference libphotofuse: DT_NEEDED and RUNPATH (shared) or not at all (static).
 add_test(NAME linkage COMMAND ${CMAKE_COMMAND}

@@ -111,6 +111,43 @@ typedef uint32_t pf_status;
 #endif // __cplusplus
 
 /**
+ * Which lens distortion a `pf_camera` carries (`docs/conventions.md` has the formulas).
+ */
+enum pf_distortion_model
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * No distortion; `distortion` is all zeros.
+   */
+  PF_DISTORTION_MODEL_NONE = 0,
+  /**
+   * Bundler's k1, k2 (radial; the same formula as `RADIAL`): `distortion` = {k1, k2, 0, 0}.
+   */
+  PF_DISTORTION_MODEL_BUNDLER = 1,
+  /**
+   * COLMAP's SIMPLE_RADIAL: `distortion` = {k, 0, 0, 0}.
+   */
+  PF_DISTORTION_MODEL_SIMPLE_RADIAL = 2,
+  /**
+   * COLMAP's RADIAL: `distortion` = {k1, k2, 0, 0}.
+   */
+  PF_DISTORTION_MODEL_RADIAL = 3,
+  /**
+   * COLMAP's OPENCV: `distortion` = {k1, k2, p1, p2}.
+   */
+  PF_DISTORTION_MODEL_OPENCV = 4,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum pf_distortion_model pf_distortion_model;
+#else
+typedef uint32_t pf_distortion_model;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * Why refinement stopped.
  */
 enum pf_stop_reason
@@ -157,6 +194,70 @@ typedef enum pf_scalar_type pf_scalar_type;
 typedef uint32_t pf_scalar_type;
 #endif // __STDC_VERSION__ >= 202311L
 #endif // __cplusplus
+
+/**
+ * An opaque set of cameras (and the SfM points of the file, where it has them), with the
+ * reader's warnings. Made by `pf_camera_set_new_from_file`, freed by `pf_camera_set_free`.
+ */
+typedef struct pf_camera_set pf_camera_set;
+
+/**
+ * One camera of a set, in photofuse's internal convention (COLMAP's): camera X right, Y down,
+ * Z forward; pixels from the image's top-left corner, pixel centres at +0.5.
+ * x_cam = rotation * x_world + translation; the centre is -rotationᵀ * translation.
+ */
+typedef struct pf_camera {
+  /**
+   * Image size in pixels.
+   */
+  uint32_t width;
+  uint32_t height;
+  /**
+   * Focal lengths and principal point, in pixels.
+   */
+  double fx;
+  double fy;
+  double cx;
+  double cy;
+  /**
+   * The lens model of `distortion` (a `uint32_t` in C before C23, as `pf_status` is).
+   */
+  pf_distortion_model distortion_model;
+  /**
+   * k1, k2, p1, p2 (OPENCV), k1, k2, 0, 0 (RADIAL, BUNDLER), k, 0, 0, 0 (SIMPLE_RADIAL) or
+   * zeros (NONE).
+   */
+  double distortion[4];
+  /**
+   * camera_from_world rotation, row-major: rotation[3*r + c] = R(r, c).
+   */
+  double rotation[9];
+  /**
+   * camera_from_world translation.
+   */
+  double translation[3];
+} pf_camera;
+
+/**
+ * A borrowed view of `count` points: point `i`'s x, y, z are three consecutive scalars
+ * at `data + i * stride_bytes`. `scalar_type` is a `pf_scalar_type` value. The stride
+ * must be at least three scalars; `data` may be NULL only when `count` is 0.
+ */
+typedef struct pf_points {
+  const void *data;
+  size_t count;
+  size_t stride_bytes;
+  uint32_t scalar_type;
+} pf_points;
+
+/**
+ * A similarity x' = scale * rotation * x + translation; `rotation` is row-major.
+ */
+typedef struct pf_similarity {
+  double scale;
+  double rotation[9];
+  double translation[3];
+} pf_similarity;
 
 /**
  * Registration parameters; start from `pf_icp_params_default()`. Distances are in target
@@ -223,27 +324,6 @@ typedef struct pf_icp_params {
 } pf_icp_params;
 
 /**
- * A borrowed view of `count` points: point `i`'s x, y, z are three consecutive scalars
- * at `data + i * stride_bytes`. `scalar_type` is a `pf_scalar_type` value. The stride
- * must be at least three scalars; `data` may be NULL only when `count` is 0.
- */
-typedef struct pf_points {
-  const void *data;
-  size_t count;
-  size_t stride_bytes;
-  uint32_t scalar_type;
-} pf_points;
-
-/**
- * A similarity x' = scale * rotation * x + translation; `rotation` is row-major.
- */
-typedef struct pf_similarity {
-  double scale;
-  double rotation[9];
-  double translation[3];
-} pf_similarity;
-
-/**
  * The outcome of `pf_register`.
  */
 typedef struct pf_icp_result {
@@ -282,6 +362,125 @@ typedef struct pf_icp_result {
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
+
+/**
+ * Reads the cameras of the file or folder at `path`, the format chosen from the path: a
+ * folder holding `cameras.txt` or `cameras.bin` is a COLMAP model, `*.out` a Bundler file
+ * (its image list beside it, image sizes read from the images), `*.mlp` / `*.mlb` a MeshLab
+ * project. `path` is NUL-terminated UTF-8 (else PF_STATUS_INVALID_ARGUMENT). On success
+ * `*out` is a new handle, to be freed with `pf_camera_set_free`; on any failure `*out` is
+ * set to NULL (when `out` is not NULL) and the message names the file and, for malformed
+ * contents, the line: PF_STATUS_IO (missing or unreadable), PF_STATUS_PARSE,
+ * PF_STATUS_UNSUPPORTED (a camera model or format photofuse does not read).
+ *
+ * # Safety
+ * `path` is NULL or a NUL-terminated string; `out` is NULL or valid for writing a pointer.
+ */
+pf_status pf_camera_set_new_from_file(const char *path, struct pf_camera_set **out);
+
+/**
+ * Frees a camera set and everything its accessors returned. NULL is a no-op.
+ *
+ * # Safety
+ * `set` is NULL or a handle from `pf_camera_set_new_from_file` not freed before.
+ */
+void pf_camera_set_free(struct pf_camera_set *set);
+
+/**
+ * The number of cameras; 0 for NULL.
+ *
+ * # Safety
+ * `set` is NULL or a live handle.
+ */
+size_t pf_camera_set_len(const struct pf_camera_set *set);
+
+/**
+ * The number of warnings the reader gave (skipped cameras, ignored attributes); 0 for NULL.
+ *
+ * # Safety
+ * `set` is NULL or a live handle.
+ */
+size_t pf_camera_set_warning_count(const struct pf_camera_set *set);
+
+/**
+ * Warning `index` as NUL-terminated UTF-8, borrowed from the set (valid until
+ * `pf_camera_set_free`); NULL when `set` is NULL or `index` is out of range.
+ *
+ * # Safety
+ * `set` is NULL or a live handle.
+ */
+const char *pf_camera_set_warning(const struct pf_camera_set *set, size_t index);
+
+/**
+ * Writes camera `index` to `*out` (only on success). An index out of range is
+ * PF_STATUS_INVALID_ARGUMENT, the message naming the index and the number of cameras.
+ *
+ * # Safety
+ * `set` is NULL or a live handle; `out` is NULL or valid for writing a `pf_camera`.
+ */
+pf_status pf_camera_set_get_camera(const struct pf_camera_set *set,
+                                   size_t index,
+                                   struct pf_camera *out);
+
+/**
+ * The image of camera `index` as the file names it (NUL-terminated UTF-8, borrowed from the
+ * set, valid until `pf_camera_set_free`): relative to the image list's folder (Bundler), the
+ * project's folder (MeshLab) or COLMAP's image folder, or absolute; it is not resolved.
+ * NULL when `set` is NULL or `index` is out of range.
+ *
+ * # Safety
+ * `set` is NULL or a live handle.
+ */
+const char *pf_camera_set_image_path(const struct pf_camera_set *set, size_t index);
+
+/**
+ * Projects every point of `points` (world coordinates) through camera `index` into
+ * `out_pixels`: point i's pixel is (out_pixels[2i], out_pixels[2i+1]) in the internal
+ * convention (top-left origin, pixel centres at +0.5), lens distortion applied. A point not
+ * in front of the camera (camera-space z <= 0) gives NaN, NaN. `capacity_pixels` counts
+ * doubles; 2 * points->count are needed: with less, nothing is projected, `*written` is set
+ * to the number needed and the status is PF_STATUS_BUFFER_TOO_SMALL (pass capacity 0 and
+ * NULL `out_pixels` to ask). On success `*written` = 2 * points->count. A NaN or infinite
+ * coordinate is PF_STATUS_NON_FINITE_INPUT naming the point's index; a bad camera index is
+ * PF_STATUS_INVALID_ARGUMENT.
+ *
+ * # Safety
+ * `set` is NULL or a live handle; point data as `pf_points` states; `out_pixels` is NULL or
+ * valid for writing `capacity_pixels` doubles; `written` is NULL or valid for writing.
+ */
+pf_status pf_camera_set_project(const struct pf_camera_set *set,
+                                size_t index,
+                                const struct pf_points *points,
+                                double *out_pixels,
+                                size_t capacity_pixels,
+                                size_t *written);
+
+/**
+ * Moves every camera, and the SfM points, into the frame `target_from_source` maps the
+ * set's world into (x' = scale * R * x + t): each transformed point projects where the
+ * original did. Intrinsics, distortion, names and observed pixels are unchanged. The
+ * similarity needs a finite scale > 0, a rotation orthonormal with det +1 to 1e-6 (it is
+ * re-orthonormalised before use) and a finite translation, else
+ * PF_STATUS_INVALID_ARGUMENT; on failure the set is unchanged.
+ *
+ * # Safety
+ * `set` is NULL or a live handle not used by another call at the same time;
+ * `target_from_source` is NULL or valid for reads.
+ */
+pf_status pf_camera_set_transform(struct pf_camera_set *set,
+                                  const struct pf_similarity *target_from_source);
+
+/**
+ * Writes the set to `path` in the format the path names: `*.out` Bundler (with its image
+ * list beside it), `*.mlp` a MeshLab project, any other path a COLMAP model folder (created
+ * if missing; binary when its name ends with `_bin`, text otherwise). Cameras a format cannot
+ * hold (Bundler: square pixels, centred principal point, radial distortion only; MeshLab: no
+ * distortion) are PF_STATUS_UNSUPPORTED naming the camera, and nothing is written.
+ *
+ * # Safety
+ * `set` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+pf_status pf_camera_set_write(const struct pf_camera_set *set, const char *path);
 
 /**
  * The message of the last failing `pf_` call on this thread, as NUL-terminated UTF-8; an

@@ -12,6 +12,7 @@
 
 pub mod camera;
 pub mod cloud;
+pub mod colorize;
 pub mod error;
 pub mod ffi;
 pub mod io;

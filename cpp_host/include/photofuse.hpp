@@ -2,16 +2,20 @@
 //
 // Failures become pf::Error (the status and the thread's pf_last_error_message(), copied at
 // once because the library's buffer lives only until the next pf_ call on this thread).
-// The C API has no handles yet, so there is nothing to free; when handles arrive they get
-// move-only owners here. Header-only; every function is inline (safe in many TUs).
+// Handles get move-only owners: pf::CameraSet owns a pf_camera_set through a std::unique_ptr
+// whose deleter is pf_camera_set_free. Header-only; every function is inline (safe in many TUs).
 #ifndef PHOTOFUSE_HPP
 #define PHOTOFUSE_HPP
 
 #include <photofuse.h>
 
+#include <cstddef>
 #include <cstdint>
+#include <memory>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace pf {
 
@@ -91,6 +95,84 @@ inline const char* stop_reason_str(uint32_t reason) noexcept {
     default: return "unknown";
   }
 }
+
+/// The name of a pf_distortion_model value.
+inline const char* distortion_model_str(uint32_t model) noexcept {
+  switch (model) {
+    case PF_DISTORTION_MODEL_NONE: return "none";
+    case PF_DISTORTION_MODEL_BUNDLER: return "bundler";
+    case PF_DISTORTION_MODEL_SIMPLE_RADIAL: return "simple_radial";
+    case PF_DISTORTION_MODEL_RADIAL: return "radial";
+    case PF_DISTORTION_MODEL_OPENCV: return "opencv";
+    default: return "unknown";
+  }
+}
+
+/// Frees a pf_camera_set; the deleter of pf::CameraSetPtr.
+struct CameraSetDeleter {
+  void operator()(pf_camera_set* set) const noexcept { pf_camera_set_free(set); }
+};
+using CameraSetPtr = std::unique_ptr<pf_camera_set, CameraSetDeleter>;
+
+/// An owned pf_camera_set (move-only). Every failing call throws pf::Error.
+class CameraSet {
+public:
+  /// pf_camera_set_new_from_file: a COLMAP model folder, a Bundler .out or a MeshLab .mlp.
+  static CameraSet load(const std::string& path) {
+    pf_camera_set* raw = nullptr;
+    check(pf_camera_set_new_from_file(path.c_str(), &raw));
+    return CameraSet(CameraSetPtr(raw));
+  }
+
+  explicit CameraSet(CameraSetPtr handle) noexcept : handle_(std::move(handle)) {}
+
+  /// The C handle, still owned by this object (NULL after a move).
+  pf_camera_set* get() const noexcept { return handle_.get(); }
+
+  size_t size() const noexcept { return pf_camera_set_len(handle_.get()); }
+
+  pf_camera camera(size_t index) const {
+    pf_camera c{};
+    check(pf_camera_set_get_camera(handle_.get(), index, &c));
+    return c;
+  }
+
+  /// The image as the file names it (unresolved). Throws std::out_of_range for a bad index.
+  std::string image_path(size_t index) const {
+    const char* p = pf_camera_set_image_path(handle_.get(), index);
+    if (!p) throw std::out_of_range("pf::CameraSet::image_path: index " + std::to_string(index) + " of " +
+                                    std::to_string(size()));
+    return p;
+  }
+
+  /// The reader's warnings, copied.
+  std::vector<std::string> warnings() const {
+    std::vector<std::string> out;
+    const size_t n = pf_camera_set_warning_count(handle_.get());
+    for (size_t i = 0; i < n; ++i) out.emplace_back(pf_camera_set_warning(handle_.get(), i));
+    return out;
+  }
+
+  /// Pixels of `points` through camera `index`: x0, y0, x1, y1, ... (NaN for points behind).
+  std::vector<double> project(size_t index, const pf_points& points) const {
+    std::vector<double> pixels(2 * points.count);
+    size_t written = 0;
+    check(pf_camera_set_project(handle_.get(), index, &points, pixels.data(), pixels.size(), &written));
+    pixels.resize(written);
+    return pixels;
+  }
+
+  /// Moves every camera (and the SfM points) into the frame `target_from_source` maps into.
+  void transform(const pf_similarity& target_from_source) {
+    check(pf_camera_set_transform(handle_.get(), &target_from_source));
+  }
+
+  /// Writes the set in the format `path` names.
+  void write(const std::string& path) const { check(pf_camera_set_write(handle_.get(), path.c_str())); }
+
+private:
+  CameraSetPtr handle_;
+};
 
 }  // namespace pf
 

@@ -4,9 +4,11 @@
 //                              [--max-iterations N] [--no-coarse]
 //   photofuse_host make-synthetic --out-dir DIR [--prefix P] [--seed N] [--rotation-deg A]
 //                                 [--scale S] [--translation X Y Z]
+//   photofuse_host cameras --in PATH [--points P.ply]
 //   photofuse_host version
 //
 // Exit codes: 0 success, 1 failure (a file, a registration), 2 usage, 3 ABI mismatch.
+#include "cameras.hpp"
 #include "compare.hpp"
 #include "photofuse.hpp"
 #include "synthetic.hpp"
@@ -16,6 +18,7 @@
 #include <cstdlib>
 #include <exception>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -38,6 +41,11 @@ const char* const kUsage =
     "      Writes DIR/<P>target.ply, <P>source.ply and <P>gt.json: the tests' problem, whose\n"
     "      source is the target's surface moved by source_from_target = (S, A degrees, X Y Z);\n"
     "      defaults 0.37, 40, (12.5 -7.25 30).\n"
+    "  photofuse_host cameras --in PATH [--points P.ply]\n"
+    "      Loads a camera set through the C ABI (a COLMAP model folder, a Bundler .out or a\n"
+    "      MeshLab .mlp) and prints the count and, per camera, its image, size, focal lengths,\n"
+    "      principal point, distortion and centre (-R^T t); with --points, how many of the\n"
+    "      PLY's points project inside each image.\n"
     "  photofuse_host version\n";
 
 int usage_error(const std::string& why) {
@@ -151,6 +159,38 @@ int make_synthetic_main(const std::vector<std::string>& args) {
   }
 }
 
+int cameras_main(const std::vector<std::string>& args) {
+  std::string in, points;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    const bool has_value = i + 1 < args.size();
+    if (a == "--in" && has_value) {
+      in = args[++i];
+    } else if (a == "--points" && has_value) {
+      points = args[++i];
+    } else if (a == "-h" || a == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else {
+      return usage_error("cameras: unknown or incomplete argument `" + a + "`");
+    }
+  }
+  if (in.empty()) return usage_error("cameras needs --in");
+  try {
+    const pf::CameraSet set = pf::CameraSet::load(in);
+    pfh::Cloud::Ptr cloud;
+    if (!points.empty()) cloud = pfh::load_ply(points);
+    const std::vector<pfh::CameraReport> reports = pfh::report_cameras(set, cloud.get());
+    std::optional<size_t> cloud_size;
+    if (cloud) cloud_size = cloud->size();
+    pfh::print_camera_reports(std::cout, in, set, reports, cloud_size);
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "photofuse_host: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -169,6 +209,7 @@ int main(int argc, char** argv) {
   args.erase(args.begin());
   if (cmd == "compare-icp") return compare_icp_main(args);
   if (cmd == "make-synthetic") return make_synthetic_main(args);
+  if (cmd == "cameras") return cameras_main(args);
   if (cmd == "version") {
     std::cout << "photofuse " << pf_version_string() << " (ABI " << pf_abi_version() << ")\n";
     return 0;

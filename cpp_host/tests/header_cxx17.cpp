@@ -3,6 +3,7 @@
 #include <photofuse.h>
 #include "photofuse.hpp"
 
+#include <cstddef>
 #include <cstdio>
 #include <cstring>
 #include <type_traits>
@@ -15,6 +16,19 @@ static_assert(std::is_trivially_copyable_v<pf_icp_result> && std::is_standard_la
 static_assert(std::is_standard_layout_v<pf_points> && sizeof(pf_points) == 32, "pf_points layout (LP64)");
 static_assert(sizeof(pf_similarity) == 13 * sizeof(double), "pf_similarity is scale, rotation[9], translation[3]");
 static_assert(PF_SCALAR_TYPE_F32 == 1 && PF_SCALAR_TYPE_F64 == 2, "scalar type values");
+static_assert(std::is_same_v<std::underlying_type_t<pf_distortion_model>, uint32_t>, "pf_distortion_model is uint32_t");
+static_assert(PF_DISTORTION_MODEL_NONE == 0 && PF_DISTORTION_MODEL_BUNDLER == 1 &&
+                  PF_DISTORTION_MODEL_SIMPLE_RADIAL == 2 && PF_DISTORTION_MODEL_RADIAL == 3 &&
+                  PF_DISTORTION_MODEL_OPENCV == 4,
+              "distortion model values");
+static_assert(std::is_trivially_copyable_v<pf_camera> && std::is_standard_layout_v<pf_camera> &&
+                  sizeof(pf_camera) == 176 && offsetof(pf_camera, distortion_model) == 40 &&
+                  offsetof(pf_camera, distortion) == 48 && offsetof(pf_camera, rotation) == 80 &&
+                  offsetof(pf_camera, translation) == 152,
+              "pf_camera layout");
+static_assert(std::is_same_v<decltype(pf_camera_set_len(nullptr)), size_t>, "pf_camera_set_len returns size_t");
+static_assert(!std::is_copy_constructible_v<pf::CameraSet> && std::is_nothrow_move_constructible_v<pf::CameraSet>,
+              "pf::CameraSet is a move-only owner");
 static_assert(PF_VERSION_MAJOR >= 0 && PF_VERSION_MINOR >= 0 && PF_VERSION_PATCH >= 0, "version macros");
 
 int main() {

@@ -5,6 +5,8 @@
 //! borrowed for the call only; out-params are written only on success.
 #![allow(non_camel_case_types)]
 
+pub mod cameras;
+pub mod handles;
 pub mod last_error;
 pub mod points;
 pub mod registration;
@@ -26,8 +28,13 @@ compile_error!("photofuse's C ABI requires panic = \"unwind\"");
 #[derive(Debug)]
 pub enum FfiError {
     Null(&'static str),
-    InvalidEnum { name: &'static str, value: u32 },
+    InvalidEnum {
+        name: &'static str,
+        value: u32,
+    },
     Invalid(String),
+    /// A caller buffer is too small; the message says how much it holds and how much is needed.
+    BufferTooSmall(String),
     Core(crate::Error),
 }
 
@@ -52,6 +59,7 @@ pub(crate) fn boundary(body: impl FnOnce() -> Result<(), FfiError>) -> pf_status
                     (pf_status::InvalidEnum, format!("argument `{name}` has no enum constant {value}"))
                 }
                 FfiError::Invalid(m) => (pf_status::InvalidArgument, m.clone()),
+                FfiError::BufferTooSmall(m) => (pf_status::BufferTooSmall, m.clone()),
                 FfiError::Core(err) => (pf_status::from(err), err.to_string()),
             };
             last_error::set(&message);

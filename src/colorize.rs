@@ -1,0 +1,162 @@
+//! The `colorize` job: a scan, a camera set and its photos in, a coloured PLY out.
+//! Resolves photo and mask files, chooses the normals, runs the projection and builds the
+//! output with its per-point scalar fields.
+
+use std::path::{Path, PathBuf};
+
+use crate::camera::CameraSet;
+use crate::cloud::Colors;
+use crate::error::{Error, Result};
+use crate::io::ply::{PlyData, ScalarField};
+use crate::neighbors::NeighborIndex;
+use crate::projection::{ColorField, Photo, ProjectionParams, mesh, project_colors};
+use crate::transform::Similarity;
+
+/// Where each camera's photo is.
+#[derive(Debug, Clone)]
+pub enum ImageSource {
+    /// As the camera file names it, relative to the camera file's folder.
+    FromCameras,
+    /// In this folder, by the file name the camera file gives.
+    Folder(PathBuf),
+    /// One path per line, in camera order (relative to the list's folder).
+    List(PathBuf),
+}
+
+/// The job's inputs besides the projection parameters.
+#[derive(Debug, Clone)]
+pub struct ColorizeInputs {
+    pub scan: PlyData,
+    pub cameras: CameraSet,
+    /// The camera file, for resolving relative photo names.
+    pub cameras_path: PathBuf,
+    pub images: ImageSource,
+    /// Masks named by the photo's file stem (`IMG_0012.png` for `IMG_0012.JPG`), white = object.
+    pub masks: Option<PathBuf>,
+    /// Moves the cameras into the scan's frame (a `register` result).
+    pub scan_from_cameras: Option<Similarity>,
+}
+
+/// Neighbours for normals of a scan that has neither faces nor normals.
+const NORMAL_NEIGHBOURS: usize = 16;
+
+/// The photo path of each camera.
+pub fn photo_paths(cameras: &CameraSet, cameras_path: &Path, images: &ImageSource) -> Result<Vec<PathBuf>> {
+    let camera_dir = if cameras_path.is_dir() { cameras_path.to_path_buf() } else { parent(cameras_path) };
+    match images {
+        ImageSource::FromCameras => {
+            Ok(cameras.cameras.iter().map(|c| crate::io::cameras::resolve_image_path(&camera_dir, &c.name)).collect())
+        }
+        ImageSource::Folder(dir) => {
+            Ok(cameras.cameras.iter().map(|c| dir.join(Path::new(&c.name).file_name().unwrap_or_default())).collect())
+        }
+        ImageSource::List(list) => {
+            let text = std::fs::read_to_string(list).map_err(|e| Error::io(list, e))?;
+            let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
+            if lines.len() != cameras.cameras.len() {
+                return Err(Error::parse(
+                    list,
+                    format!("{} images listed for {} cameras", lines.len(), cameras.cameras.len()),
+                ));
+            }
+            let dir = parent(list);
+            Ok(lines.iter().map(|l| dir.join(l.split_whitespace().next().unwrap_or(l))).collect())
+        }
+    }
+}
+
+fn parent(p: &Path) -> PathBuf {
+    p.parent().map(Path::to_path_buf).unwrap_or_default()
+}
+
+/// The mask file for a photo: the first file in `dir` whose stem is the photo's stem.
+pub fn mask_path(dir: &Path, photo: &Path) -> Result<PathBuf> {
+    let stem = photo.file_stem().unwrap_or_default();
+    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
+    let mut hits: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.file_stem() == Some(stem)).collect();
+    hits.sort();
+    hits.into_iter().next().ok_or_else(|| {
+        Error::parse(
+            dir,
+            format!("no mask for photo {} (expected a file named {}.*)", photo.display(), stem.to_string_lossy()),
+        )
+    })
+}
+
+/// Loads every photo (and its mask), in camera order.
+pub fn load_photos(inputs: &ColorizeInputs, progress: &(dyn Fn(usize, usize) + Sync)) -> Result<Vec<Photo>> {
+    let cameras = match &inputs.scan_from_cameras {
+        Some(t) => inputs.cameras.transformed(t),
+        None => inputs.cameras.clone(),
+    };
+    let paths = photo_paths(&cameras, &inputs.cameras_path, &inputs.images)?;
+    let mut photos = Vec::with_capacity(paths.len());
+    for (i, (camera, path)) in cameras.cameras.into_iter().zip(&paths).enumerate() {
+        let mut photo = Photo::load(camera, path)?;
+        if let Some(dir) = &inputs.masks {
+            photo.load_mask(&mask_path(dir, path)?)?;
+        }
+        photos.push(photo);
+        progress(i + 1, paths.len());
+    }
+    Ok(photos)
+}
+
+/// Normals for the projection: the mesh's (from its faces), else the file's, else estimated
+/// from neighbours; a cloud too small or too sparse for that is an error.
+pub fn scan_normals(scan: &PlyData) -> Result<Vec<[f32; 3]>> {
+    let points = &scan.cloud.points;
+    if !scan.faces.is_empty() {
+        mesh::check_faces(&scan.faces, points.len())?;
+        return Ok(mesh::vertex_normals(points, &scan.faces));
+    }
+    if let Some(n) = &scan.cloud.normals {
+        return Ok(n.clone());
+    }
+    if points.len() < NORMAL_NEIGHBOURS {
+        return Err(Error::TooFewPoints {
+            what: "scan without faces or normals (normals are estimated from neighbours)".into(),
+            found: points.len(),
+            required: NORMAL_NEIGHBOURS,
+        });
+    }
+    let index = NeighborIndex::build(points)?;
+    let normals = crate::normals::estimate_normals(&index, points, NORMAL_NEIGHBOURS);
+    let degenerate = normals.iter().filter(|n| **n == [0.0; 3]).count();
+    if degenerate * 2 > normals.len() {
+        return Err(Error::invalid_param(
+            "scan",
+            format!("{degenerate} of {} points have no usable neighbourhood for a normal", normals.len()),
+        ));
+    }
+    Ok(normals.iter().map(|n| [n[0] as f32, n[1] as f32, n[2] as f32]).collect())
+}
+
+/// Runs the projection and returns the coloured scan: colours (8 or 16 bit), normals, faces,
+/// and the scalar fields `quality` and `scalar_weight_sum` (the weight sum; MeshLab shows the
+/// first, CloudCompare the second) and `scalar_n_photos`. Points no photo sees keep
+/// `scalar_n_photos` = 0 and a black colour (not a sentinel: the flag says it).
+pub fn colorize(
+    inputs: &ColorizeInputs,
+    photos: &[Photo],
+    params: &ProjectionParams,
+    depth16: bool,
+) -> Result<(PlyData, ColorField)> {
+    crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
+    let normals = scan_normals(&inputs.scan)?;
+    let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
+    let field = project_colors(&inputs.scan.cloud.points, &normals, faces, photos, params)?;
+    let colors = if depth16 { Colors::Rgb16(field.to_rgb16([0; 3])) } else { Colors::Rgb8(field.to_rgb8([0; 3])) };
+    let mut out = inputs.scan.clone();
+    out.cloud.colors = Some(colors);
+    out.cloud.normals = Some(normals);
+    out.alpha = None;
+    out.scalars.retain(|s| !matches!(s.name.as_str(), "quality" | "scalar_weight_sum" | "scalar_n_photos"));
+    out.scalars.push(ScalarField { name: "quality".into(), values: field.weight_sum.clone() });
+    out.scalars.push(ScalarField { name: "scalar_weight_sum".into(), values: field.weight_sum.clone() });
+    out.scalars.push(ScalarField {
+        name: "scalar_n_photos".into(),
+        values: field.n_photos.iter().map(|&n| n as f32).collect(),
+    });
+    Ok((out, field))
+}
