@@ -47,8 +47,9 @@ add_library(photofuse_cpp INTERFACE)
 target_include_directories(photofuse_cpp INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(photofuse_cpp INTERFACE ${PF_LIB})
 
-# What main.cpp and the tests share: the comparison, the synthetic problem, files, cameras.
-add_library(photofuse_host_core STATIC src/cameras.cpp src/compare.cpp src/synthetic.cpp)
+# What main.cpp and the tests share: the comparison, the synthetic problem, files, cameras,
+# colour projection.
+add_library(photofuse_host_core STATIC src/cameras.cpp src/colorize.cpp src/compare.cpp src/synthetic.cpp)
 target_include_directories(photofuse_host_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src)
 target_link_libraries(photofuse_host_core PUBLIC photofuse_cpp pf_host_thirdparty)
 # GCC 12 reports -Warray-bounds false positives inside Eigen's SSE packet loads as
@@ -88,13 +89,14 @@ add_executable(error_paths tests/error_paths.cpp)
 target_compile_options(error_paths PRIVATE ${PF_WARNINGS} -Werror)
 target_link_libraries(error_paths PRIVATE photofuse_cpp Threads::Threads)
 
-foreach(t bridge_roundtrip gt_json e2e_registration cameras_colmap)
+foreach(t bridge_roundtrip gt_json e2e_registration cameras_colmap colorize_synthetic)
   add_executable(${t} tests/${t}.cpp)
   target_compile_options(${t} PRIVATE ${PF_WARNINGS})
   target_link_libraries(${t} PRIVATE photofuse_host_core)
 endforeach()
 
-foreach(t header_c11 header_cxx17 double_include abi_check error_paths bridge_roundtrip gt_json cameras_colmap)
+foreach(t header_c11 header_cxx17 double_include abi_check error_paths bridge_roundtrip gt_json cameras_colmap
+         colorize_synthetic)
   add_test(NAME ${t} COMMAND ${t} WORKING_DIRECTORY ${PF_TEST_DIR})
   set_tests_properties(${t} PROPERTIES TIMEOUT 60)
 endforeach()
@@ -138,6 +140,19 @@ add_test(NAME cli_cameras_missing COMMAND ${PF_CHECK} -DEXPECT_RC=1
   "-DMATCH=i/o error [(]status 200[)]: no_such_model: No such file"
   ${PF_CHECK_SCRIPT} cameras --in no_such_model)
 set_tests_properties(cli_cameras cli_cameras_no_points PROPERTIES FIXTURES_REQUIRED cameras_data)
+
+# Colour projection: colorize_synthetic leaves a mesh (a plane and an occluder above it), a
+# COLMAP model and its photo; `photofuse_host colorize` colours them, and fails on a missing photo.
+set_tests_properties(colorize_synthetic PROPERTIES FIXTURES_SETUP colorize_data)
+add_test(NAME cli_colorize COMMAND ${PF_CHECK} -DEXPECT_RC=0
+  "-DMATCH=^colorized 1762 vertices [(]3328 faces[)] from 1 photos: [0-9]+ seen, [0-9]+ unseen$"
+  ${PF_CHECK_SCRIPT} colorize --mesh colorize_mesh.ply --cameras colorize_model --images colorize_images
+  --out cli_colorize_out.ply)
+add_test(NAME cli_colorize_missing_photo COMMAND ${PF_CHECK} -DEXPECT_RC=1
+  "-DMATCH=no_such_dir/photo[.]png: cannot read the image [(]camera 0[)]"
+  ${PF_CHECK_SCRIPT} colorize --mesh colorize_mesh.ply --cameras colorize_model --images no_such_dir
+  --out cli_colorize_out.ply)
+set_tests_properties(cli_colorize cli_colorize_missing_photo PROPERTIES FIXTURES_REQUIRED colorize_data)
 
 # How the executables reference libphotofuse: DT_NEEDED and RUNPATH (shared) or not at all (static).
 add_test(NAME linkage COMMAND ${CMAKE_COMMAND}

@@ -196,10 +196,53 @@ typedef uint32_t pf_scalar_type;
 #endif // __cplusplus
 
 /**
+ * Pixel layout of a `pf_image_view`: 8 bits per channel unless named otherwise.
+ */
+enum pf_pixel_format
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * B, G, R bytes (OpenCV's CV_8UC3).
+   */
+  PF_PIXEL_FORMAT_BGR8 = 1,
+  /**
+   * R, G, B bytes.
+   */
+  PF_PIXEL_FORMAT_RGB8 = 2,
+  /**
+   * R, G, B native-endian uint16 values (0..65535).
+   */
+  PF_PIXEL_FORMAT_RGB16 = 3,
+  /**
+   * B, G, R, A bytes (CV_8UC4); alpha becomes the photo's mask (white = object).
+   */
+  PF_PIXEL_FORMAT_BGRA8 = 4,
+  /**
+   * R, G, B, A bytes; alpha becomes the photo's mask.
+   */
+  PF_PIXEL_FORMAT_RGBA8 = 5,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum pf_pixel_format pf_pixel_format;
+#else
+typedef uint32_t pf_pixel_format;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * An opaque set of cameras (and the SfM points of the file, where it has them), with the
  * reader's warnings. Made by `pf_camera_set_new_from_file`, freed by `pf_camera_set_free`.
  */
 typedef struct pf_camera_set pf_camera_set;
+
+/**
+ * An opaque, ordered set of photos (camera + image) for `pf_project_colors`. Made by
+ * `pf_photo_set_new`, freed by `pf_photo_set_free`.
+ */
+typedef struct pf_photo_set pf_photo_set;
 
 /**
  * One camera of a set, in photofuse's internal convention (COLMAP's): camera X right, Y down,
@@ -258,6 +301,76 @@ typedef struct pf_similarity {
   double rotation[9];
   double translation[3];
 } pf_similarity;
+
+/**
+ * The projection's switches and parameters (`pf_projection_params_default()` gives the
+ * library's defaults). Ramp widths are fractions of the image diagonal; the depth tolerance
+ * a fraction of the model's bounding-box diagonal.
+ */
+typedef struct pf_projection_params {
+  /**
+   * Visibility: |z - z_buffer| < depth_tolerance * bbox diagonal (> 0).
+   */
+  double depth_tolerance;
+  /**
+   * Angle factor clamp(n . v, 0, 1)^angle_exponent.
+   */
+  bool use_angle;
+  double angle_exponent;
+  /**
+   * Use |n . v| (unoriented normals).
+   */
+  bool angle_two_sided;
+  /**
+   * Depth-discontinuity factor: a jump where |dz| / min(z) > depth_edge_ratio, ramp width
+   * depth_edge_ramp.
+   */
+  bool use_depth_edges;
+  double depth_edge_ratio;
+  double depth_edge_ramp;
+  /**
+   * Image-border factor, ramp width border_ramp.
+   */
+  bool use_border;
+  double border_ramp;
+  /**
+   * Mask factor (photos with a mask only), ramp width mask_ramp.
+   */
+  bool use_mask;
+  double mask_ramp;
+  /**
+   * Clouds (no faces): splat radius = splat_radius_factor * median distance to the
+   * splat_neighbors nearest points.
+   */
+  size_t splat_neighbors;
+  double splat_radius_factor;
+  /**
+   * Blend only the best K photos of each point; 0 blends all.
+   */
+  size_t best_k;
+  /**
+   * Contributions with weight <= min_weight are dropped.
+   */
+  double min_weight;
+  /**
+   * Rounds of per-photo exposure compensation (0 = off).
+   */
+  size_t exposure_iterations;
+} pf_projection_params;
+
+/**
+ * A borrowed image: row `y` starts at `data + y * row_stride_bytes`, pixel `x` of it at
+ * `x * bytes-per-pixel` from there. `pixel_format` is a `pf_pixel_format` value. The stride
+ * must hold a row (`width` pixels); rows may be padded. A `cv::Mat` passes as
+ * `{mat.data, mat.cols, mat.rows, mat.step[0], PF_PIXEL_FORMAT_BGR8}`.
+ */
+typedef struct pf_image_view {
+  const uint8_t *data;
+  uint32_t width;
+  uint32_t height;
+  size_t row_stride_bytes;
+  uint32_t pixel_format;
+} pf_image_view;
 
 /**
  * Registration parameters; start from `pf_icp_params_default()`. Distances are in target
@@ -487,6 +600,104 @@ pf_status pf_camera_set_write(const struct pf_camera_set *set, const char *path)
  * empty string when the last call succeeded. Valid until the next `pf_` call on this thread.
  */
 const char *pf_last_error_message(void);
+
+/**
+ * The library's default projection parameters.
+ */
+struct pf_projection_params pf_projection_params_default(void);
+
+/**
+ * Makes an empty photo set. On success `*out` is a new handle, to be freed with
+ * `pf_photo_set_free`; on failure `*out` is NULL (when `out` is not NULL).
+ *
+ * # Safety
+ * `out` is NULL or valid for writing a pointer.
+ */
+pf_status pf_photo_set_new(struct pf_photo_set **out);
+
+/**
+ * Frees a photo set. NULL is a no-op.
+ *
+ * # Safety
+ * `set` is NULL or a handle from `pf_photo_set_new` not freed before.
+ */
+void pf_photo_set_free(struct pf_photo_set *set);
+
+/**
+ * The number of photos; 0 for NULL.
+ *
+ * # Safety
+ * `set` is NULL or a live handle.
+ */
+size_t pf_photo_set_len(const struct pf_photo_set *set);
+
+/**
+ * Appends a photo: camera `camera_index` of `cameras` (copied) and the image file at
+ * `image_path` (NUL-terminated UTF-8; PNG, JPEG or TIFF, 8 or 16 bit; an alpha channel
+ * becomes the mask). The image's size must equal the camera's. Errors: PF_STATUS_IO (missing
+ * or unreadable file), PF_STATUS_PARSE (undecodable, or a size other than the camera's: the
+ * message names the file and both sizes), PF_STATUS_INVALID_ARGUMENT (bad index). On failure
+ * the set is unchanged.
+ *
+ * # Safety
+ * `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
+ * `image_path` is NULL or a NUL-terminated string.
+ */
+pf_status pf_photo_set_add_file(struct pf_photo_set *set,
+                                const struct pf_camera_set *cameras,
+                                size_t camera_index,
+                                const char *image_path);
+
+/**
+ * Appends a photo: camera `camera_index` of `cameras` (copied) and the pixels of `image`
+ * (copied, honouring its row stride; values scaled to 0..1 with no gamma change; alpha
+ * becomes the mask). The image's size must equal the camera's, else
+ * PF_STATUS_INVALID_ARGUMENT naming both sizes; an unknown `pixel_format` is
+ * PF_STATUS_INVALID_ENUM; a stride shorter than a row PF_STATUS_INVALID_ARGUMENT. On failure
+ * the set is unchanged.
+ *
+ * # Safety
+ * `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
+ * `image` is NULL or valid for reads, its data as `pf_image_view` states.
+ */
+pf_status pf_photo_set_add_image(struct pf_photo_set *set,
+                                 const struct pf_camera_set *cameras,
+                                 size_t camera_index,
+                                 const struct pf_image_view *image);
+
+/**
+ * Colours `points` (world coordinates; a mesh's vertices with `faces_or_null`, a cloud
+ * without) from the photos of `photos`, with per-photo depth-buffer visibility and weighted
+ * blending. `normals_or_null`: one normal per point (3 scalars each; count must equal
+ * `points->count`), or NULL: estimated (area-weighted mesh normals when faces are given, else
+ * from the 16 nearest neighbours). `faces_or_null`: `face_count` triangles of three vertex
+ * indices (3 * face_count uint32_t), NULL only when face_count is 0; an index out of range is
+ * PF_STATUS_INVALID_ARGUMENT naming the face. `params_or_null`: NULL for the defaults.
+ *
+ * Outputs (caller buffers, point i at 3i..3i+2): `out_rgb` the colour in 0..1 (black where
+ * no photo sees the point), `capacity_floats` floats; 3 * points->count are needed: with
+ * less, nothing is computed, `*written` is set to the number needed and the status is
+ * PF_STATUS_BUFFER_TOO_SMALL (pass 0 and NULL to ask). `out_weight_sum` (NULL to skip):
+ * points->count floats, the sum of the blending weights; `out_n_photos` (NULL to skip):
+ * points->count values, how many photos contributed (0: unseen). On success `*written` =
+ * 3 * points->count. The result does not depend on the number of threads.
+ *
+ * # Safety
+ * Every pointer is NULL or valid as described: the point data as `pf_points` states, faces
+ * for 3 * face_count reads, `out_rgb` for `capacity_floats` writes, the nullable outputs for
+ * points->count writes, `written` for one write; `photos` a live handle.
+ */
+pf_status pf_project_colors(const struct pf_points *points,
+                            const struct pf_points *normals_or_null,
+                            const uint32_t *faces_or_null,
+                            size_t face_count,
+                            const struct pf_photo_set *photos,
+                            const struct pf_projection_params *params_or_null,
+                            float *out_rgb,
+                            size_t capacity_floats,
+                            float *out_weight_sum,
+                            uint16_t *out_n_photos,
+                            size_t *written);
 
 /**
  * The default parameters (automatic distances, scale bounds and coarse alignment).

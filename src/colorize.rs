@@ -3,13 +3,16 @@
 //! output with its per-point scalar fields.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::camera::CameraSet;
 use crate::cloud::Colors;
 use crate::error::{Error, Result};
 use crate::io::ply::{PlyData, ScalarField};
 use crate::neighbors::NeighborIndex;
-use crate::projection::{ColorField, Photo, ProjectionParams, mesh, project_colors};
+use crate::projection::{
+    ColorField, Photo, ProjectionParams, ProjectionTimings, mesh, project_colors, project_colors_streaming_timed,
+};
 use crate::transform::Similarity;
 
 /// Where each camera's photo is.
@@ -146,6 +149,65 @@ pub fn colorize(
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
     let field = project_colors(&inputs.scan.cloud.points, &normals, faces, photos, params)?;
+    let out = coloured_output(inputs, normals, &field, depth16);
+    Ok((out, field))
+}
+
+/// Like [`load_photos`] followed by [`colorize`], but each photo (and its mask) is decoded only
+/// when the projection needs it and dropped after it was blended, so memory holds a few photos
+/// (as many as rayon threads), not all of them. Same result as [`colorize`]. Photo and mask
+/// paths are resolved and checked before any work; `progress(done, total)` counts decoded photos.
+pub fn colorize_streaming(
+    inputs: &ColorizeInputs,
+    params: &ProjectionParams,
+    depth16: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(PlyData, ColorField)> {
+    colorize_streaming_timed(inputs, params, depth16, progress).map(|(ply, field, _)| (ply, field))
+}
+
+/// [`colorize_streaming`] that also returns where the projection's time went.
+pub fn colorize_streaming_timed(
+    inputs: &ColorizeInputs,
+    params: &ProjectionParams,
+    depth16: bool,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(PlyData, ColorField, ProjectionTimings)> {
+    let cameras = match &inputs.scan_from_cameras {
+        Some(t) => inputs.cameras.transformed(t),
+        None => inputs.cameras.clone(),
+    };
+    let paths = photo_paths(&cameras, &inputs.cameras_path, &inputs.images)?;
+    for path in &paths {
+        if !path.is_file() {
+            return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "photo not found")));
+        }
+    }
+    let masks: Option<Vec<PathBuf>> = match &inputs.masks {
+        Some(dir) => Some(paths.iter().map(|p| mask_path(dir, p)).collect::<Result<_>>()?),
+        None => None,
+    };
+    crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
+    let normals = scan_normals(&inputs.scan)?;
+    let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
+    let done = AtomicUsize::new(0);
+    let total = paths.len();
+    let load = |i: usize| -> Result<Photo> {
+        let mut photo = Photo::load(cameras.cameras[i].clone(), &paths[i])?;
+        if let Some(m) = &masks {
+            photo.load_mask(&m[i])?;
+        }
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        Ok(photo)
+    };
+    let (field, timings) =
+        project_colors_streaming_timed(&inputs.scan.cloud.points, &normals, faces, total, &load, params)?;
+    let out = coloured_output(inputs, normals, &field, depth16);
+    Ok((out, field, timings))
+}
+
+/// The scan with the projection's colours, normals and scalar fields.
+fn coloured_output(inputs: &ColorizeInputs, normals: Vec<[f32; 3]>, field: &ColorField, depth16: bool) -> PlyData {
     let colors = if depth16 { Colors::Rgb16(field.to_rgb16([0; 3])) } else { Colors::Rgb8(field.to_rgb8([0; 3])) };
     let mut out = inputs.scan.clone();
     out.cloud.colors = Some(colors);
@@ -158,5 +220,5 @@ pub fn colorize(
         name: "scalar_n_photos".into(),
         values: field.n_photos.iter().map(|&n| n as f32).collect(),
     });
-    Ok((out, field))
+    out
 }

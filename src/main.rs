@@ -205,28 +205,32 @@ fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg:24} [{bar:30}] {pos}/{len} {elapsed}").expect("template"),
     );
-    bar.set_message("decoding photos");
-    let photos = colorize::load_photos(&inputs, &|done, _| bar.set_position(done as u64))?;
-    bar.set_message("projecting colours");
-    bar.enable_steady_tick(Duration::from_millis(120));
     let params = photofuse::projection::ProjectionParams { best_k: args.best, ..Default::default() };
-    let (ply_out, field) = colorize::colorize(&inputs, &photos, &params, args.depth16)?;
-    if let Some(dir) = &args.debug_masks {
-        bar.set_message("writing weight masks");
-        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-        let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
-        let normals = ply_out.cloud.normals.clone().unwrap_or_default();
-        let maps = photofuse::projection::photo_maps(&inputs.scan.cloud.points, &normals, faces, &photos, &params)?;
-        for (photo, map) in photos.iter().zip(&maps) {
-            let stem = Path::new(&photo.camera.name).file_stem().unwrap_or_default().to_string_lossy().into_owned();
-            photofuse::projection::weights::write_weight_mask(
-                &dir.join(format!("{stem}_weights.png")),
-                photo,
-                map,
-                &params,
-            )?;
+    let progress = |done: usize, _: usize| bar.set_position(done as u64);
+    bar.set_message("decoding and projecting");
+    let (ply_out, field, n_photos) = match &args.debug_masks {
+        // Streaming: each photo is decoded when the projection needs it and dropped after.
+        None => {
+            let (ply_out, field) = colorize::colorize_streaming(&inputs, &params, args.depth16, &progress)?;
+            (ply_out, field, inputs.cameras.cameras.len())
         }
-    }
+        // The weight masks need the photos again, so this path keeps them all in memory.
+        Some(dir) => {
+            let photos = colorize::load_photos(&inputs, &progress)?;
+            let (ply_out, field) = colorize::colorize(&inputs, &photos, &params, args.depth16)?;
+            bar.set_message("writing weight masks");
+            std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+            let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
+            let normals = ply_out.cloud.normals.clone().unwrap_or_default();
+            let maps = photofuse::projection::photo_maps(&inputs.scan.cloud.points, &normals, faces, &photos, &params)?;
+            for (photo, map) in photos.iter().zip(&maps) {
+                let stem = Path::new(&photo.camera.name).file_stem().unwrap_or_default().to_string_lossy().into_owned();
+                let path = dir.join(format!("{stem}_weights.png"));
+                photofuse::projection::weights::write_weight_mask(&path, photo, map, &params)?;
+            }
+            (ply_out, field, photos.len())
+        }
+    };
     bar.set_message("writing PLY");
     ply::write_ply(&args.out, &ply_out)?;
     bar.finish_and_clear();
@@ -237,7 +241,7 @@ fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
         "coloured {} of {} points from {} photos into {} ({:.2} s)",
         field.coloured(),
         field.len(),
-        photos.len(),
+        n_photos,
         args.out.display(),
         start.elapsed().as_secs_f64()
     );

@@ -3,7 +3,7 @@
 // Failures become pf::Error (the status and the thread's pf_last_error_message(), copied at
 // once because the library's buffer lives only until the next pf_ call on this thread).
 // Handles get move-only owners: pf::CameraSet owns a pf_camera_set through a std::unique_ptr
-// whose deleter is pf_camera_set_free. Header-only; every function is inline (safe in many TUs).
+// whose deleter is pf_camera_set_free, pf::PhotoSet a pf_photo_set (pf_photo_set_free). Header-only; every function is inline (safe in many TUs).
 #ifndef PHOTOFUSE_HPP
 #define PHOTOFUSE_HPP
 
@@ -173,6 +173,68 @@ public:
 private:
   CameraSetPtr handle_;
 };
+
+/// Frees a pf_photo_set; the deleter of pf::PhotoSetPtr.
+struct PhotoSetDeleter {
+  void operator()(pf_photo_set* set) const noexcept { pf_photo_set_free(set); }
+};
+using PhotoSetPtr = std::unique_ptr<pf_photo_set, PhotoSetDeleter>;
+
+/// An owned pf_photo_set (move-only): photos (a camera of a set, copied, and an image) for
+/// pf::project_colors. Every failing call throws pf::Error; a failed add leaves the set unchanged.
+class PhotoSet {
+public:
+  PhotoSet() {
+    pf_photo_set* raw = nullptr;
+    check(pf_photo_set_new(&raw));
+    handle_.reset(raw);
+  }
+
+  /// The C handle, still owned by this object (NULL after a move).
+  pf_photo_set* get() const noexcept { return handle_.get(); }
+
+  size_t size() const noexcept { return pf_photo_set_len(handle_.get()); }
+
+  /// pf_photo_set_add_file: camera `camera_index` of `cameras` and the image file at `path`.
+  void add_file(const CameraSet& cameras, size_t camera_index, const std::string& path) {
+    check(pf_photo_set_add_file(handle_.get(), cameras.get(), camera_index, path.c_str()));
+  }
+
+  /// pf_photo_set_add_image: camera `camera_index` of `cameras` and the pixels of `image` (copied).
+  void add_image(const CameraSet& cameras, size_t camera_index, const pf_image_view& image) {
+    check(pf_photo_set_add_image(handle_.get(), cameras.get(), camera_index, &image));
+  }
+
+private:
+  PhotoSetPtr handle_;
+};
+
+/// The default projection parameters.
+inline pf_projection_params default_projection_params() { return pf_projection_params_default(); }
+
+/// What pf_project_colors returns, per point: colour (r, g, b in 0..1, 3 floats per point),
+/// the blending weight sum and the number of photos that contributed (0: unseen).
+struct ColorField {
+  std::vector<float> rgb;
+  std::vector<float> weight_sum;
+  std::vector<uint16_t> n_photos;
+};
+
+/// pf_project_colors that throws: `normals` NULL to estimate them, `faces` 3 * face_count
+/// vertex indices (NULL for a cloud), `params` NULL for the defaults.
+inline ColorField project_colors(const pf_points& points, const PhotoSet& photos, const uint32_t* faces = nullptr,
+                                 size_t face_count = 0, const pf_points* normals = nullptr,
+                                 const pf_projection_params* params = nullptr) {
+  ColorField f;
+  f.rgb.resize(3 * points.count);
+  f.weight_sum.resize(points.count);
+  f.n_photos.resize(points.count);
+  size_t written = 0;
+  check(pf_project_colors(&points, normals, faces, face_count, photos.get(), params, f.rgb.data(), f.rgb.size(),
+                          f.weight_sum.data(), f.n_photos.data(), &written));
+  f.rgb.resize(written);
+  return f;
+}
 
 }  // namespace pf
 

@@ -5,10 +5,12 @@
 //   photofuse_host make-synthetic --out-dir DIR [--prefix P] [--seed N] [--rotation-deg A]
 //                                 [--scale S] [--translation X Y Z]
 //   photofuse_host cameras --in PATH [--points P.ply]
+//   photofuse_host colorize --mesh M.ply --cameras C --images DIR --out OUT.ply
 //   photofuse_host version
 //
 // Exit codes: 0 success, 1 failure (a file, a registration), 2 usage, 3 ABI mismatch.
 #include "cameras.hpp"
+#include "colorize.hpp"
 #include "compare.hpp"
 #include "photofuse.hpp"
 #include "synthetic.hpp"
@@ -191,6 +193,43 @@ int cameras_main(const std::vector<std::string>& args) {
   }
 }
 
+int colorize_main(const std::vector<std::string>& args) {
+  std::string mesh, cameras, images, out;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    const bool has_value = i + 1 < args.size();
+    if (a == "--mesh" && has_value) {
+      mesh = args[++i];
+    } else if (a == "--cameras" && has_value) {
+      cameras = args[++i];
+    } else if (a == "--images" && has_value) {
+      images = args[++i];
+    } else if (a == "--out" && has_value) {
+      out = args[++i];
+    } else if (a == "-h" || a == "--help") {
+      std::cout << kUsage;
+      return 0;
+    } else {
+      return usage_error("colorize: unknown or incomplete argument `" + a + "`");
+    }
+  }
+  if (mesh.empty() || cameras.empty() || images.empty() || out.empty())
+    return usage_error("colorize needs --mesh, --cameras, --images and --out");
+  try {
+    const pfh::ColorizeMesh m = pfh::load_colorize_mesh(mesh);
+    const pf::CameraSet set = pf::CameraSet::load(cameras);
+    const std::vector<cv::Mat> photos = pfh::load_photos(set, images);
+    const pf::PhotoSet photo_set = pfh::make_photo_set(set, photos);
+    const pfh::ColorizeResult r = pfh::colorize(m, photo_set);
+    pfh::write_coloured_ply(out, m, r);
+    pfh::print_colorize_summary(std::cout, m, r);
+    return 0;
+  } catch (const std::exception& e) {
+    std::cerr << "photofuse_host: " << e.what() << "\n";
+    return 1;
+  }
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -210,6 +249,7 @@ int main(int argc, char** argv) {
   if (cmd == "compare-icp") return compare_icp_main(args);
   if (cmd == "make-synthetic") return make_synthetic_main(args);
   if (cmd == "cameras") return cameras_main(args);
+  if (cmd == "colorize") return colorize_main(args);
   if (cmd == "version") {
     std::cout << "photofuse " << pf_version_string() << " (ABI " << pf_abi_version() << ")\n";
     return 0;

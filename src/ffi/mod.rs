@@ -9,6 +9,7 @@ pub mod cameras;
 pub mod handles;
 pub mod last_error;
 pub mod points;
+pub mod projection;
 pub mod registration;
 pub mod status;
 #[cfg(feature = "test-hooks")]

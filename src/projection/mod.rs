@@ -13,6 +13,9 @@ pub mod photo;
 pub mod visibility;
 pub mod weights;
 
+use std::borrow::Cow;
+use std::time::Instant;
+
 use rayon::prelude::*;
 
 pub use blend::{ColorField, ProjectionWarning};
@@ -187,7 +190,9 @@ pub fn photo_maps(
 ///
 /// `normals` must hold one normal per point when the angle factor is on (it may be empty
 /// otherwise); mesh normals can come from [`mesh::vertex_normals`]. Photos that contribute to no
-/// point are reported in [`ColorField::warnings`].
+/// point are reported in [`ColorField::warnings`]. Runs the same code as
+/// [`project_colors_streaming`] (bit-identical results); use that one when the photos do not all
+/// fit in memory.
 pub fn project_colors(
     points: &[[f64; 3]],
     normals: &[[f32; 3]],
@@ -195,6 +200,71 @@ pub fn project_colors(
     photos: &[Photo],
     params: &ProjectionParams,
 ) -> Result<ColorField> {
+    check_inputs(points, normals, params)?;
+    let model = Model::new(points, normals, faces, params)?;
+    for p in photos {
+        p.validate()?;
+    }
+    project_impl(&model, normals, photos.len(), &|i| Ok(Cow::Borrowed(&photos[i])), params).map(|(f, _)| f)
+}
+
+/// Wall and thread time of a streaming projection's stages, in seconds.
+///
+/// `load`, `visibility` and `weights` are summed over the threads that ran them (thread-seconds:
+/// photos are prepared in parallel); `blend` and `total` are wall time.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ProjectionTimings {
+    /// Photo loading (decoding, mask), thread-seconds.
+    pub load: f64,
+    /// Depth buffers (rasterisation or splatting), thread-seconds.
+    pub visibility: f64,
+    /// Per-pixel weight maps (depth edges, distance transforms), thread-seconds.
+    pub weights: f64,
+    /// Per-point visibility test, weights, sampling and accumulation (and exposure
+    /// compensation), wall seconds.
+    pub blend: f64,
+    /// The whole call, wall seconds.
+    pub total: f64,
+}
+
+/// Like [`project_colors`], but the photos come one at a time from `load(i)` for i in
+/// 0..`n_photos`: as many as there are rayon threads are loaded and prepared at once, added to
+/// the blend in photo order, and dropped before the next ones are loaded, so peak memory holds a
+/// few photos, not all of them. The result is bit-identical to [`project_colors`] on the same
+/// photos, for any thread count. With exposure compensation every photo's contributions (about
+/// 20 bytes per visible point) are kept, not its image. The first error (in photo order) of
+/// `load` or of a photo's validation is returned.
+pub fn project_colors_streaming(
+    points: &[[f64; 3]],
+    normals: &[[f32; 3]],
+    faces: Option<&[[u32; 3]]>,
+    n_photos: usize,
+    load: &(dyn Fn(usize) -> Result<Photo> + Sync),
+    params: &ProjectionParams,
+) -> Result<ColorField> {
+    project_colors_streaming_timed(points, normals, faces, n_photos, load, params).map(|(f, _)| f)
+}
+
+/// [`project_colors_streaming`] that also says where the time went.
+pub fn project_colors_streaming_timed(
+    points: &[[f64; 3]],
+    normals: &[[f32; 3]],
+    faces: Option<&[[u32; 3]]>,
+    n_photos: usize,
+    load: &(dyn Fn(usize) -> Result<Photo> + Sync),
+    params: &ProjectionParams,
+) -> Result<(ColorField, ProjectionTimings)> {
+    check_inputs(points, normals, params)?;
+    let model = Model::new(points, normals, faces, params)?;
+    let get = |i: usize| {
+        let p = load(i)?;
+        p.validate()?;
+        Ok(Cow::Owned(p))
+    };
+    project_impl(&model, normals, n_photos, &get, params)
+}
+
+fn check_inputs(points: &[[f64; 3]], normals: &[[f32; 3]], params: &ProjectionParams) -> Result<()> {
     params.validate()?;
     if params.use_angle && normals.len() != points.len() {
         return Err(Error::invalid_param(
@@ -202,22 +272,61 @@ pub fn project_colors(
             format!("{} normals for {} points (the angle factor needs one per point)", normals.len(), points.len()),
         ));
     }
-    let model = Model::new(points, normals, faces, params)?;
-    for p in photos {
-        p.validate()?;
-    }
+    Ok(())
+}
+
+/// A prepared photo: the photo (borrowed or loaded), its maps, and the thread time spent.
+type Prepared<'p> = (Cow<'p, Photo>, PhotoMaps, [f64; 3]);
+
+/// The one code path of [`project_colors`] and [`project_colors_streaming`].
+fn project_impl<'p>(
+    model: &Model<'_>,
+    normals: &[[f32; 3]],
+    n_photos: usize,
+    get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
+    params: &ProjectionParams,
+) -> Result<(ColorField, ProjectionTimings)> {
+    let t_all = Instant::now();
+    let mut timings = ProjectionTimings::default();
+    let points = model.points;
     let n = points.len();
     let mut acc = vec![blend::Accumulator::default(); n];
-    let mut photo_points = vec![0usize; photos.len()];
+    let mut photo_points = vec![0usize; n_photos];
+    let mut names = Vec::with_capacity(n_photos);
     let compensate = params.exposure_iterations > 0;
     // Per photo, its contributions (point, weight, colour), kept only for exposure compensation.
     let mut kept: Vec<Vec<(u32, f32, [f32; 3])>> = Vec::new();
-    // Prepare as many photos at once as there are threads; then add them one by one, in order.
+    // Prepare as many photos at once as there are threads; then add them one by one, in order,
+    // and drop them before the next group is loaded.
     let chunk = rayon::current_num_threads().max(1);
-    for (ci, group) in photos.chunks(chunk).enumerate() {
-        let maps: Vec<PhotoMaps> =
-            group.par_iter().map(|p| PhotoMaps::new(p, model.depth(p, params), params)).collect();
-        for (k, (photo, m)) in group.iter().zip(&maps).enumerate() {
+    let mut start = 0;
+    while start < n_photos {
+        let end = (start + chunk).min(n_photos);
+        let prepared: Vec<Result<Prepared<'p>>> = (start..end)
+            .into_par_iter()
+            .map(|i| {
+                let t0 = Instant::now();
+                let photo = get(i)?;
+                let t1 = Instant::now();
+                let depth = model.depth(&photo, params);
+                let t2 = Instant::now();
+                let maps = PhotoMaps::new(&photo, depth, params);
+                let t3 = Instant::now();
+                let secs = [(t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64(), (t3 - t2).as_secs_f64()];
+                Ok((photo, maps, secs))
+            })
+            .collect();
+        let mut group = Vec::with_capacity(prepared.len());
+        for r in prepared {
+            let (photo, maps, secs) = r?;
+            timings.load += secs[0];
+            timings.visibility += secs[1];
+            timings.weights += secs[2];
+            group.push((photo, maps));
+        }
+        let t_blend = Instant::now();
+        for (k, (photo, m)) in group.iter().enumerate() {
+            let photo: &Photo = photo;
             let centre = photo.camera.centre();
             let contribution = |i: usize| -> Option<(f64, [f32; 3])> {
                 let (uv, _z) = visibility::visible(&photo.camera, &m.depth, points[i], model.tolerance)?;
@@ -258,10 +367,16 @@ pub fn project_colors(
                     })
                     .sum()
             };
-            photo_points[ci * chunk + k] = count;
+            photo_points[start + k] = count;
+            names.push(photo.camera.name.clone());
         }
+        timings.blend += t_blend.elapsed().as_secs_f64();
+        // `group` (images and maps) is dropped here, before the next photos are loaded.
+        drop(group);
+        start = end;
     }
-    let mut gains = vec![1.0f32; photos.len()];
+    let t_blend = Instant::now();
+    let mut gains = vec![1.0f32; n_photos];
     if compensate {
         gains = blend::exposure_gains(&kept, n, params.exposure_iterations);
         for (list, &g) in kept.iter().zip(&gains) {
@@ -284,10 +399,109 @@ pub fn project_colors(
         field.weight_sum.push(w);
         field.n_photos.push(k);
     }
-    for (i, (p, &c)) in photos.iter().zip(&field.photo_points).enumerate() {
+    for (i, (name, &c)) in names.into_iter().zip(&field.photo_points).enumerate() {
         if c == 0 {
-            field.warnings.push(ProjectionWarning::PhotoSeesNoPoint { photo: i, name: p.camera.name.clone() });
+            field.warnings.push(ProjectionWarning::PhotoSeesNoPoint { photo: i, name });
         }
     }
-    Ok(field)
+    timings.blend += t_blend.elapsed().as_secs_f64();
+    timings.total = t_all.elapsed().as_secs_f64();
+    Ok((field, timings))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera::{Camera, Distortion, Intrinsics, Pose};
+
+    /// A bumpy 60 × 60 grid in z ≈ 0 and `n` cameras above it with noisy images.
+    type Scene = (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<[f32; 3]>, Vec<Photo>);
+
+    fn scene(n: usize) -> Scene {
+        let m = 60;
+        let mut points = Vec::new();
+        for j in 0..m {
+            for i in 0..m {
+                let (x, y) = (i as f64 / (m - 1) as f64 - 0.5, j as f64 / (m - 1) as f64 - 0.5);
+                points.push([x, y, 0.05 * (7.0 * x).sin() * (5.0 * y).cos()]);
+            }
+        }
+        let mut faces = Vec::new();
+        for j in 0..m - 1 {
+            for i in 0..m - 1 {
+                let id = |a: usize, b: usize| (b * m + a) as u32;
+                faces.push([id(i, j), id(i + 1, j), id(i, j + 1)]);
+                faces.push([id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let normals = mesh::vertex_normals(&points, &faces);
+        let mut rng = crate::synthetic::Rng::new(7);
+        let photos = (0..n)
+            .map(|k| {
+                let a = k as f64 * 1.3;
+                let centre = [0.6 * a.cos(), 0.6 * a.sin(), 1.2];
+                let (w, h) = (80, 60);
+                let cam = Camera::new(
+                    format!("p{k}"),
+                    w,
+                    h,
+                    Intrinsics::centred(70.0, w, h),
+                    Distortion::None,
+                    Pose::look_at(centre, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+                )
+                .unwrap();
+                let mut img = PlanarImage::new(w, h);
+                for v in img.r.iter_mut().chain(img.g.iter_mut()).chain(img.b.iter_mut()) {
+                    *v = rng.uniform() as f32;
+                }
+                if k % 2 == 1 {
+                    img.mask = Some((0..w * h).map(|i| if i % w < w - 10 { 1.0 } else { 0.0 }).collect());
+                }
+                Photo::new(cam, img).unwrap()
+            })
+            .collect();
+        (points, faces, normals, photos)
+    }
+
+    #[test]
+    fn streaming_is_bit_identical_for_any_thread_count() {
+        let (points, faces, normals, photos) = scene(5);
+        for params in [
+            ProjectionParams::default(),
+            ProjectionParams { best_k: 2, ..Default::default() },
+            ProjectionParams { exposure_iterations: 2, ..Default::default() },
+        ] {
+            let reference = project_colors(&points, &normals, Some(&faces), &photos, &params).unwrap();
+            assert!(reference.coloured() > 1000);
+            for threads in [1, 2, 3] {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (a, b) = pool.install(|| {
+                    let a = project_colors(&points, &normals, Some(&faces), &photos, &params).unwrap();
+                    let load = |i: usize| Ok(photos[i].clone());
+                    let b = project_colors_streaming(&points, &normals, Some(&faces), photos.len(), &load, &params)
+                        .unwrap();
+                    (a, b)
+                });
+                assert_eq!(a, reference, "{threads} threads");
+                assert_eq!(b, reference, "{threads} threads, streaming");
+            }
+        }
+    }
+
+    #[test]
+    fn streaming_reports_the_first_failing_photo() {
+        let (points, faces, normals, photos) = scene(4);
+        let load = |i: usize| {
+            if i >= 2 { Err(Error::invalid_param("photo", format!("cannot load {i}"))) } else { Ok(photos[i].clone()) }
+        };
+        let params = ProjectionParams::default();
+        let err = project_colors_streaming(&points, &normals, Some(&faces), 4, &load, &params).unwrap_err();
+        assert!(err.to_string().contains("cannot load 2"), "{err}");
+        let bad = |i: usize| {
+            let mut p = photos[i].clone();
+            p.image.r.pop();
+            Ok(p)
+        };
+        assert!(project_colors_streaming(&points, &normals, Some(&faces), 4, &bad, &params).is_err());
+    }
 }

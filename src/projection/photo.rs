@@ -104,6 +104,14 @@ impl PlanarImage {
         let mut mask = if has_alpha { vec![0.0f32; n] } else { Vec::new() };
         let bits = img.color().bits_per_pixel() / u16::from(img.color().channel_count());
         match (bits, &img) {
+            // The common JPEG case, without an RGBA copy of the image.
+            (_, DynamicImage::ImageRgb8(buf)) => {
+                for (i, p) in buf.as_raw().chunks_exact(3).enumerate() {
+                    out.r[i] = p[0] as f32 / 255.0;
+                    out.g[i] = p[1] as f32 / 255.0;
+                    out.b[i] = p[2] as f32 / 255.0;
+                }
+            }
             (8, _) => {
                 let buf = img.to_rgba8();
                 for (i, p) in buf.pixels().enumerate() {

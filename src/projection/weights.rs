@@ -79,6 +79,44 @@ pub fn depth_edges(buffer: &DepthBuffer, ratio: f64) -> Vec<bool> {
     out
 }
 
+/// Margin in pixels kept around the covered region by [`edge_distance`] (bilinear taps reach
+/// one pixel beyond the pixel that holds a sample).
+const EDGE_MARGIN: usize = 2;
+
+/// Distance to the nearest depth edge ([`depth_edges`]), computed only over the bounding box of
+/// the covered pixels grown by [`EDGE_MARGIN`] (every edge pixel is covered, so the values there
+/// equal the whole-image transform's); `f32::INFINITY` outside that box.
+pub fn edge_distance(buffer: &DepthBuffer, ratio: f64) -> Vec<f32> {
+    let (w, h) = (buffer.width as usize, buffer.height as usize);
+    let seeds = depth_edges(buffer, ratio);
+    let (mut c0, mut c1, mut r0, mut r1) = (usize::MAX, 0, usize::MAX, 0);
+    for (row, line) in buffer.depth.chunks_exact(w.max(1)).enumerate() {
+        if let Some(first) = line.iter().position(|d| d.is_finite()) {
+            let last = line.iter().rposition(|d| d.is_finite()).unwrap_or(first);
+            c0 = c0.min(first);
+            c1 = c1.max(last);
+            r0 = r0.min(row);
+            r1 = r1.max(row);
+        }
+    }
+    let mut out = vec![f32::INFINITY; w * h];
+    if c0 > c1 {
+        return out;
+    }
+    let (c0, r0) = (c0.saturating_sub(EDGE_MARGIN), r0.saturating_sub(EDGE_MARGIN));
+    let (c1, r1) = ((c1 + EDGE_MARGIN).min(w - 1), (r1 + EDGE_MARGIN).min(h - 1));
+    let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
+    let mut crop = Vec::with_capacity(cw * ch);
+    for row in r0..=r1 {
+        crop.extend_from_slice(&seeds[row * w + c0..=row * w + c1]);
+    }
+    let d = distance_transform(&crop, cw, ch);
+    for (k, row) in (r0..=r1).enumerate() {
+        out[row * w + c0..=row * w + c1].copy_from_slice(&d[k * cw..(k + 1) * cw]);
+    }
+    out
+}
+
 /// Exact Euclidean distance transform (Felzenszwalb & Huttenlocher 2012): per pixel, the distance
 /// in pixels to the nearest `seed` pixel; `f32::INFINITY` everywhere when there is no seed.
 pub fn distance_transform(seeds: &[bool], width: usize, height: usize) -> Vec<f32> {
@@ -92,13 +130,26 @@ pub fn distance_transform(seeds: &[bool], width: usize, height: usize) -> Vec<f3
     let mut g: Vec<f64> = seeds.iter().map(|&s| if s { 0.0 } else { BIG }).collect();
     let n = width.max(height);
     let (mut f, mut out, mut v, mut z) = (vec![0.0; n], vec![0.0; n], vec![0usize; n], vec![0.0; n + 1]);
-    for col in 0..width {
+    // Columns in blocks of BLOCK, gathered row by row, so the strided reads share cache lines.
+    const BLOCK: usize = 16;
+    let mut block = vec![0.0f64; BLOCK * height];
+    for c0 in (0..width).step_by(BLOCK) {
+        let bw = BLOCK.min(width - c0);
         for row in 0..height {
-            f[row] = g[row * width + col];
+            for k in 0..bw {
+                block[k * height + row] = g[row * width + c0 + k];
+            }
         }
-        edt_1d(&f[..height], &mut out[..height], &mut v, &mut z);
+        for k in 0..bw {
+            let col = &mut block[k * height..(k + 1) * height];
+            f[..height].copy_from_slice(col);
+            edt_1d(&f[..height], &mut out[..height], &mut v, &mut z);
+            col.copy_from_slice(&out[..height]);
+        }
         for row in 0..height {
-            g[row * width + col] = out[row];
+            for k in 0..bw {
+                g[row * width + c0 + k] = block[k * height + row];
+            }
         }
     }
     for row in 0..height {
@@ -174,8 +225,7 @@ impl PhotoMaps {
     pub fn new(photo: &Photo, depth: DepthBuffer, params: &ProjectionParams) -> PhotoMaps {
         let (w, h) = (depth.width as usize, depth.height as usize);
         let diag = ((w * w + h * h) as f64).sqrt();
-        let edge_distance =
-            params.use_depth_edges.then(|| distance_transform(&depth_edges(&depth, params.depth_edge_ratio), w, h));
+        let edge_distance = params.use_depth_edges.then(|| edge_distance(&depth, params.depth_edge_ratio));
         let mask_distance = match (&photo.image.mask, params.use_mask) {
             (Some(m), true) => {
                 let outside: Vec<bool> = m.iter().map(|&v| !(v >= 0.5)).collect();
@@ -283,6 +333,31 @@ pub fn write_weight_mask(path: &Path, photo: &Photo, maps: &PhotoMaps, params: &
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn cropped_edge_distance_matches_the_whole_image_near_the_model() {
+        let (w, h) = (90u32, 70u32);
+        let mut buf = DepthBuffer::new(w, h);
+        for row in 10..50u32 {
+            for col in 20..75u32 {
+                let z = if col < 45 { 2.0 } else { 3.0 + 0.01 * row as f32 };
+                buf.depth[(row * w + col) as usize] = z;
+            }
+        }
+        let full = distance_transform(&depth_edges(&buf, 0.02), w as usize, h as usize);
+        let crop = edge_distance(&buf, 0.02);
+        for row in 0..h as usize {
+            for col in 0..w as usize {
+                let i = row * w as usize + col;
+                if (8..52).contains(&row) && (18..77).contains(&col) {
+                    assert_eq!(crop[i].to_bits(), full[i].to_bits(), "({col}, {row})");
+                } else {
+                    assert!(crop[i].is_infinite());
+                }
+            }
+        }
+        assert!(edge_distance(&DepthBuffer::new(4, 3), 0.02).iter().all(|d| d.is_infinite()));
+    }
     use super::*;
 
     #[test]

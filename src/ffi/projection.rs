@@ -1,0 +1,513 @@
+//! `pf_photo_set` and `pf_project_colors`: colour projection through the C ABI. Photos are a
+//! camera of a `pf_camera_set` (copied) and an image, decoded from a file or copied from a
+//! borrowed `pf_image_view` (a `cv::Mat` passes as it is: data, cols, rows, step, BGR8).
+
+use std::ffi::{CStr, c_char};
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::cameras::{
+    pf_camera, pf_camera_set, pf_camera_set_get_camera, pf_camera_set_image_path, pf_camera_set_len,
+    pf_distortion_model,
+};
+use super::handles::{borrow_handle, borrow_handle_mut, free_handle, into_handle};
+use super::points::{pf_points, read_points};
+use super::status::pf_status;
+use super::{FfiError, boundary, non_null};
+use crate::camera::{Camera, Distortion, Intrinsics, Pose};
+use crate::projection::{Photo, PlanarImage, ProjectionParams, mesh, project_colors};
+
+/// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
+const NORMAL_NEIGHBOURS: usize = 16;
+
+/// Pixel layout of a `pf_image_view`: 8 bits per channel unless named otherwise.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum pf_pixel_format {
+    /// B, G, R bytes (OpenCV's CV_8UC3).
+    Bgr8 = 1,
+    /// R, G, B bytes.
+    Rgb8 = 2,
+    /// R, G, B native-endian uint16 values (0..65535).
+    Rgb16 = 3,
+    /// B, G, R, A bytes (CV_8UC4); alpha becomes the photo's mask (white = object).
+    Bgra8 = 4,
+    /// R, G, B, A bytes; alpha becomes the photo's mask.
+    Rgba8 = 5,
+}
+
+/// A borrowed image: row `y` starts at `data + y * row_stride_bytes`, pixel `x` of it at
+/// `x * bytes-per-pixel` from there. `pixel_format` is a `pf_pixel_format` value. The stride
+/// must hold a row (`width` pixels); rows may be padded. A `cv::Mat` passes as
+/// `{mat.data, mat.cols, mat.rows, mat.step[0], PF_PIXEL_FORMAT_BGR8}`.
+#[repr(C)]
+#[derive(Debug, Clone, Copy)]
+pub struct pf_image_view {
+    pub data: *const u8,
+    pub width: u32,
+    pub height: u32,
+    pub row_stride_bytes: usize,
+    pub pixel_format: u32,
+}
+
+/// The projection's switches and parameters (`pf_projection_params_default()` gives the
+/// library's defaults). Ramp widths are fractions of the image diagonal; the depth tolerance
+/// a fraction of the model's bounding-box diagonal.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct pf_projection_params {
+    /// Visibility: |z - z_buffer| < depth_tolerance * bbox diagonal (> 0).
+    pub depth_tolerance: f64,
+    /// Angle factor clamp(n . v, 0, 1)^angle_exponent.
+    pub use_angle: bool,
+    pub angle_exponent: f64,
+    /// Use |n . v| (unoriented normals).
+    pub angle_two_sided: bool,
+    /// Depth-discontinuity factor: a jump where |dz| / min(z) > depth_edge_ratio, ramp width
+    /// depth_edge_ramp.
+    pub use_depth_edges: bool,
+    pub depth_edge_ratio: f64,
+    pub depth_edge_ramp: f64,
+    /// Image-border factor, ramp width border_ramp.
+    pub use_border: bool,
+    pub border_ramp: f64,
+    /// Mask factor (photos with a mask only), ramp width mask_ramp.
+    pub use_mask: bool,
+    pub mask_ramp: f64,
+    /// Clouds (no faces): splat radius = splat_radius_factor * median distance to the
+    /// splat_neighbors nearest points.
+    pub splat_neighbors: usize,
+    pub splat_radius_factor: f64,
+    /// Blend only the best K photos of each point; 0 blends all.
+    pub best_k: usize,
+    /// Contributions with weight <= min_weight are dropped.
+    pub min_weight: f64,
+    /// Rounds of per-photo exposure compensation (0 = off).
+    pub exposure_iterations: usize,
+}
+
+impl From<&ProjectionParams> for pf_projection_params {
+    fn from(p: &ProjectionParams) -> Self {
+        pf_projection_params {
+            depth_tolerance: p.depth_tolerance,
+            use_angle: p.use_angle,
+            angle_exponent: p.angle_exponent,
+            angle_two_sided: p.angle_two_sided,
+            use_depth_edges: p.use_depth_edges,
+            depth_edge_ratio: p.depth_edge_ratio,
+            depth_edge_ramp: p.depth_edge_ramp,
+            use_border: p.use_border,
+            border_ramp: p.border_ramp,
+            use_mask: p.use_mask,
+            mask_ramp: p.mask_ramp,
+            splat_neighbors: p.splat_neighbors,
+            splat_radius_factor: p.splat_radius_factor,
+            best_k: p.best_k,
+            min_weight: p.min_weight,
+            exposure_iterations: p.exposure_iterations,
+        }
+    }
+}
+
+impl From<&pf_projection_params> for ProjectionParams {
+    fn from(p: &pf_projection_params) -> Self {
+        ProjectionParams {
+            depth_tolerance: p.depth_tolerance,
+            use_angle: p.use_angle,
+            angle_exponent: p.angle_exponent,
+            angle_two_sided: p.angle_two_sided,
+            use_depth_edges: p.use_depth_edges,
+            depth_edge_ratio: p.depth_edge_ratio,
+            depth_edge_ramp: p.depth_edge_ramp,
+            use_border: p.use_border,
+            border_ramp: p.border_ramp,
+            use_mask: p.use_mask,
+            mask_ramp: p.mask_ramp,
+            splat_neighbors: p.splat_neighbors,
+            splat_radius_factor: p.splat_radius_factor,
+            best_k: p.best_k,
+            min_weight: p.min_weight,
+            exposure_iterations: p.exposure_iterations,
+        }
+    }
+}
+
+/// The library's default projection parameters.
+#[unsafe(no_mangle)]
+pub extern "C" fn pf_projection_params_default() -> pf_projection_params {
+    pf_projection_params::from(&ProjectionParams::default())
+}
+
+/// An opaque, ordered set of photos (camera + image) for `pf_project_colors`. Made by
+/// `pf_photo_set_new`, freed by `pf_photo_set_free`.
+pub struct pf_photo_set {
+    photos: Vec<Photo>,
+}
+
+/// Makes an empty photo set. On success `*out` is a new handle, to be freed with
+/// `pf_photo_set_free`; on failure `*out` is NULL (when `out` is not NULL).
+///
+/// # Safety
+/// `out` is NULL or valid for writing a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_new(out: *mut *mut pf_photo_set) -> pf_status {
+    if !out.is_null() {
+        // SAFETY: the caller's contract; NULL until a handle exists.
+        unsafe { out.write(std::ptr::null_mut()) };
+    }
+    boundary(|| {
+        if out.is_null() {
+            return Err(FfiError::Null("out"));
+        }
+        let handle = into_handle(pf_photo_set { photos: Vec::new() });
+        // SAFETY: checked non-NULL above.
+        unsafe { out.write(handle) };
+        Ok(())
+    })
+}
+
+/// Frees a photo set. NULL is a no-op.
+///
+/// # Safety
+/// `set` is NULL or a handle from `pf_photo_set_new` not freed before.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_free(set: *mut pf_photo_set) {
+    // SAFETY: the caller's contract.
+    unsafe { free_handle(set) }
+}
+
+/// The number of photos; 0 for NULL.
+///
+/// # Safety
+/// `set` is NULL or a live handle.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_len(set: *const pf_photo_set) -> usize {
+    // SAFETY: the caller's contract.
+    std::panic::catch_unwind(|| unsafe { set.as_ref() }.map_or(0, |s| s.photos.len())).unwrap_or(0)
+}
+
+/// Camera `index` of `cameras`, as the Rust type (through the camera set's own accessors).
+///
+/// # Safety
+/// `cameras` is a live handle.
+unsafe fn camera_of(cameras: *const pf_camera_set, index: usize) -> Result<Camera, FfiError> {
+    // SAFETY: the caller's contract.
+    let n = unsafe { pf_camera_set_len(cameras) };
+    if index >= n {
+        return Err(FfiError::Invalid(format!(
+            "`camera_index` {index} is out of range: the camera set has {n} cameras"
+        )));
+    }
+    let mut c = std::mem::MaybeUninit::<pf_camera>::uninit();
+    // SAFETY: the caller's contract; `c` is valid for writing.
+    let status = unsafe { pf_camera_set_get_camera(cameras, index, c.as_mut_ptr()) };
+    if status != pf_status::Ok {
+        return Err(FfiError::Invalid(format!("`camera_index` {index}: cannot read the camera")));
+    }
+    // SAFETY: written on success.
+    let c = unsafe { c.assume_init() };
+    // SAFETY: the caller's contract; the name is borrowed from the set for this call.
+    let name_ptr = unsafe { pf_camera_set_image_path(cameras, index) };
+    let name = if name_ptr.is_null() {
+        String::new()
+    } else {
+        // SAFETY: a NUL-terminated string owned by the set.
+        unsafe { CStr::from_ptr(name_ptr) }.to_string_lossy().into_owned()
+    };
+    let [k1, k2, p1, p2] = c.distortion;
+    let distortion = match c.distortion_model {
+        pf_distortion_model::None => Distortion::None,
+        pf_distortion_model::Bundler => Distortion::Bundler { k1, k2 },
+        pf_distortion_model::SimpleRadial => Distortion::SimpleRadial { k: k1 },
+        pf_distortion_model::Radial => Distortion::Radial { k1, k2 },
+        pf_distortion_model::Opencv => Distortion::OpenCv { k1, k2, p1, p2 },
+    };
+    let pose = Pose::new(Matrix3::from_row_slice(&c.rotation), Vector3::from(c.translation));
+    let intrinsics = Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy };
+    Ok(Camera { name, width: c.width, height: c.height, intrinsics, distortion, camera_from_world: pose })
+}
+
+/// Appends a photo: camera `camera_index` of `cameras` (copied) and the image file at
+/// `image_path` (NUL-terminated UTF-8; PNG, JPEG or TIFF, 8 or 16 bit; an alpha channel
+/// becomes the mask). The image's size must equal the camera's. Errors: PF_STATUS_IO (missing
+/// or unreadable file), PF_STATUS_PARSE (undecodable, or a size other than the camera's: the
+/// message names the file and both sizes), PF_STATUS_INVALID_ARGUMENT (bad index). On failure
+/// the set is unchanged.
+///
+/// # Safety
+/// `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
+/// `image_path` is NULL or a NUL-terminated string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_add_file(
+    set: *mut pf_photo_set,
+    cameras: *const pf_camera_set,
+    camera_index: usize,
+    image_path: *const c_char,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract for each pointer.
+        let set = unsafe { borrow_handle_mut(set, "set")? };
+        let cameras_ref = unsafe { borrow_handle(cameras, "cameras")? };
+        let path = unsafe { non_null(image_path, "image_path").map(|p| CStr::from_ptr(p)) }?;
+        let path = path.to_str().map_err(|e| {
+            FfiError::Invalid(format!("`image_path` is not valid UTF-8 (invalid byte at offset {})", e.valid_up_to()))
+        })?;
+        if path.is_empty() {
+            return Err(FfiError::Invalid("`image_path` is empty".into()));
+        }
+        // SAFETY: a live handle (borrowed above).
+        let camera = unsafe { camera_of(cameras_ref, camera_index)? };
+        let photo = Photo::load(camera, Path::new(path))?;
+        set.photos.push(photo);
+        Ok(())
+    })
+}
+
+/// Copies a view into a planar image (0..1 channels; alpha → mask).
+///
+/// # Safety
+/// `view.data` is valid for reads of `height` rows of `row_stride_bytes` (the last row: at
+/// least `width` pixels).
+unsafe fn read_image(view: &pf_image_view) -> Result<PlanarImage, FfiError> {
+    let format = match view.pixel_format {
+        1 => pf_pixel_format::Bgr8,
+        2 => pf_pixel_format::Rgb8,
+        3 => pf_pixel_format::Rgb16,
+        4 => pf_pixel_format::Bgra8,
+        5 => pf_pixel_format::Rgba8,
+        v => return Err(FfiError::InvalidEnum { name: "pixel_format", value: v }),
+    };
+    let (bpp, order, alpha): (usize, [usize; 3], bool) = match format {
+        pf_pixel_format::Bgr8 => (3, [2, 1, 0], false),
+        pf_pixel_format::Rgb8 => (3, [0, 1, 2], false),
+        pf_pixel_format::Rgb16 => (6, [0, 1, 2], false),
+        pf_pixel_format::Bgra8 => (4, [2, 1, 0], true),
+        pf_pixel_format::Rgba8 => (4, [0, 1, 2], true),
+    };
+    let (w, h) = (view.width as usize, view.height as usize);
+    if w == 0 || h == 0 {
+        return Err(FfiError::Invalid(format!("`image`: size {}x{} is empty", view.width, view.height)));
+    }
+    if view.data.is_null() {
+        return Err(FfiError::Null("image->data"));
+    }
+    let row_bytes =
+        w.checked_mul(bpp).ok_or_else(|| FfiError::Invalid(format!("`image`: width {w} overflows the row size")))?;
+    if view.row_stride_bytes < row_bytes {
+        return Err(FfiError::Invalid(format!(
+            "`image`: row_stride_bytes {} is smaller than a row ({w} pixels of {bpp} bytes = {row_bytes})",
+            view.row_stride_bytes
+        )));
+    }
+    if view.row_stride_bytes.checked_mul(h).is_none_or(|n| n > isize::MAX as usize) {
+        return Err(FfiError::Invalid(format!("`image`: {h} rows of stride {} overflow", view.row_stride_bytes)));
+    }
+    let mut out = PlanarImage::new(view.width, view.height);
+    let mut mask = if alpha { vec![0.0f32; w * h] } else { Vec::new() };
+    for y in 0..h {
+        // SAFETY: row y lies within the caller's buffer by the contract and the checks above.
+        let row = unsafe { std::slice::from_raw_parts(view.data.add(y * view.row_stride_bytes), row_bytes) };
+        for x in 0..w {
+            let px = &row[x * bpp..(x + 1) * bpp];
+            let i = y * w + x;
+            let v = |c: usize| -> f32 {
+                if format == pf_pixel_format::Rgb16 {
+                    u16::from_ne_bytes([px[2 * c], px[2 * c + 1]]) as f32 / 65535.0
+                } else {
+                    px[c] as f32 / 255.0
+                }
+            };
+            out.r[i] = v(order[0]);
+            out.g[i] = v(order[1]);
+            out.b[i] = v(order[2]);
+            if alpha {
+                mask[i] = px[3] as f32 / 255.0;
+            }
+        }
+    }
+    if alpha {
+        out.mask = Some(mask);
+    }
+    Ok(out)
+}
+
+/// Appends a photo: camera `camera_index` of `cameras` (copied) and the pixels of `image`
+/// (copied, honouring its row stride; values scaled to 0..1 with no gamma change; alpha
+/// becomes the mask). The image's size must equal the camera's, else
+/// PF_STATUS_INVALID_ARGUMENT naming both sizes; an unknown `pixel_format` is
+/// PF_STATUS_INVALID_ENUM; a stride shorter than a row PF_STATUS_INVALID_ARGUMENT. On failure
+/// the set is unchanged.
+///
+/// # Safety
+/// `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
+/// `image` is NULL or valid for reads, its data as `pf_image_view` states.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_add_image(
+    set: *mut pf_photo_set,
+    cameras: *const pf_camera_set,
+    camera_index: usize,
+    image: *const pf_image_view,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract for each pointer.
+        let set = unsafe { borrow_handle_mut(set, "set")? };
+        let cameras_ref = unsafe { borrow_handle(cameras, "cameras")? };
+        let view = unsafe { non_null(image, "image")? };
+        // SAFETY: a live handle (borrowed above).
+        let camera = unsafe { camera_of(cameras_ref, camera_index)? };
+        if view.pixel_format == 0 || view.pixel_format > 5 {
+            return Err(FfiError::InvalidEnum { name: "pixel_format", value: view.pixel_format });
+        }
+        if view.width != camera.width || view.height != camera.height {
+            return Err(FfiError::Invalid(format!(
+                "`image` is {}x{} but camera {camera_index} (`{}`) is {}x{}",
+                view.width, view.height, camera.name, camera.width, camera.height
+            )));
+        }
+        // SAFETY: the caller's contract for the pixel data.
+        let planar = unsafe { read_image(view)? };
+        let photo = Photo::new(camera, planar)?;
+        set.photos.push(photo);
+        Ok(())
+    })
+}
+
+/// Colours `points` (world coordinates; a mesh's vertices with `faces_or_null`, a cloud
+/// without) from the photos of `photos`, with per-photo depth-buffer visibility and weighted
+/// blending. `normals_or_null`: one normal per point (3 scalars each; count must equal
+/// `points->count`), or NULL: estimated (area-weighted mesh normals when faces are given, else
+/// from the 16 nearest neighbours). `faces_or_null`: `face_count` triangles of three vertex
+/// indices (3 * face_count uint32_t), NULL only when face_count is 0; an index out of range is
+/// PF_STATUS_INVALID_ARGUMENT naming the face. `params_or_null`: NULL for the defaults.
+///
+/// Outputs (caller buffers, point i at 3i..3i+2): `out_rgb` the colour in 0..1 (black where
+/// no photo sees the point), `capacity_floats` floats; 3 * points->count are needed: with
+/// less, nothing is computed, `*written` is set to the number needed and the status is
+/// PF_STATUS_BUFFER_TOO_SMALL (pass 0 and NULL to ask). `out_weight_sum` (NULL to skip):
+/// points->count floats, the sum of the blending weights; `out_n_photos` (NULL to skip):
+/// points->count values, how many photos contributed (0: unseen). On success `*written` =
+/// 3 * points->count. The result does not depend on the number of threads.
+///
+/// # Safety
+/// Every pointer is NULL or valid as described: the point data as `pf_points` states, faces
+/// for 3 * face_count reads, `out_rgb` for `capacity_floats` writes, the nullable outputs for
+/// points->count writes, `written` for one write; `photos` a live handle.
+#[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn pf_project_colors(
+    points: *const pf_points,
+    normals_or_null: *const pf_points,
+    faces_or_null: *const u32,
+    face_count: usize,
+    photos: *const pf_photo_set,
+    params_or_null: *const pf_projection_params,
+    out_rgb: *mut f32,
+    capacity_floats: usize,
+    out_weight_sum: *mut f32,
+    out_n_photos: *mut u16,
+    written: *mut usize,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract for each pointer.
+        let view = unsafe { non_null(points, "points")? };
+        let photos = unsafe { borrow_handle(photos, "photos")? };
+        if written.is_null() {
+            return Err(FfiError::Null("written"));
+        }
+        let params = match unsafe { params_or_null.as_ref() } {
+            Some(p) => ProjectionParams::from(p),
+            None => ProjectionParams::default(),
+        };
+        let n = view.count;
+        let needed = n
+            .checked_mul(3)
+            .ok_or_else(|| FfiError::Invalid(format!("`points`: count {n} overflows the colour count")))?;
+        if capacity_floats < needed {
+            // SAFETY: checked non-NULL above; the needed size is the one write on this failure.
+            unsafe { written.write(needed) };
+            return Err(FfiError::BufferTooSmall(format!(
+                "`out_rgb`: capacity {capacity_floats} floats, {needed} needed (3 per point, {n} points)"
+            )));
+        }
+        // SAFETY: the caller's contract for the point data.
+        let world = unsafe { read_points(view, "points")? };
+        crate::cloud::validate_finite(&world, "points")?;
+        let faces: Option<Vec<[u32; 3]>> = if face_count == 0 {
+            None
+        } else {
+            if faces_or_null.is_null() {
+                return Err(FfiError::Null("faces_or_null"));
+            }
+            let len = face_count
+                .checked_mul(3)
+                .filter(|&l| l <= isize::MAX as usize / 4)
+                .ok_or_else(|| FfiError::Invalid(format!("`face_count` {face_count} overflows")))?;
+            // SAFETY: the caller's contract: 3 * face_count readable indices.
+            let flat = unsafe { std::slice::from_raw_parts(faces_or_null, len) };
+            let faces: Vec<[u32; 3]> = flat.chunks_exact(3).map(|f| [f[0], f[1], f[2]]).collect();
+            for (i, f) in faces.iter().enumerate() {
+                if f.iter().any(|&v| v as usize >= n) {
+                    return Err(FfiError::Invalid(format!(
+                        "`faces_or_null`: face {i} ({}, {}, {}) indexes past the {n} points",
+                        f[0], f[1], f[2]
+                    )));
+                }
+            }
+            Some(faces)
+        };
+        let normals: Vec<[f32; 3]> = match unsafe { normals_or_null.as_ref() } {
+            Some(nv) => {
+                if nv.count != n {
+                    return Err(FfiError::Invalid(format!("`normals_or_null`: {} normals for {n} points", nv.count)));
+                }
+                // SAFETY: the caller's contract for the normal data.
+                let v = unsafe { read_points(nv, "normals_or_null")? };
+                crate::cloud::validate_finite(&v, "normals_or_null")?;
+                v.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]).collect()
+            }
+            None => match &faces {
+                Some(f) => mesh::vertex_normals(&world, f),
+                None if world.len() >= NORMAL_NEIGHBOURS => {
+                    let index = crate::neighbors::NeighborIndex::build(&world)?;
+                    crate::normals::estimate_normals(&index, &world, NORMAL_NEIGHBOURS)
+                        .iter()
+                        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
+                        .collect()
+                }
+                None if !params.use_angle => Vec::new(),
+                None => {
+                    return Err(FfiError::Invalid(format!(
+                        "`normals_or_null` is NULL for a cloud of {n} points: estimating normals needs at \
+                         least {NORMAL_NEIGHBOURS} points (or faces, or use_angle = false)"
+                    )));
+                }
+            },
+        };
+        let field = project_colors(&world, &normals, faces.as_deref(), &photos.photos, &params)?;
+        if needed > 0 {
+            if out_rgb.is_null() {
+                return Err(FfiError::Null("out_rgb"));
+            }
+            if !out_rgb.is_aligned() || !out_weight_sum.is_aligned() || !out_n_photos.is_aligned() {
+                return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
+            }
+            // SAFETY: non-NULL, aligned and valid for `needed` floats by the caller's contract.
+            let rgb = unsafe { std::slice::from_raw_parts_mut(out_rgb, needed) };
+            for (dst, c) in rgb.chunks_exact_mut(3).zip(&field.colors) {
+                dst.copy_from_slice(c);
+            }
+            if !out_weight_sum.is_null() {
+                // SAFETY: valid for `n` floats by the caller's contract.
+                unsafe { std::slice::from_raw_parts_mut(out_weight_sum, n) }.copy_from_slice(&field.weight_sum);
+            }
+            if !out_n_photos.is_null() {
+                // SAFETY: valid for `n` values by the caller's contract.
+                unsafe { std::slice::from_raw_parts_mut(out_n_photos, n) }.copy_from_slice(&field.n_photos);
+            }
+        }
+        // SAFETY: checked non-NULL above.
+        unsafe { written.write(needed) };
+        Ok(())
+    })
+}

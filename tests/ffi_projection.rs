@@ -1,0 +1,429 @@
+//! The colour-projection C ABI, exercised from Rust through the exported functions: a plane
+//! mesh seen from above by one camera (a COLMAP model written with the Rust API and loaded
+//! through `pf_camera_set_new_from_file`), its photo left half red, right half blue, added as a
+//! padded BGR8 view (`pf_photo_set_add_image`) and as a PNG (`pf_photo_set_add_file`); the
+//! colours on each half, n_photos and the weights, determinism, and the contract: NULL
+//! arguments, a bad pixel format, a size mismatch, a short buffer, an out-of-range face.
+
+use std::ffi::{CStr, CString};
+use std::path::Path;
+use std::ptr::{null, null_mut};
+
+use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
+use photofuse::ffi::cameras::*;
+use photofuse::ffi::last_error::pf_last_error_message;
+use photofuse::ffi::points::{pf_points, pf_scalar_type};
+use photofuse::ffi::projection::*;
+use photofuse::ffi::status::pf_status;
+use photofuse::io::colmap::{ColmapFormat, write_colmap};
+
+const W: u32 = 80;
+const H: u32 = 60;
+
+fn last_message() -> String {
+    unsafe { CStr::from_ptr(pf_last_error_message()) }.to_string_lossy().into_owned()
+}
+
+struct Cameras(*mut pf_camera_set);
+impl Drop for Cameras {
+    fn drop(&mut self) {
+        unsafe { pf_camera_set_free(self.0) };
+    }
+}
+
+struct Photos(*mut pf_photo_set);
+impl Drop for Photos {
+    fn drop(&mut self) {
+        unsafe { pf_photo_set_free(self.0) };
+    }
+}
+
+fn new_photos() -> Photos {
+    let mut out = null_mut();
+    assert_eq!(unsafe { pf_photo_set_new(&mut out) }, pf_status::Ok);
+    assert!(!out.is_null());
+    Photos(out)
+}
+
+/// A camera 3 units above the origin looking down -z; camera x = world x, so the image's left
+/// half sees x < 0. The plane [-1, 1]² spans columns 10..70.
+fn camera() -> Camera {
+    let pose = Pose::look_at([0.0, 0.0, 3.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]);
+    Camera::new("photo.png", W, H, Intrinsics::centred(90.0, W, H), Distortion::None, pose).unwrap()
+}
+
+fn load_cameras(dir: &Path) -> Cameras {
+    let model = dir.join("model");
+    write_colmap(&model, &CameraSet { cameras: vec![camera()], points: None }, ColmapFormat::Text).unwrap();
+    let c = CString::new(model.to_str().unwrap()).unwrap();
+    let mut out = null_mut();
+    let status = unsafe { pf_camera_set_new_from_file(c.as_ptr(), &mut out) };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    Cameras(out)
+}
+
+/// The plane z = 0 over [-1, 1]², an n × n grid of vertices, triangles wound counter-clockwise
+/// seen from +z (normals towards the camera).
+fn plane(n: usize) -> (Vec<f32>, Vec<u32>) {
+    let mut xyz = Vec::new();
+    for j in 0..n {
+        for i in 0..n {
+            let s = |k: usize| -1.0 + 2.0 * k as f32 / (n - 1) as f32;
+            xyz.extend_from_slice(&[s(i), s(j), 0.0]);
+        }
+    }
+    let mut faces = Vec::new();
+    for j in 0..n - 1 {
+        for i in 0..n - 1 {
+            let v = (j * n + i) as u32;
+            let n = n as u32;
+            faces.extend_from_slice(&[v, v + 1, v + n + 1, v, v + n + 1, v + n]);
+        }
+    }
+    (xyz, faces)
+}
+
+fn view(xyz: &[f32]) -> pf_points {
+    pf_points {
+        data: xyz.as_ptr().cast(),
+        count: xyz.len() / 3,
+        stride_bytes: 12,
+        scalar_type: pf_scalar_type::F32 as u32,
+    }
+}
+
+/// A BGR8 image with rows padded to `stride` bytes: left half red, right half blue; the
+/// padding is green so that reading it would show.
+fn bgr_image(stride: usize) -> Vec<u8> {
+    let mut data = vec![0u8; stride * H as usize];
+    for y in 0..H as usize {
+        let row = &mut data[y * stride..(y + 1) * stride];
+        for (k, b) in row.iter_mut().enumerate() {
+            let x = k / 3;
+            *b = if x >= W as usize {
+                if k % 3 == 1 { 255 } else { 0 }
+            } else if x < W as usize / 2 {
+                [0, 0, 255][k % 3]
+            } else {
+                [255, 0, 0][k % 3]
+            };
+        }
+    }
+    data
+}
+
+struct Output {
+    rgb: Vec<f32>,
+    weight: Vec<f32>,
+    n_photos: Vec<u16>,
+}
+
+fn project(points: &pf_points, faces: &[u32], photos: &Photos) -> Output {
+    let n = points.count;
+    let mut out = Output { rgb: vec![-1.0; 3 * n], weight: vec![-1.0; n], n_photos: vec![99; n] };
+    let mut written = 0usize;
+    let status = unsafe {
+        pf_project_colors(
+            points,
+            null(),
+            if faces.is_empty() { null() } else { faces.as_ptr() },
+            faces.len() / 3,
+            photos.0,
+            null(),
+            out.rgb.as_mut_ptr(),
+            out.rgb.len(),
+            out.weight.as_mut_ptr(),
+            out.n_photos.as_mut_ptr(),
+            &mut written,
+        )
+    };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    assert_eq!(written, 3 * n);
+    out
+}
+
+/// Interior points away from the seam: red for x < -0.15, blue for x > 0.15, one photo each.
+fn check_halves(xyz: &[f32], out: &Output) {
+    let mut checked = [0usize; 2];
+    for (i, p) in xyz.chunks_exact(3).enumerate() {
+        let (x, y) = (p[0], p[1]);
+        if x.abs() > 0.8 || y.abs() > 0.8 || x.abs() < 0.15 {
+            continue;
+        }
+        let c = &out.rgb[3 * i..3 * i + 3];
+        let want = if x < 0.0 { [1.0, 0.0, 0.0] } else { [0.0, 0.0, 1.0] };
+        for k in 0..3 {
+            assert!((c[k] - want[k]).abs() < 1e-5, "point {i} ({x}, {y}): colour {c:?}, want {want:?}");
+        }
+        assert_eq!(out.n_photos[i], 1, "point {i} ({x}, {y})");
+        assert!(out.weight[i] > 0.0, "point {i}: weight {}", out.weight[i]);
+        checked[(x > 0.0) as usize] += 1;
+    }
+    assert!(checked[0] > 50 && checked[1] > 50, "{checked:?}");
+}
+
+#[test]
+fn plane_from_padded_bgr_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let photos = new_photos();
+    let stride = 3 * W as usize + 17;
+    let data = bgr_image(stride);
+    let image = pf_image_view {
+        data: data.as_ptr(),
+        width: W,
+        height: H,
+        row_stride_bytes: stride,
+        pixel_format: pf_pixel_format::Bgr8 as u32,
+    };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    assert_eq!(unsafe { pf_photo_set_len(photos.0) }, 1);
+    let (xyz, faces) = plane(41);
+    let out = project(&view(&xyz), &faces, &photos);
+    check_halves(&xyz, &out);
+    // Deterministic: the same bits again.
+    let again = project(&view(&xyz), &faces, &photos);
+    assert_eq!(
+        out.rgb.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+        again.rgb.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+    );
+    assert_eq!(out.n_photos, again.n_photos);
+    // Points off the plane's view (behind the camera) stay unseen and black.
+    let mut extra = xyz.clone();
+    extra.extend_from_slice(&[0.0, 0.0, 10.0]);
+    let o = project(&view(&extra), &faces, &photos);
+    let last = extra.len() / 3 - 1;
+    assert_eq!(o.n_photos[last], 0);
+    assert_eq!(&o.rgb[3 * last..], &[0.0, 0.0, 0.0]);
+}
+
+#[test]
+fn plane_from_png_file_and_rgba_mask() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let png = dir.path().join("photo.png");
+    image::RgbImage::from_fn(W, H, |x, _| if x < W / 2 { image::Rgb([255, 0, 0]) } else { image::Rgb([0, 0, 255]) })
+        .save(&png)
+        .unwrap();
+    let photos = new_photos();
+    let c = CString::new(png.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { pf_photo_set_add_file(photos.0, cams.0, 0, c.as_ptr()) }, pf_status::Ok, "{}", last_message());
+    let (xyz, faces) = plane(41);
+    check_halves(&xyz, &project(&view(&xyz), &faces, &photos));
+
+    // RGBA8 with alpha 0 on the right half: the mask removes it (n_photos 0 there).
+    let mut rgba = Vec::new();
+    for _y in 0..H {
+        for x in 0..W {
+            rgba.extend_from_slice(if x < W / 2 { &[255, 0, 0, 255] } else { &[0, 0, 255, 0] });
+        }
+    }
+    let masked = new_photos();
+    let image = pf_image_view {
+        data: rgba.as_ptr(),
+        width: W,
+        height: H,
+        row_stride_bytes: 4 * W as usize,
+        pixel_format: pf_pixel_format::Rgba8 as u32,
+    };
+    assert_eq!(unsafe { pf_photo_set_add_image(masked.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    let out = project(&view(&xyz), &faces, &masked);
+    for (i, p) in xyz.chunks_exact(3).enumerate() {
+        if p[0] > 0.15 && p[0] < 0.8 && p[1].abs() < 0.8 {
+            assert_eq!(out.n_photos[i], 0, "point {i} {p:?} is masked out");
+        }
+        if p[0] < -0.15 && p[0] > -0.8 && p[1].abs() < 0.8 {
+            assert_eq!(out.n_photos[i], 1, "point {i} {p:?}");
+        }
+    }
+}
+
+#[test]
+fn defaults_mirror_the_library() {
+    let d = pf_projection_params_default();
+    assert_eq!(photofuse::projection::ProjectionParams::from(&d), photofuse::projection::ProjectionParams::default());
+}
+
+#[test]
+fn contract() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let photos = new_photos();
+    let stride = 3 * W as usize;
+    let data = bgr_image(stride);
+    let good = pf_image_view { data: data.as_ptr(), width: W, height: H, row_stride_bytes: stride, pixel_format: 1 };
+
+    assert_eq!(unsafe { pf_photo_set_new(null_mut()) }, pf_status::NullArgument);
+    assert_eq!(unsafe { pf_photo_set_len(null()) }, 0);
+    unsafe { pf_photo_set_free(null_mut()) };
+    assert_eq!(unsafe { pf_photo_set_add_image(null_mut(), cams.0, 0, &good) }, pf_status::NullArgument);
+    assert!(last_message().contains("`set`"), "{}", last_message());
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, null(), 0, &good) }, pf_status::NullArgument);
+    assert!(last_message().contains("`cameras`"), "{}", last_message());
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, null()) }, pf_status::NullArgument);
+    let no_data = pf_image_view { data: null(), ..good };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &no_data) }, pf_status::NullArgument);
+    assert_eq!(unsafe { pf_photo_set_add_file(photos.0, cams.0, 0, null()) }, pf_status::NullArgument);
+
+    // Bad enum, size mismatch, short stride, bad camera index, missing file.
+    let bad_format = pf_image_view { pixel_format: 9, ..good };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &bad_format) }, pf_status::InvalidEnum);
+    assert!(last_message().contains("pixel_format") && last_message().contains('9'), "{}", last_message());
+    let small = pf_image_view { width: W - 1, ..good };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &small) }, pf_status::InvalidArgument);
+    let m = last_message();
+    assert!(m.contains("79x60") && m.contains("80x60"), "{m}");
+    let short = pf_image_view { row_stride_bytes: stride - 1, ..good };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &short) }, pf_status::InvalidArgument);
+    assert!(last_message().contains("row_stride_bytes"), "{}", last_message());
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 1, &good) }, pf_status::InvalidArgument);
+    assert!(last_message().contains("`camera_index` 1"), "{}", last_message());
+    let missing = CString::new(dir.path().join("missing.png").to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { pf_photo_set_add_file(photos.0, cams.0, 0, missing.as_ptr()) }, pf_status::Io);
+    assert!(last_message().contains("missing.png"), "{}", last_message());
+    assert_eq!(unsafe { pf_photo_set_len(photos.0) }, 0, "failures leave the set unchanged");
+
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &good) }, pf_status::Ok);
+    let (xyz, faces) = plane(5);
+    let points = view(&xyz);
+    let n = points.count;
+    let mut rgb = vec![7.0f32; 3 * n];
+    let mut written = 0usize;
+    let call = |pts: *const pf_points,
+                faces: &[u32],
+                photos: *const pf_photo_set,
+                rgb: &mut [f32],
+                cap: usize,
+                written: *mut usize| unsafe {
+        pf_project_colors(
+            pts,
+            null(),
+            if faces.is_empty() { null() } else { faces.as_ptr() },
+            faces.len() / 3,
+            photos,
+            null(),
+            rgb.as_mut_ptr(),
+            cap,
+            null_mut(),
+            null_mut(),
+            written,
+        )
+    };
+    assert_eq!(call(null(), &faces, photos.0, &mut rgb, 3 * n, &mut written), pf_status::NullArgument);
+    assert_eq!(call(&points, &faces, null(), &mut rgb, 3 * n, &mut written), pf_status::NullArgument);
+    assert_eq!(call(&points, &faces, photos.0, &mut rgb, 3 * n, null_mut()), pf_status::NullArgument);
+    // Short buffer: *written = 3 * count, nothing computed.
+    assert_eq!(call(&points, &faces, photos.0, &mut rgb, 3 * n - 1, &mut written), pf_status::BufferTooSmall);
+    assert_eq!(written, 3 * n);
+    assert!(rgb.iter().all(|&v| v == 7.0));
+    written = 0;
+    assert_eq!(
+        unsafe {
+            pf_project_colors(
+                &points,
+                null(),
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                null(),
+                null_mut(),
+                0,
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+        pf_status::BufferTooSmall
+    );
+    assert_eq!(written, 3 * n);
+    // A face past the points, named.
+    let mut bad = faces.clone();
+    bad[3 * 3 + 1] = n as u32;
+    written = 0;
+    assert_eq!(call(&points, &bad, photos.0, &mut rgb, 3 * n, &mut written), pf_status::InvalidArgument);
+    assert!(last_message().contains("face 3"), "{}", last_message());
+    assert_eq!(written, 0);
+    // NULL faces with a count, a bad params value, a normals count mismatch.
+    assert_eq!(
+        unsafe {
+            pf_project_colors(
+                &points,
+                null(),
+                null(),
+                2,
+                photos.0,
+                null(),
+                rgb.as_mut_ptr(),
+                3 * n,
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+        pf_status::NullArgument
+    );
+    let mut params = pf_projection_params_default();
+    params.depth_tolerance = -1.0;
+    assert_eq!(
+        unsafe {
+            pf_project_colors(
+                &points,
+                null(),
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                &params,
+                rgb.as_mut_ptr(),
+                3 * n,
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+        pf_status::InvalidArgument
+    );
+    assert!(last_message().contains("depth_tolerance"), "{}", last_message());
+    let normals = view(&xyz[..6]);
+    assert_eq!(
+        unsafe {
+            pf_project_colors(
+                &points,
+                &normals,
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                null(),
+                rgb.as_mut_ptr(),
+                3 * n,
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+        pf_status::InvalidArgument
+    );
+    assert!(last_message().contains("normals"), "{}", last_message());
+    // And it works with explicit normals.
+    let up: Vec<f32> = (0..n).flat_map(|_| [0.0, 0.0, 1.0]).collect();
+    assert_eq!(
+        unsafe {
+            pf_project_colors(
+                &points,
+                &view(&up),
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                null(),
+                rgb.as_mut_ptr(),
+                3 * n,
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+        pf_status::Ok,
+        "{}",
+        last_message()
+    );
+    assert_eq!(written, 3 * n);
+}
