@@ -1,8 +1,5 @@
 //! The `photofuse` binary end to end: register, cameras convert / transform, and its errors.
 
-use std::path::Path;
-use std::process::Command;
-
 use nalgebra::{Rotation3, Vector3};
 use photofuse::PointCloud;
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
@@ -12,18 +9,8 @@ use photofuse::io::transform_json::{TransformFile, read_transform, write_transfo
 use photofuse::synthetic::{RegistrationSceneSpec, registration_scene, transform_error};
 use photofuse::transform::Similarity;
 
-fn photofuse(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_photofuse")).args(args).output().expect("run photofuse");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{photofuse, s};
 
 #[test]
 fn register_writes_the_transform_and_the_moved_cloud() {

@@ -2,25 +2,14 @@
 //! camera whose photo is red on the left half and blue on the right, plus the job's errors.
 
 use std::path::Path;
-use std::process::Command;
 
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
 use photofuse::io::cameras::write_camera_set;
 use photofuse::io::ply::{PlyData, read_ply, write_ply};
 use photofuse::{Colors, PointCloud};
 
-fn photofuse(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_photofuse")).args(args).output().expect("run photofuse");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+mod common;
+use common::{photofuse, s};
 
 /// A 41 x 41 grid on z = 0 over [-1, 1]², two triangles per cell.
 fn square() -> PlyData {
