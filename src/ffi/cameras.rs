@@ -113,6 +113,11 @@ impl pf_camera_set {
         Ok(pf_camera_set { set, warnings, names })
     }
 
+    /// The cameras, for other parts of the ABI that take a camera set.
+    pub(crate) fn camera_set(&self) -> &CameraSet {
+        &self.set
+    }
+
     fn camera(&self, index: usize) -> Result<&Camera, FfiError> {
         self.set.cameras.get(index).ok_or_else(|| {
             FfiError::Invalid(format!(

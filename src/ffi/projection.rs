@@ -5,17 +5,12 @@
 use std::ffi::{CStr, c_char};
 use std::path::Path;
 
-use nalgebra::{Matrix3, Vector3};
-
-use super::cameras::{
-    pf_camera, pf_camera_set, pf_camera_set_get_camera, pf_camera_set_image_path, pf_camera_set_len,
-    pf_distortion_model,
-};
+use super::cameras::pf_camera_set;
 use super::handles::{borrow_handle, borrow_handle_mut, free_handle, into_handle};
 use super::points::{pf_points, read_points};
 use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
-use crate::camera::{Camera, Distortion, Intrinsics, Pose};
+use crate::camera::Camera;
 use crate::projection::{Photo, PlanarImage, ProjectionParams, mesh, project_colors};
 
 /// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
@@ -187,45 +182,12 @@ pub unsafe extern "C" fn pf_photo_set_len(set: *const pf_photo_set) -> usize {
     std::panic::catch_unwind(|| unsafe { set.as_ref() }.map_or(0, |s| s.photos.len())).unwrap_or(0)
 }
 
-/// Camera `index` of `cameras`, as the Rust type (through the camera set's own accessors).
-///
-/// # Safety
-/// `cameras` is a live handle.
-unsafe fn camera_of(cameras: *const pf_camera_set, index: usize) -> Result<Camera, FfiError> {
-    // SAFETY: the caller's contract.
-    let n = unsafe { pf_camera_set_len(cameras) };
-    if index >= n {
-        return Err(FfiError::Invalid(format!(
-            "`camera_index` {index} is out of range: the camera set has {n} cameras"
-        )));
-    }
-    let mut c = std::mem::MaybeUninit::<pf_camera>::uninit();
-    // SAFETY: the caller's contract; `c` is valid for writing.
-    let status = unsafe { pf_camera_set_get_camera(cameras, index, c.as_mut_ptr()) };
-    if status != pf_status::Ok {
-        return Err(FfiError::Invalid(format!("`camera_index` {index}: cannot read the camera")));
-    }
-    // SAFETY: written on success.
-    let c = unsafe { c.assume_init() };
-    // SAFETY: the caller's contract; the name is borrowed from the set for this call.
-    let name_ptr = unsafe { pf_camera_set_image_path(cameras, index) };
-    let name = if name_ptr.is_null() {
-        String::new()
-    } else {
-        // SAFETY: a NUL-terminated string owned by the set.
-        unsafe { CStr::from_ptr(name_ptr) }.to_string_lossy().into_owned()
-    };
-    let [k1, k2, p1, p2] = c.distortion;
-    let distortion = match c.distortion_model {
-        pf_distortion_model::None => Distortion::None,
-        pf_distortion_model::Bundler => Distortion::Bundler { k1, k2 },
-        pf_distortion_model::SimpleRadial => Distortion::SimpleRadial { k: k1 },
-        pf_distortion_model::Radial => Distortion::Radial { k1, k2 },
-        pf_distortion_model::Opencv => Distortion::OpenCv { k1, k2, p1, p2 },
-    };
-    let pose = Pose::new(Matrix3::from_row_slice(&c.rotation), Vector3::from(c.translation));
-    let intrinsics = Intrinsics { fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy };
-    Ok(Camera { name, width: c.width, height: c.height, intrinsics, distortion, camera_from_world: pose })
+/// Camera `index` of `cameras`, copied.
+fn camera_of(cameras: &pf_camera_set, index: usize) -> Result<Camera, FfiError> {
+    let all = &cameras.camera_set().cameras;
+    all.get(index).cloned().ok_or_else(|| {
+        FfiError::Invalid(format!("`camera_index` {index} is out of range: the camera set has {} cameras", all.len()))
+    })
 }
 
 /// Appends a photo: camera `camera_index` of `cameras` (copied) and the image file at
@@ -257,7 +219,7 @@ pub unsafe extern "C" fn pf_photo_set_add_file(
             return Err(FfiError::Invalid("`image_path` is empty".into()));
         }
         // SAFETY: a live handle (borrowed above).
-        let camera = unsafe { camera_of(cameras_ref, camera_index)? };
+        let camera = camera_of(cameras_ref, camera_index)?;
         let photo = Photo::load(camera, Path::new(path))?;
         set.photos.push(photo);
         Ok(())
@@ -355,7 +317,7 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
         let cameras_ref = unsafe { borrow_handle(cameras, "cameras")? };
         let view = unsafe { non_null(image, "image")? };
         // SAFETY: a live handle (borrowed above).
-        let camera = unsafe { camera_of(cameras_ref, camera_index)? };
+        let camera = camera_of(cameras_ref, camera_index)?;
         if view.pixel_format == 0 || view.pixel_format > 5 {
             return Err(FfiError::InvalidEnum { name: "pixel_format", value: view.pixel_format });
         }
