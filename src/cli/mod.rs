@@ -1,0 +1,8 @@
+//! The subcommands of the `photofuse` tool, one file each: argument structs and the code that
+//! calls the library. No algorithm lives here.
+
+pub mod cameras;
+pub mod colorize;
+pub mod demo;
+pub mod progress;
+pub mod register;
