@@ -13,6 +13,7 @@
 pub mod camera;
 pub mod cloud;
 pub mod colorize;
+pub mod correction;
 pub mod error;
 pub mod ffi;
 pub mod io;

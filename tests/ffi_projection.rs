@@ -134,6 +134,7 @@ fn project(points: &pf_points, faces: &[u32], photos: &Photos) -> Output {
             out.rgb.len(),
             out.weight.as_mut_ptr(),
             out.n_photos.as_mut_ptr(),
+            null_mut(),
             &mut written,
         )
     };
@@ -306,6 +307,7 @@ fn contract() {
             cap,
             null_mut(),
             null_mut(),
+            null_mut(),
             written,
         )
     };
@@ -328,6 +330,7 @@ fn contract() {
                 null(),
                 null_mut(),
                 0,
+                null_mut(),
                 null_mut(),
                 null_mut(),
                 &mut written,
@@ -357,6 +360,7 @@ fn contract() {
                 3 * n,
                 null_mut(),
                 null_mut(),
+                null_mut(),
                 &mut written,
             )
         },
@@ -375,6 +379,7 @@ fn contract() {
                 &params,
                 rgb.as_mut_ptr(),
                 3 * n,
+                null_mut(),
                 null_mut(),
                 null_mut(),
                 &mut written,
@@ -397,6 +402,7 @@ fn contract() {
                 3 * n,
                 null_mut(),
                 null_mut(),
+                null_mut(),
                 &mut written,
             )
         },
@@ -416,6 +422,7 @@ fn contract() {
                 null(),
                 rgb.as_mut_ptr(),
                 3 * n,
+                null_mut(),
                 null_mut(),
                 null_mut(),
                 &mut written,

@@ -11,6 +11,7 @@ use super::points::{pf_points, read_points};
 use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
+use crate::correction::{CorrectionMode, CorrectionParams};
 use crate::projection::{Photo, PlanarImage, ProjectionParams, mesh, project_colors};
 
 /// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
@@ -80,6 +81,33 @@ pub struct pf_projection_params {
     pub min_weight: f64,
     /// Rounds of per-photo exposure compensation (0 = off).
     pub exposure_iterations: usize,
+    /// Local error correction after blending: a `pf_correction_mode` value (the default is
+    /// PF_CORRECTION_OFF; `photofuse colorize` uses PF_CORRECTION_CONSENSUS).
+    pub correction_mode: u32,
+    /// Block side in pixels, odd; 0 follows the photos' resolution (1 % of the diagonal, 7 to 15).
+    pub correction_block_px: usize,
+    /// Largest displacement searched, pixels; 0 follows the resolution (max(12, 0.3 % of the diagonal)).
+    pub correction_search_px: f64,
+    /// Photos per point for matching and the corrected blend; 0: 3 (paper) or 6 (consensus).
+    pub correction_max_photos: usize,
+    /// Blocks whose luma standard deviation (0..1) is below this are not matched.
+    pub correction_flat_std: f64,
+    /// Consensus: points sampled for matching, at most (>= 1).
+    pub correction_max_anchors: usize,
+    /// Consensus: fit the photos' mask outlines to the scan's projected outline.
+    pub correction_silhouettes: bool,
+}
+
+/// Local error correction modes for `pf_projection_params.correction_mode`.
+#[repr(u32)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum pf_correction_mode {
+    /// Blending only.
+    Off = 0,
+    /// The paper's per-point block matching in the best three photos.
+    Paper = 1,
+    /// Joint per-photo displacement fields from block matches and silhouettes.
+    Consensus = 2,
 }
 
 impl From<&ProjectionParams> for pf_projection_params {
@@ -101,13 +129,32 @@ impl From<&ProjectionParams> for pf_projection_params {
             best_k: p.best_k,
             min_weight: p.min_weight,
             exposure_iterations: p.exposure_iterations,
+            correction_mode: match p.correction.mode {
+                CorrectionMode::Off => pf_correction_mode::Off,
+                CorrectionMode::Paper => pf_correction_mode::Paper,
+                CorrectionMode::Consensus => pf_correction_mode::Consensus,
+            } as u32,
+            correction_block_px: p.correction.block_px,
+            correction_search_px: p.correction.search_px,
+            correction_max_photos: p.correction.max_photos,
+            correction_flat_std: p.correction.flat_std as f64,
+            correction_max_anchors: p.correction.max_anchors,
+            correction_silhouettes: p.correction.silhouettes,
         }
     }
 }
 
-impl From<&pf_projection_params> for ProjectionParams {
-    fn from(p: &pf_projection_params) -> Self {
-        ProjectionParams {
+impl TryFrom<&pf_projection_params> for ProjectionParams {
+    type Error = FfiError;
+
+    fn try_from(p: &pf_projection_params) -> Result<Self, FfiError> {
+        let mode = match p.correction_mode {
+            0 => CorrectionMode::Off,
+            1 => CorrectionMode::Paper,
+            2 => CorrectionMode::Consensus,
+            other => return Err(FfiError::InvalidEnum { name: "params.correction_mode", value: other }),
+        };
+        Ok(ProjectionParams {
             depth_tolerance: p.depth_tolerance,
             use_angle: p.use_angle,
             angle_exponent: p.angle_exponent,
@@ -124,7 +171,16 @@ impl From<&pf_projection_params> for ProjectionParams {
             best_k: p.best_k,
             min_weight: p.min_weight,
             exposure_iterations: p.exposure_iterations,
-        }
+            correction: CorrectionParams {
+                mode,
+                block_px: p.correction_block_px,
+                search_px: p.correction_search_px,
+                max_photos: p.correction_max_photos,
+                flat_std: p.correction_flat_std as f32,
+                max_anchors: p.correction_max_anchors,
+                silhouettes: p.correction_silhouettes,
+            },
+        })
     }
 }
 
@@ -348,7 +404,10 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
 /// less, nothing is computed, `*written` is set to the number needed and the status is
 /// PF_STATUS_BUFFER_TOO_SMALL (pass 0 and NULL to ask). `out_weight_sum` (NULL to skip):
 /// points->count floats, the sum of the blending weights; `out_n_photos` (NULL to skip):
-/// points->count values, how many photos contributed (0: unseen). On success `*written` =
+/// points->count values, how many photos contributed (0: unseen); `out_displacement_px` (NULL
+/// to skip): points->count floats, the mean displacement the local correction applied, in
+/// pixels (0 without correction). `params->correction_mode` other than 0, 1, 2 is
+/// PF_STATUS_INVALID_ENUM. On success `*written` =
 /// 3 * points->count. The result does not depend on the number of threads.
 ///
 /// # Safety
@@ -368,6 +427,7 @@ pub unsafe extern "C" fn pf_project_colors(
     capacity_floats: usize,
     out_weight_sum: *mut f32,
     out_n_photos: *mut u16,
+    out_displacement_px: *mut f32,
     written: *mut usize,
 ) -> pf_status {
     boundary(|| {
@@ -378,7 +438,7 @@ pub unsafe extern "C" fn pf_project_colors(
             return Err(FfiError::Null("written"));
         }
         let params = match unsafe { params_or_null.as_ref() } {
-            Some(p) => ProjectionParams::from(p),
+            Some(p) => ProjectionParams::try_from(p)?,
             None => ProjectionParams::default(),
         };
         let n = view.count;
@@ -451,7 +511,11 @@ pub unsafe extern "C" fn pf_project_colors(
             if out_rgb.is_null() {
                 return Err(FfiError::Null("out_rgb"));
             }
-            if !out_rgb.is_aligned() || !out_weight_sum.is_aligned() || !out_n_photos.is_aligned() {
+            if !out_rgb.is_aligned()
+                || !out_weight_sum.is_aligned()
+                || !out_n_photos.is_aligned()
+                || !out_displacement_px.is_aligned()
+            {
                 return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
             }
             // SAFETY: non-NULL, aligned and valid for `needed` floats by the caller's contract.
@@ -466,6 +530,15 @@ pub unsafe extern "C" fn pf_project_colors(
             if !out_n_photos.is_null() {
                 // SAFETY: valid for `n` values by the caller's contract.
                 unsafe { std::slice::from_raw_parts_mut(out_n_photos, n) }.copy_from_slice(&field.n_photos);
+            }
+            if !out_displacement_px.is_null() {
+                // SAFETY: valid for `n` floats by the caller's contract.
+                let out = unsafe { std::slice::from_raw_parts_mut(out_displacement_px, n) };
+                if field.displacement_px.len() == n {
+                    out.copy_from_slice(&field.displacement_px);
+                } else {
+                    out.fill(0.0);
+                }
             }
         }
         // SAFETY: checked non-NULL above.

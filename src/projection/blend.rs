@@ -18,6 +18,24 @@ pub struct ColorField {
     pub photo_gains: Vec<f32>,
     /// Warnings, e.g. a photo that sees no point.
     pub warnings: Vec<ProjectionWarning>,
+    /// With local correction: per point, the weighted mean displacement applied (pixels);
+    /// empty without.
+    pub displacement_px: Vec<f32>,
+    /// With local correction: what it did (fields per photo, matches); `None` without.
+    pub correction: Option<CorrectionSummary>,
+}
+
+/// What the local correction did, besides the colours.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrectionSummary {
+    pub mode: crate::correction::CorrectionMode,
+    /// Consensus: each photo's fitted displacement field.
+    pub fields: Vec<crate::correction::PhotoField>,
+    pub matches: usize,
+    pub silhouette_samples: usize,
+    pub sizes: crate::correction::ResolvedSizes,
+    /// The colours before correction (the plain blend), for reports.
+    pub blended: Vec<[f32; 3]>,
 }
 
 /// Something the caller should hear about; the projection still succeeded.

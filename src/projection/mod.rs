@@ -18,11 +18,12 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-pub use blend::{ColorField, ProjectionWarning};
+pub use blend::{ColorField, CorrectionSummary, ProjectionWarning};
 pub use photo::{Photo, PlanarImage};
 pub use visibility::DepthBuffer;
 pub use weights::PhotoMaps;
 
+use crate::correction::{self, CorrectionMode, CorrectionParams, Observation, Observations, StoredPhoto};
 use crate::error::{Error, Result};
 
 /// Switches and parameters of the projection. Ramp widths are fractions of the image diagonal;
@@ -61,6 +62,10 @@ pub struct ProjectionParams {
     /// re-blends. Keeps every photo's contributions in memory (about 20 bytes per visible point
     /// and photo).
     pub exposure_iterations: usize,
+    /// Local error correction after blending (off by default in the library; the CLI turns the
+    /// consensus mode on). Keeps a compact copy of every photo (3 bytes per pixel for 8-bit
+    /// photos, 6 for 16-bit) and each point's best photos.
+    pub correction: CorrectionParams,
 }
 
 impl Default for ProjectionParams {
@@ -82,6 +87,7 @@ impl Default for ProjectionParams {
             best_k: 0,
             min_weight: 0.0,
             exposure_iterations: 0,
+            correction: CorrectionParams::default(),
         }
     }
 }
@@ -114,7 +120,7 @@ impl ProjectionParams {
         if self.splat_neighbors == 0 {
             return Err(Error::invalid_param("splat_neighbors", "must be at least 1"));
         }
-        Ok(())
+        self.correction.validate()
     }
 }
 
@@ -223,6 +229,8 @@ pub struct ProjectionTimings {
     /// Per-point visibility test, weights, sampling and accumulation (and exposure
     /// compensation), wall seconds.
     pub blend: f64,
+    /// Local correction (matching, fitting, re-blending), wall seconds; 0 when off.
+    pub correction: f64,
     /// The whole call, wall seconds.
     pub total: f64,
 }
@@ -296,6 +304,14 @@ fn project_impl<'p>(
     let compensate = params.exposure_iterations > 0;
     // Per photo, its contributions (point, weight, colour), kept only for exposure compensation.
     let mut kept: Vec<Vec<(u32, f32, [f32; 3])>> = Vec::new();
+    // With correction: each point's best photos, compact copies of the photos, their cameras
+    // and silhouette samples.
+    let correcting = params.correction.mode != CorrectionMode::Off;
+    let mut observations = Observations::new(if correcting { n } else { 0 }, params.correction.per_point());
+    let mut stored: Vec<StoredPhoto> = Vec::new();
+    let mut cameras = Vec::new();
+    let mut silhouettes = Vec::new();
+    let keep_levels = correction::levels_to_keep(&params.correction);
     // Prepare as many photos at once as there are threads; then add them one by one, in order,
     // and drop them before the next group is loaded.
     let chunk = rayon::current_num_threads().max(1);
@@ -328,7 +344,7 @@ fn project_impl<'p>(
         for (k, (photo, m)) in group.iter().enumerate() {
             let photo: &Photo = photo;
             let centre = photo.camera.centre();
-            let contribution = |i: usize| -> Option<(f64, [f32; 3])> {
+            let contribution = |i: usize| -> Option<(f64, [f32; 3], [f64; 2])> {
                 let (uv, _z) = visibility::visible(&photo.camera, &m.depth, points[i], model.tolerance)?;
                 let mut w = m.image_weight(uv, params.use_border);
                 if params.use_angle && w > 0.0 {
@@ -343,23 +359,50 @@ fn project_impl<'p>(
                 if !(w > params.min_weight) || !(w > 0.0) {
                     return None;
                 }
-                Some((w, photo.image.sample(uv)?))
+                Some((w, photo.image.sample(uv)?, uv))
+            };
+            let photo_index = (start + k) as u16;
+            let observation = |w: f64, uv: [f64; 2]| Observation {
+                photo: photo_index,
+                weight: w as f32,
+                pixel: [uv[0] as f32, uv[1] as f32],
             };
             let count = if compensate {
                 let list: Vec<(u32, f32, [f32; 3])> = (0..n)
                     .into_par_iter()
                     .with_min_len(1024)
-                    .filter_map(|i| contribution(i).map(|(w, c)| (i as u32, w as f32, c)))
+                    .filter_map(|i| contribution(i).map(|(w, c, _)| (i as u32, w as f32, c)))
                     .collect();
+                if correcting {
+                    observations.par_slots_mut().enumerate().for_each(|(i, slots)| {
+                        if let Some((w, _, uv)) = contribution(i) {
+                            correction::observations::insert(slots, observation(w, uv));
+                        }
+                    });
+                }
                 let c = list.len();
                 kept.push(list);
                 c
+            } else if correcting {
+                acc.par_iter_mut()
+                    .zip(observations.par_slots_mut())
+                    .with_min_len(1024)
+                    .enumerate()
+                    .map(|(i, (a, slots))| match contribution(i) {
+                        Some((w, rgb, uv)) => {
+                            a.add(w, rgb, params.best_k);
+                            correction::observations::insert(slots, observation(w, uv));
+                            1
+                        }
+                        None => 0,
+                    })
+                    .sum()
             } else {
                 acc.par_iter_mut()
                     .with_min_len(1024)
                     .enumerate()
                     .map(|(i, a)| match contribution(i) {
-                        Some((w, rgb)) => {
+                        Some((w, rgb, _)) => {
                             a.add(w, rgb, params.best_k);
                             1
                         }
@@ -369,6 +412,29 @@ fn project_impl<'p>(
             };
             photo_points[start + k] = count;
             names.push(photo.camera.name.clone());
+        }
+        if correcting {
+            let search = params.correction.search_px.max(12.0);
+            let copies: Vec<_> = group
+                .par_iter()
+                .map(|(photo, m)| {
+                    let outline = match (&photo.image.mask, params.correction.silhouettes) {
+                        (Some(mask), true) => correction::silhouette::silhouette_samples(
+                            &m.depth,
+                            mask,
+                            search.max(0.003 * (photo.image.width as f64).hypot(photo.image.height as f64)) + 2.0,
+                            4000,
+                        ),
+                        _ => Vec::new(),
+                    };
+                    (StoredPhoto::new(&photo.image, &keep_levels), outline)
+                })
+                .collect();
+            for ((photo, _), (copy, outline)) in group.iter().zip(copies) {
+                stored.push(copy);
+                silhouettes.push(outline);
+                cameras.push(photo.camera.clone());
+            }
         }
         timings.blend += t_blend.elapsed().as_secs_f64();
         // `group` (images and maps) is dropped here, before the next photos are loaded.
@@ -392,6 +458,8 @@ fn project_impl<'p>(
         photo_points,
         photo_gains: gains,
         warnings: Vec::new(),
+        displacement_px: Vec::new(),
+        correction: None,
     };
     for a in &acc {
         let (c, w, k) = a.finish();
@@ -405,6 +473,37 @@ fn project_impl<'p>(
         }
     }
     timings.blend += t_blend.elapsed().as_secs_f64();
+    if correcting {
+        let t_corr = Instant::now();
+        observations.finish();
+        let input = correction::CorrectionInput {
+            points,
+            normals: if normals.len() == n { normals } else { &[] },
+            cameras: &cameras,
+            photos: &stored,
+            observations: &observations,
+            silhouettes: &silhouettes,
+            gains: &field.photo_gains,
+        };
+        let c = correction::correct(&input, &params.correction)?;
+        let blended = std::mem::take(&mut field.colors);
+        field.colors = blended
+            .iter()
+            .zip(&c.colors)
+            .zip(&field.n_photos)
+            .map(|((b, c), &k)| if k > 0 { *c } else { *b })
+            .collect();
+        field.displacement_px = c.displacement_px;
+        field.correction = Some(CorrectionSummary {
+            mode: params.correction.mode,
+            fields: c.fields,
+            matches: c.matches,
+            silhouette_samples: c.silhouette_samples,
+            sizes: c.sizes,
+            blended,
+        });
+        timings.correction = t_corr.elapsed().as_secs_f64();
+    }
     timings.total = t_all.elapsed().as_secs_f64();
     Ok((field, timings))
 }

@@ -209,6 +209,16 @@ impl BilinearTaps {
         }
         s
     }
+
+    /// The same sample over any plane type, `value(i)` giving the i-th value.
+    #[inline]
+    pub(crate) fn apply_by(&self, value: impl Fn(usize) -> f32) -> f32 {
+        let mut s = 0.0;
+        for k in 0..4 {
+            s += self.w[k] * value(self.idx[k]);
+        }
+        s
+    }
 }
 
 /// A photo: its camera and its image (the image's size must equal the camera's).

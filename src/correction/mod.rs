@@ -1,0 +1,265 @@
+//! Stage 3b: local error correction of the colour projection (`algorithms.md` §3).
+//!
+//! Small camera errors make blending average colours from slightly different places (blur and
+//! ghosts). Two modes:
+//!
+//! - [`CorrectionMode::Paper`] ([`paper`]): Gamez Serna et al.'s method. Per point, its best three
+//!   photos by weight; a block around the point in the best one; an exhaustive integer search of
+//!   ±r pixels in the two others with the mean-subtracted MSE in YCbCr ([`matching`]), ties by the
+//!   centre colour; the colour is the weighted mean of the matched colours. The best photo's own
+//!   error stays in the result.
+//! - [`CorrectionMode::Consensus`] ([`consensus`], the default): block matches at a sample of
+//!   textured points between each point's best photo and its others, coarse to fine over an image
+//!   pyramid with sub-pixel refinement, feed one joint least-squares fit of every photo's smooth
+//!   displacement field ([`photo_field`]); silhouettes of the scan against the photos' masks
+//!   ([`silhouette`]) and a ridge pin what the photos alone cannot see (a shift common to all).
+//!   Colours are then re-blended at the corrected pixels. Because each photo's field is fitted
+//!   from all its matches against every other photo, a single wrong match changes nothing, and
+//!   the result is aligned to the geometry, not to one photo.
+
+pub mod consensus;
+pub mod image_store;
+pub mod matching;
+pub mod observations;
+pub mod paper;
+pub mod photo_field;
+pub mod silhouette;
+pub mod ycbcr;
+
+use crate::camera::Camera;
+use crate::error::{Error, Result};
+pub use image_store::{StoredImage, StoredPhoto};
+pub use observations::{Observation, Observations};
+pub use photo_field::PhotoField;
+pub use silhouette::SilhouetteSample;
+
+/// Which correction runs after blending.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CorrectionMode {
+    /// Blending only.
+    #[default]
+    Off,
+    /// The paper's per-point block matching in the best three photos.
+    Paper,
+    /// Joint per-photo displacement fields from block matches and silhouettes (default).
+    Consensus,
+}
+
+impl CorrectionMode {
+    /// Parses `off`, `paper` or `consensus`.
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "off" | "none" => Ok(CorrectionMode::Off),
+            "paper" => Ok(CorrectionMode::Paper),
+            "consensus" => Ok(CorrectionMode::Consensus),
+            other => Err(Error::invalid_param("correction", format!("`{other}`: expected off, paper or consensus"))),
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            CorrectionMode::Off => "off",
+            CorrectionMode::Paper => "paper",
+            CorrectionMode::Consensus => "consensus",
+        }
+    }
+}
+
+/// Parameters of the correction. Sizes of 0 follow the photos' resolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrectionParams {
+    pub mode: CorrectionMode,
+    /// Block side in pixels (odd); 0: about 1 % of the photo diagonal, 7 to 15.
+    pub block_px: usize,
+    /// Largest displacement searched, pixels; 0: max(12, 0.3 % of the diagonal).
+    pub search_px: f64,
+    /// Photos kept per point for matching and the corrected blend; 0: 3 for the paper's mode,
+    /// 6 for consensus.
+    pub max_photos: usize,
+    /// Blocks whose luma standard deviation (0..1 code values) is below this are not matched.
+    pub flat_std: f32,
+    /// Consensus: points sampled for matching, at most.
+    pub max_anchors: usize,
+    /// Consensus: use the masks' outlines against the scan's projected outline.
+    pub silhouettes: bool,
+}
+
+impl Default for CorrectionParams {
+    fn default() -> Self {
+        CorrectionParams {
+            mode: CorrectionMode::Off,
+            block_px: 0,
+            search_px: 0.0,
+            max_photos: 0,
+            flat_std: 0.01,
+            max_anchors: 40_000,
+            silhouettes: true,
+        }
+    }
+}
+
+/// The sizes in use for photos of a given diagonal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ResolvedSizes {
+    pub half_block: usize,
+    pub search_px: f64,
+    /// Consensus: the coarsest pyramid level searched (0 for the paper's mode).
+    pub top_level: usize,
+}
+
+impl CorrectionParams {
+    /// The consensus search radius at the coarsest level, pixels of that level.
+    pub const TOP_RADIUS: usize = 3;
+
+    /// Checks the parameters; errors name the field.
+    pub fn validate(&self) -> Result<()> {
+        if self.block_px != 0 && (self.block_px < 3 || self.block_px % 2 == 0 || self.block_px > 63) {
+            return Err(Error::invalid_param(
+                "block_px",
+                format!("must be 0 (auto) or odd in 3..=63, got {}", self.block_px),
+            ));
+        }
+        if !(self.search_px >= 0.0 && self.search_px <= 256.0) {
+            return Err(Error::invalid_param(
+                "search_px",
+                format!("must be in 0..=256 (0 = auto), got {}", self.search_px),
+            ));
+        }
+        if self.max_photos == 1 || self.max_photos > 64 {
+            return Err(Error::invalid_param(
+                "max_photos",
+                format!("must be 0 (auto) or 2..=64, got {}", self.max_photos),
+            ));
+        }
+        if !(self.flat_std >= 0.0 && self.flat_std.is_finite()) {
+            return Err(Error::invalid_param("flat_std", format!("must be ≥ 0, got {}", self.flat_std)));
+        }
+        if self.max_anchors == 0 {
+            return Err(Error::invalid_param("max_anchors", "must be at least 1"));
+        }
+        Ok(())
+    }
+
+    /// Photos kept per point.
+    pub fn per_point(&self) -> usize {
+        match (self.max_photos, self.mode) {
+            (0, CorrectionMode::Paper) => 3,
+            (0, _) => 6,
+            (k, _) => k,
+        }
+    }
+
+    /// Block and search sizes for photos with diagonal `diag` pixels.
+    pub fn sizes(&self, diag: f64) -> ResolvedSizes {
+        let block = if self.block_px > 0 { self.block_px } else { ((diag / 100.0).round() as usize | 1).clamp(7, 15) };
+        let search = if self.search_px > 0.0 { self.search_px } else { (0.003 * diag).max(12.0) };
+        let top_level = match self.mode {
+            CorrectionMode::Consensus => {
+                let mut l = 0;
+                while (Self::TOP_RADIUS << l) as f64 + 0.5 < search && l < 5 {
+                    l += 1;
+                }
+                // Level 1 is not stored (it would cost a quarter of the photo's memory).
+                if l == 1 { 2 } else { l }
+            }
+            _ => 0,
+        };
+        ResolvedSizes { half_block: block / 2, search_px: search, top_level }
+    }
+}
+
+/// What the correction reads: the model, each point's best photos (from the projection), the
+/// photos' compact copies and cameras, their silhouette samples and exposure gains.
+#[derive(Debug, Clone, Copy)]
+pub struct CorrectionInput<'a> {
+    pub points: &'a [[f64; 3]],
+    /// One per point, or empty (the tangent frame then follows the best photo).
+    pub normals: &'a [[f32; 3]],
+    pub cameras: &'a [Camera],
+    pub photos: &'a [StoredPhoto],
+    pub observations: &'a Observations,
+    /// Per photo (empty without a mask).
+    pub silhouettes: &'a [Vec<SilhouetteSample>],
+    pub gains: &'a [f32],
+}
+
+/// The corrected colours and what the correction did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Correction {
+    /// Per point, 0..1; (0, 0, 0) where the point has no observation.
+    pub colors: Vec<[f32; 3]>,
+    /// Per point, the weighted mean displacement applied, pixels.
+    pub displacement_px: Vec<f32>,
+    /// Consensus: each photo's fitted field (zero fields for the paper's mode).
+    pub fields: Vec<PhotoField>,
+    /// Block matches made and kept (consensus: those that fed the fit).
+    pub matches: usize,
+    /// Silhouette samples used.
+    pub silhouette_samples: usize,
+    pub sizes: ResolvedSizes,
+}
+
+/// Runs the correction `params.mode` (not `Off`).
+pub fn correct(input: &CorrectionInput<'_>, params: &CorrectionParams) -> Result<Correction> {
+    params.validate()?;
+    let n = input.points.len();
+    if input.observations.len() != n
+        || input.cameras.len() != input.photos.len()
+        || input.gains.len() != input.photos.len()
+    {
+        return Err(Error::invalid_param("correction", "inputs of different lengths"));
+    }
+    if !input.normals.is_empty() && input.normals.len() != n {
+        return Err(Error::invalid_param("normals", format!("{} normals for {n} points", input.normals.len())));
+    }
+    let diag = input.cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
+    let sizes = params.sizes(diag);
+    match params.mode {
+        CorrectionMode::Off => Err(Error::invalid_param("correction", "mode is off")),
+        CorrectionMode::Paper => Ok(paper::correct_paper(input, params, sizes)),
+        CorrectionMode::Consensus => Ok(consensus::correct_consensus(input, params, sizes)),
+    }
+}
+
+/// The pyramid levels the photos keep besides level 0: those the consensus can start from
+/// (about 8 % more memory), whatever each photo's size.
+pub fn levels_to_keep(params: &CorrectionParams) -> Vec<usize> {
+    match params.mode {
+        CorrectionMode::Consensus => vec![2, 3, 4, 5],
+        _ => Vec::new(),
+    }
+}
+
+/// The colour of point `i` blended from its observations at pixels moved by `shift(k, obs)`:
+/// (colour, weight sum, weighted mean |shift|).
+pub(crate) fn blend_shifted(
+    input: &CorrectionInput<'_>,
+    i: usize,
+    shift: impl Fn(usize, &Observation) -> [f64; 2],
+) -> ([f32; 3], f32) {
+    let (mut sum, mut wsum, mut dsum) = ([0.0f64; 3], 0.0f64, 0.0f64);
+    for (k, o) in input.observations.of(i).iter().enumerate() {
+        let p = o.photo as usize;
+        let img = input.photos[p].level(0).expect("level 0 is always kept");
+        let base = [o.pixel[0] as f64, o.pixel[1] as f64];
+        let d = shift(k, o);
+        let (c, moved) = match img.sample([base[0] + d[0], base[1] + d[1]]) {
+            Some(c) => (c, d[0].hypot(d[1])),
+            None => match img.sample(base) {
+                Some(c) => (c, 0.0),
+                None => continue,
+            },
+        };
+        let w = o.weight as f64;
+        let g = input.gains[p] as f64;
+        for ch in 0..3 {
+            sum[ch] += w * g * c[ch] as f64;
+        }
+        wsum += w;
+        dsum += w * moved;
+    }
+    if !(wsum > 0.0) {
+        return ([0.0; 3], 0.0);
+    }
+    (sum.map(|v| (v / wsum) as f32), (dsum / wsum) as f32)
+}

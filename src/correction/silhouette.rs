@@ -1,0 +1,158 @@
+//! Silhouette offsets: where the scan's outline, projected with a photo's camera, lies against
+//! the photo's mask. Photo-consistency cannot see an error that moves every photo alike (a
+//! common scale of the camera rig, a small slip of the whole registration), but the outline
+//! can: along the outline's outward normal n, the camera error e at an outline pixel satisfies
+//! n · e = the signed distance from the projected outline to the mask's edge.
+
+use crate::projection::DepthBuffer;
+
+/// One outline pixel of the projected scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SilhouetteSample {
+    /// The outline pixel's centre (internal convention).
+    pub pixel: [f32; 2],
+    /// Outward unit normal of the projected outline.
+    pub normal: [f32; 2],
+    /// Distance along `normal` from the projected outline to the mask's edge (positive where
+    /// the mask reaches beyond the projected outline).
+    pub offset: f32,
+}
+
+/// Samples of the projected outline of `depth` (covered pixels next to background) against
+/// `mask` (0..1, white = object, same size), looking up to `max_px` pixels along the normal
+/// and skipping pixels within `max_px` of the image border; at most `max_samples`, spread
+/// evenly along the outline.
+pub fn silhouette_samples(depth: &DepthBuffer, mask: &[f32], max_px: f64, max_samples: usize) -> Vec<SilhouetteSample> {
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    if mask.len() != w * h || w < 8 || h < 8 {
+        return Vec::new();
+    }
+    let covered = |c: isize, r: isize| {
+        c >= 0 && r >= 0 && (c as usize) < w && (r as usize) < h && depth.depth[r as usize * w + c as usize].is_finite()
+    };
+    let margin = max_px.ceil() as isize + 4;
+    let mut outline = Vec::new();
+    for r in margin..h as isize - margin {
+        for c in margin..w as isize - margin {
+            if covered(c, r) && (!covered(c - 1, r) || !covered(c + 1, r) || !covered(c, r - 1) || !covered(c, r + 1)) {
+                outline.push((c, r));
+            }
+        }
+    }
+    let stride = outline.len().div_ceil(max_samples.max(1)).max(1);
+    let mask_at = |x: f64, y: f64| {
+        let (cx, cy) = ((x - 0.5).clamp(0.0, (w - 1) as f64), (y - 0.5).clamp(0.0, (h - 1) as f64));
+        let (c0, r0) = ((cx.floor() as usize).min(w - 2), (cy.floor() as usize).min(h - 2));
+        let (fx, fy) = (cx - c0 as f64, cy - r0 as f64);
+        let m = |c: usize, r: usize| mask[r * w + c] as f64;
+        (1.0 - fy) * ((1.0 - fx) * m(c0, r0) + fx * m(c0 + 1, r0))
+            + fy * ((1.0 - fx) * m(c0, r0 + 1) + fx * m(c0 + 1, r0 + 1))
+    };
+    let mut out = Vec::new();
+    for &(c, r) in outline.iter().step_by(stride) {
+        // Outward normal: the mean direction to the uncovered pixels of the 7 × 7 neighbourhood.
+        let (mut nx, mut ny) = (0.0f64, 0.0f64);
+        for dr in -3..=3isize {
+            for dc in -3..=3isize {
+                if !covered(c + dc, r + dr) {
+                    nx += dc as f64;
+                    ny += dr as f64;
+                }
+            }
+        }
+        let len = (nx * nx + ny * ny).sqrt();
+        if len < 1e-9 {
+            continue;
+        }
+        let (nx, ny) = (nx / len, ny / len);
+        let (x, y) = (c as f64 + 0.5, r as f64 + 0.5);
+        // March both ways from the pixel for the mask's 0.5 crossing nearest to it.
+        let step = 0.25;
+        let steps = (max_px / step).ceil() as i32;
+        let at = |t: f64| mask_at(x + t * nx, y + t * ny) - 0.5;
+        if at(-max_px) <= 0.0 || at(max_px) >= 0.0 {
+            continue;
+        }
+        let mut crossing = None;
+        'search: for k in 0..steps {
+            for sign in [1.0, -1.0] {
+                let (t0, t1) = (sign * k as f64 * step, sign * (k + 1) as f64 * step);
+                let (a, b) = (at(t0), at(t1));
+                if (a > 0.0) != (b > 0.0) {
+                    crossing = Some(t0 + (t1 - t0) * a / (a - b));
+                    break 'search;
+                }
+            }
+        }
+        let Some(t) = crossing else { continue };
+        // Outline pixels are covered pixels whose centre lies within max(|nx|, |ny|) of the
+        // true outline, uniformly: on average half of it inside.
+        let offset = t - 0.5 * nx.abs().max(ny.abs());
+        out.push(SilhouetteSample {
+            pixel: [x as f32, y as f32],
+            normal: [nx as f32, ny as f32],
+            offset: offset as f32,
+        });
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A disc of radius `r` at `centre`: the depth buffer's coverage, or a supersampled mask.
+    fn disc(w: u32, h: u32, centre: [f64; 2], r: f64, soft: bool) -> Vec<f32> {
+        let mut out = vec![0.0; (w * h) as usize];
+        for row in 0..h {
+            for col in 0..w {
+                let s = if soft { 8 } else { 1 };
+                let mut hits = 0;
+                for a in 0..s {
+                    for b in 0..s {
+                        let x = col as f64 + (a as f64 + 0.5) / s as f64;
+                        let y = row as f64 + (b as f64 + 0.5) / s as f64;
+                        hits += ((x - centre[0]).hypot(y - centre[1]) < r) as usize;
+                    }
+                }
+                out[(row * w + col) as usize] = hits as f32 / (s * s) as f32;
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn measures_a_known_outline_offset() {
+        let (w, h) = (160, 120);
+        let mut depth = DepthBuffer::new(w, h);
+        for (i, v) in disc(w, h, [80.0, 60.0], 40.0, false).iter().enumerate() {
+            if *v > 0.5 {
+                depth.depth[i] = 1.0;
+            }
+        }
+        // The mask is the same disc moved by (1.5, −0.7) px.
+        let mask = disc(w, h, [81.5, 59.3], 40.0, true);
+        let samples = silhouette_samples(&depth, &mask, 5.0, 10_000);
+        assert!(samples.len() > 150, "{}", samples.len());
+        // Least squares for the shift e from n · e = offset.
+        let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+        for s in &samples {
+            let n = [s.normal[0] as f64, s.normal[1] as f64];
+            for i in 0..2 {
+                b[i] += n[i] * s.offset as f64;
+                for j in 0..2 {
+                    a[i][j] += n[i] * n[j];
+                }
+            }
+        }
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let e = [(a[1][1] * b[0] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det];
+        assert!((e[0] - 1.5).abs() < 0.15 && (e[1] + 0.7).abs() < 0.15, "{e:?}");
+        let mean: f64 = samples
+            .iter()
+            .map(|s| s.offset as f64 - (s.normal[0] as f64 * 1.5 - s.normal[1] as f64 * 0.7))
+            .sum::<f64>()
+            / samples.len() as f64;
+        assert!(mean.abs() < 0.15, "bias {mean}");
+    }
+}
