@@ -152,7 +152,16 @@ add_test(NAME cli_colorize_missing_photo COMMAND ${PF_CHECK} -DEXPECT_RC=1
   "-DMATCH=no_such_dir/photo[.]png: cannot read the image [(]camera 0[)]"
   ${PF_CHECK_SCRIPT} colorize --mesh colorize_mesh.ply --cameras colorize_model --images no_such_dir
   --out cli_colorize_out.ply)
-set_tests_properties(cli_colorize cli_colorize_missing_photo PROPERTIES FIXTURES_REQUIRED colorize_data)
+add_test(NAME cli_colorize_paper COMMAND ${PF_CHECK} -DEXPECT_RC=0
+  "-DMATCH=correction paper: mean displacement [0-9.e+-]+ px"
+  ${PF_CHECK_SCRIPT} colorize --mesh colorize_mesh.ply --cameras colorize_model --images colorize_images
+  --correction paper --block 7 --search 4 --out cli_colorize_paper_out.ply)
+add_test(NAME cli_colorize_bad_correction COMMAND ${PF_CHECK} -DEXPECT_RC=2
+  "-DMATCH=--correction `sharpen`: expected off, paper or consensus"
+  ${PF_CHECK_SCRIPT} colorize --mesh colorize_mesh.ply --cameras colorize_model --images colorize_images
+  --correction sharpen --out cli_colorize_out.ply)
+set_tests_properties(cli_colorize cli_colorize_missing_photo cli_colorize_paper cli_colorize_bad_correction
+  PROPERTIES FIXTURES_REQUIRED colorize_data)
 
 # How the executables reference libphotofuse: DT_NEEDED and RUNPATH (shared) or not at all (static).
 add_test(NAME linkage COMMAND ${CMAKE_COMMAND}

@@ -233,6 +233,35 @@ typedef uint32_t pf_pixel_format;
 #endif // __cplusplus
 
 /**
+ * Local error correction modes for `pf_projection_params.correction_mode`.
+ */
+enum pf_correction_mode
+#if defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+  : uint32_t
+#endif // defined(__cplusplus) || __STDC_VERSION__ >= 202311L
+ {
+  /**
+   * Blending only.
+   */
+  PF_CORRECTION_MODE_OFF = 0,
+  /**
+   * The paper's per-point block matching in the best three photos.
+   */
+  PF_CORRECTION_MODE_PAPER = 1,
+  /**
+   * Joint per-photo displacement fields from block matches and silhouettes.
+   */
+  PF_CORRECTION_MODE_CONSENSUS = 2,
+};
+#ifndef __cplusplus
+#if __STDC_VERSION__ >= 202311L
+typedef enum pf_correction_mode pf_correction_mode;
+#else
+typedef uint32_t pf_correction_mode;
+#endif // __STDC_VERSION__ >= 202311L
+#endif // __cplusplus
+
+/**
  * An opaque set of cameras (and the SfM points of the file, where it has them), with the
  * reader's warnings. Made by `pf_camera_set_new_from_file`, freed by `pf_camera_set_free`.
  */
@@ -356,6 +385,35 @@ typedef struct pf_projection_params {
    * Rounds of per-photo exposure compensation (0 = off).
    */
   size_t exposure_iterations;
+  /**
+   * Local error correction after blending: a `pf_correction_mode` value (the default is
+   * PF_CORRECTION_MODE_OFF; `photofuse colorize` uses PF_CORRECTION_MODE_CONSENSUS).
+   */
+  uint32_t correction_mode;
+  /**
+   * Block side in pixels, odd; 0 follows the photos' resolution (1 % of the diagonal, 7 to 15).
+   */
+  size_t correction_block_px;
+  /**
+   * Largest displacement searched, pixels; 0 follows the resolution (max(12, 0.3 % of the diagonal)).
+   */
+  double correction_search_px;
+  /**
+   * Photos per point for matching and the corrected blend; 0: 3 (paper) or 6 (consensus).
+   */
+  size_t correction_max_photos;
+  /**
+   * Blocks whose luma standard deviation (0..1) is below this are not matched.
+   */
+  double correction_flat_std;
+  /**
+   * Consensus: points sampled for matching, at most (>= 1).
+   */
+  size_t correction_max_anchors;
+  /**
+   * Consensus: fit the photos' mask outlines to the scan's projected outline.
+   */
+  bool correction_silhouettes;
 } pf_projection_params;
 
 /**
@@ -679,7 +737,10 @@ pf_status pf_photo_set_add_image(struct pf_photo_set *set,
  * less, nothing is computed, `*written` is set to the number needed and the status is
  * PF_STATUS_BUFFER_TOO_SMALL (pass 0 and NULL to ask). `out_weight_sum` (NULL to skip):
  * points->count floats, the sum of the blending weights; `out_n_photos` (NULL to skip):
- * points->count values, how many photos contributed (0: unseen). On success `*written` =
+ * points->count values, how many photos contributed (0: unseen); `out_displacement_px` (NULL
+ * to skip): points->count floats, the mean displacement the local correction applied, in
+ * pixels (0 without correction). `params->correction_mode` other than 0, 1, 2 is
+ * PF_STATUS_INVALID_ENUM. On success `*written` =
  * 3 * points->count. The result does not depend on the number of threads.
  *
  * # Safety
@@ -697,6 +758,7 @@ pf_status pf_project_colors(const struct pf_points *points,
                             size_t capacity_floats,
                             float *out_weight_sum,
                             uint16_t *out_n_photos,
+                            float *out_displacement_px,
                             size_t *written);
 
 /**

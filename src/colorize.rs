@@ -220,5 +220,9 @@ fn coloured_output(inputs: &ColorizeInputs, normals: Vec<[f32; 3]>, field: &Colo
         name: "scalar_n_photos".into(),
         values: field.n_photos.iter().map(|&n| n as f32).collect(),
     });
+    if field.displacement_px.len() == field.len() {
+        out.scalars.retain(|s| s.name != "scalar_displacement_px");
+        out.scalars.push(ScalarField { name: "scalar_displacement_px".into(), values: field.displacement_px.clone() });
+    }
     out
 }

@@ -242,7 +242,67 @@ fn plane_from_png_file_and_rgba_mask() {
 #[test]
 fn defaults_mirror_the_library() {
     let d = pf_projection_params_default();
-    assert_eq!(photofuse::projection::ProjectionParams::from(&d), photofuse::projection::ProjectionParams::default());
+    assert_eq!(
+        photofuse::projection::ProjectionParams::try_from(&d).unwrap(),
+        photofuse::projection::ProjectionParams::default()
+    );
+    assert_eq!(d.correction_mode, pf_correction_mode::Off as u32);
+}
+
+#[test]
+fn correction_runs_through_the_abi_and_bad_modes_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let photos = new_photos();
+    let stride = 3 * W as usize;
+    let data = bgr_image(stride);
+    let image = pf_image_view {
+        data: data.as_ptr(),
+        width: W,
+        height: H,
+        row_stride_bytes: stride,
+        pixel_format: pf_pixel_format::Bgr8 as u32,
+    };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    let (xyz, faces) = plane(41);
+    let points = view(&xyz);
+    let n = points.count;
+    let run = |mode: u32, rgb: &mut [f32], displacement: &mut [f32]| {
+        let mut params = pf_projection_params_default();
+        params.correction_mode = mode;
+        let mut written = 0usize;
+        unsafe {
+            pf_project_colors(
+                &points,
+                null(),
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                &params,
+                rgb.as_mut_ptr(),
+                rgb.len(),
+                null_mut(),
+                null_mut(),
+                displacement.as_mut_ptr(),
+                &mut written,
+            )
+        }
+    };
+    let (mut rgb, mut displacement) = (vec![-1.0f32; 3 * n], vec![-1.0f32; n]);
+    assert_eq!(run(7, &mut rgb, &mut displacement), pf_status::InvalidEnum);
+    assert!(last_message().contains("correction_mode"), "{}", last_message());
+    assert!(displacement.iter().all(|&d| d == -1.0), "nothing written on failure");
+    // One photo: nothing to match against, so the consensus moves nothing and every
+    // displacement is written as 0; the colours equal the plain blend's.
+    assert_eq!(
+        run(pf_correction_mode::Consensus as u32, &mut rgb, &mut displacement),
+        pf_status::Ok,
+        "{}",
+        last_message()
+    );
+    assert!(displacement.iter().all(|&d| d == 0.0));
+    let plain = project(&points, &faces, &photos);
+    assert_eq!(rgb, plain.rgb);
 }
 
 #[test]

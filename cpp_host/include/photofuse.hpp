@@ -213,11 +213,13 @@ private:
 inline pf_projection_params default_projection_params() { return pf_projection_params_default(); }
 
 /// What pf_project_colors returns, per point: colour (r, g, b in 0..1, 3 floats per point),
-/// the blending weight sum and the number of photos that contributed (0: unseen).
+/// the blending weight sum, the number of photos that contributed (0: unseen) and the mean
+/// displacement the local correction applied (pixels; 0 without correction).
 struct ColorField {
   std::vector<float> rgb;
   std::vector<float> weight_sum;
   std::vector<uint16_t> n_photos;
+  std::vector<float> displacement_px;
 };
 
 /// pf_project_colors that throws: `normals` NULL to estimate them, `faces` 3 * face_count
@@ -229,9 +231,10 @@ inline ColorField project_colors(const pf_points& points, const PhotoSet& photos
   f.rgb.resize(3 * points.count);
   f.weight_sum.resize(points.count);
   f.n_photos.resize(points.count);
+  f.displacement_px.resize(points.count);
   size_t written = 0;
   check(pf_project_colors(&points, normals, faces, face_count, photos.get(), params, f.rgb.data(), f.rgb.size(),
-                          f.weight_sum.data(), f.n_photos.data(), &written));
+                          f.weight_sum.data(), f.n_photos.data(), f.displacement_px.data(), &written));
   f.rgb.resize(written);
   return f;
 }

@@ -109,4 +109,15 @@ void print_colorize_summary(std::ostream& out, const ColorizeMesh& mesh, const C
       << " photos: " << r.seen << " seen, " << n - r.seen << " unseen\n";
 }
 
+void print_correction_summary(std::ostream& out, const pf_projection_params& params, const ColorizeResult& r) {
+  const char* mode = params.correction_mode == PF_CORRECTION_MODE_PAPER       ? "paper"
+                     : params.correction_mode == PF_CORRECTION_MODE_CONSENSUS ? "consensus"
+                                                                              : "off";
+  double sum = 0.0;
+  for (size_t i = 0; i < r.field.n_photos.size(); ++i)
+    if (r.field.n_photos[i] > 0) sum += r.field.displacement_px[i];
+  out << "correction " << mode << ": mean displacement " << (r.seen > 0 ? sum / static_cast<double>(r.seen) : 0.0)
+      << " px\n";
+}
+
 }  // namespace pfh

@@ -57,6 +57,9 @@ void write_coloured_ply(const std::string& path, const ColorizeMesh& mesh, const
 ///   colorized N vertices (F faces) from P photos: S seen, U unseen
 void print_colorize_summary(std::ostream& out, const ColorizeMesh& mesh, const ColorizeResult& r);
 
+/// One line: the correction mode and the mean displacement it applied over the seen points.
+void print_correction_summary(std::ostream& out, const pf_projection_params& params, const ColorizeResult& r);
+
 }  // namespace pfh
 
 #endif  // PHOTOFUSE_HOST_COLORIZE_HPP

@@ -6,6 +6,7 @@
 //                                 [--scale S] [--translation X Y Z]
 //   photofuse_host cameras --in PATH [--points P.ply]
 //   photofuse_host colorize --mesh M.ply --cameras C --images DIR --out OUT.ply
+//                           [--correction off|paper|consensus] [--block N] [--search PX] [--best K]
 //   photofuse_host version
 //
 // Exit codes: 0 success, 1 failure (a file, a registration), 2 usage, 3 ABI mismatch.
@@ -48,6 +49,11 @@ const char* const kUsage =
     "      MeshLab .mlp) and prints the count and, per camera, its image, size, focal lengths,\n"
     "      principal point, distortion and centre (-R^T t); with --points, how many of the\n"
     "      PLY's points project inside each image.\n"
+    "  photofuse_host colorize --mesh M.ply --cameras C --images DIR --out OUT.ply\n"
+    "                          [--correction off|paper|consensus] [--block N] [--search PX] [--best K]\n"
+    "      Colours the mesh (loaded with PCL) from the photos (loaded with OpenCV and passed as\n"
+    "      pixel views) through the C ABI, with local correction (default consensus), and\n"
+    "      writes a binary PLY; prints the vertices seen and the mean displacement applied.\n"
     "  photofuse_host version\n";
 
 int usage_error(const std::string& why) {
@@ -195,10 +201,32 @@ int cameras_main(const std::vector<std::string>& args) {
 
 int colorize_main(const std::vector<std::string>& args) {
   std::string mesh, cameras, images, out;
+  // The library's defaults with the local correction on, as `photofuse colorize`.
+  pf_projection_params params = pf::default_projection_params();
+  params.correction_mode = PF_CORRECTION_MODE_CONSENSUS;
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     const bool has_value = i + 1 < args.size();
-    if (a == "--mesh" && has_value) {
+    if (a == "--correction" && has_value) {
+      const std::string m = args[++i];
+      if (m == "off") {
+        params.correction_mode = PF_CORRECTION_MODE_OFF;
+      } else if (m == "paper") {
+        params.correction_mode = PF_CORRECTION_MODE_PAPER;
+      } else if (m == "consensus") {
+        params.correction_mode = PF_CORRECTION_MODE_CONSENSUS;
+      } else {
+        return usage_error("colorize: --correction `" + m + "`: expected off, paper or consensus");
+      }
+    } else if ((a == "--block" || a == "--search" || a == "--best") && has_value) {
+      const std::string v = args[++i];
+      char* end = nullptr;
+      const double x = std::strtod(v.c_str(), &end);
+      if (end == v.c_str() || *end != '\0' || !(x >= 0.0)) return usage_error("colorize: " + a + " `" + v + "`: expected a number >= 0");
+      if (a == "--block") params.correction_block_px = static_cast<size_t>(x);
+      if (a == "--search") params.correction_search_px = x;
+      if (a == "--best") params.best_k = static_cast<size_t>(x);
+    } else if (a == "--mesh" && has_value) {
       mesh = args[++i];
     } else if (a == "--cameras" && has_value) {
       cameras = args[++i];
@@ -220,9 +248,10 @@ int colorize_main(const std::vector<std::string>& args) {
     const pf::CameraSet set = pf::CameraSet::load(cameras);
     const std::vector<cv::Mat> photos = pfh::load_photos(set, images);
     const pf::PhotoSet photo_set = pfh::make_photo_set(set, photos);
-    const pfh::ColorizeResult r = pfh::colorize(m, photo_set);
+    const pfh::ColorizeResult r = pfh::colorize(m, photo_set, &params);
     pfh::write_coloured_ply(out, m, r);
     pfh::print_colorize_summary(std::cout, m, r);
+    pfh::print_correction_summary(std::cout, params, r);
     return 0;
   } catch (const std::exception& e) {
     std::cerr << "photofuse_host: " << e.what() << "\n";

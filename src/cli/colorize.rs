@@ -5,6 +5,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
+use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::io::cameras;
 use photofuse::io::ply;
 use photofuse::io::transform_json;
@@ -35,9 +36,26 @@ pub struct ColorizeArgs {
     /// Blend only the K best photos of each point (0: all that see it).
     #[arg(long, default_value_t = 0)]
     best: usize,
-    /// Blending only, without the local error correction.
-    #[arg(long)]
+    /// Blending only, without the local error correction (the same as `--correction off`).
+    #[arg(long, conflicts_with = "correction")]
     no_correction: bool,
+    /// Local error correction: `consensus` (joint per-photo displacement fields from block
+    /// matches and silhouettes), `paper` (the paper's per-point matching in the best three
+    /// photos) or `off`.
+    #[arg(long, default_value = "consensus")]
+    correction: String,
+    /// Correction block side in pixels, odd (0: 1 % of the photo diagonal, 7 to 15).
+    #[arg(long, default_value_t = 0)]
+    block: usize,
+    /// Largest displacement the correction searches, pixels (0: max(12, 0.3 % of the diagonal)).
+    #[arg(long, default_value_t = 0.0)]
+    search: f64,
+    /// Photos per point the correction matches and re-blends (0: 3 for paper, 6 for consensus).
+    #[arg(long, default_value_t = 0)]
+    correction_photos: usize,
+    /// Write before/after crops of the most corrected regions here (PNG).
+    #[arg(long)]
+    report: Option<PathBuf>,
     /// Write 16-bit colours (ushort red green blue).
     #[arg(long)]
     depth16: bool,
@@ -52,11 +70,15 @@ pub struct ColorizeArgs {
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     use photofuse::colorize::{self, ColorizeInputs, ImageSource};
     let start = Instant::now();
-    if !args.no_correction {
-        eprintln!(
-            "photofuse: warning: local error correction is not built yet; blending only (as with --no-correction)"
-        );
-    }
+    let mode = if args.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&args.correction)? };
+    let correction = CorrectionParams {
+        mode,
+        block_px: args.block,
+        search_px: args.search,
+        max_photos: args.correction_photos,
+        ..Default::default()
+    };
+    correction.validate()?;
     let scan = load_points(&args.scan, quiet)?;
     let (cameras, warnings) = cameras::read_camera_set(&args.cameras)?;
     for w in &warnings {
@@ -80,7 +102,7 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg:24} [{bar:30}] {pos}/{len} {elapsed}").expect("template"),
     );
-    let params = photofuse::projection::ProjectionParams { best_k: args.best, ..Default::default() };
+    let params = photofuse::projection::ProjectionParams { best_k: args.best, correction, ..Default::default() };
     let progress = |done: usize, _: usize| bar.set_position(done as u64);
     bar.set_message("decoding and projecting");
     let (ply_out, field, n_photos) = match &args.debug_masks {
@@ -109,6 +131,44 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     bar.set_message("writing PLY");
     ply::write_ply(&args.out, &ply_out)?;
     bar.finish_and_clear();
+    if let Some(c) = &field.correction {
+        let seen = field.coloured().max(1) as f64;
+        let mean: f64 = field
+            .displacement_px
+            .iter()
+            .zip(&field.n_photos)
+            .filter(|(_, k)| **k > 0)
+            .map(|(d, _)| *d as f64)
+            .sum::<f64>()
+            / seen;
+        println!(
+            "correction {}: {} matches, {} silhouette samples, block {} px, search {:.0} px; mean displacement {:.2} px",
+            mode.name(),
+            c.matches,
+            c.silhouette_samples,
+            2 * c.sizes.half_block + 1,
+            c.sizes.search_px,
+            mean
+        );
+        if let Some(dir) = &args.report {
+            let cameras = match &inputs.scan_from_cameras {
+                Some(t) => inputs.cameras.transformed(t),
+                None => inputs.cameras.clone(),
+            };
+            let crops = photofuse::correction::report::write_report(
+                dir,
+                &inputs.scan.cloud.points,
+                &cameras.cameras,
+                &c.blended,
+                &field.colors,
+                &field.n_photos,
+                4,
+            )?;
+            println!("report: {} before/after crops in {}", crops.len(), dir.display());
+        }
+    } else if args.report.is_some() {
+        eprintln!("photofuse: warning: --report has nothing to show without correction");
+    }
     for w in &field.warnings {
         eprintln!("photofuse: warning: {w}");
     }

@@ -64,10 +64,8 @@ pub(crate) fn correct_consensus(
     let top = sizes.top_level;
     let mut passes =
         vec![(top, CorrectionParams::TOP_RADIUS.max(if top == 0 { sizes.search_px.ceil() as usize } else { 0 }))];
-    if top > 0 {
-        passes.push((0, 2 + (1 << (top - 1))));
-    }
-    passes.push((0, 2));
+    // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover it.
+    passes.push((0, 3));
     let mut kept = 0;
     for &(level, radius) in &passes {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
@@ -145,67 +143,65 @@ fn match_anchors(
     flat_std: f32,
 ) -> Vec<FieldEquation> {
     let scale = (1u32 << level) as f64;
-    let per_anchor: Vec<Vec<FieldEquation>> = anchors
-        .par_iter()
-        .with_min_len(64)
-        .map_init(
-            || MatchScratch::new(spec),
-            |scratch, &i| {
-                let i = i as usize;
-                let mut out = Vec::new();
-                let obs = input.observations.of(i);
-                let r = obs[0];
-                let (rp, rcam) = (r.photo as usize, &input.cameras[r.photo as usize]);
-                let Some(ref_img) = input.photos[rp].level(level) else { return out };
-                let p = input.points[i];
-                let normal = match input.normals.get(i) {
-                    Some(n) => [n[0] as f64, n[1] as f64, n[2] as f64],
-                    None => {
-                        let c = rcam.centre();
-                        [c[0] - p[0], c[1] - p[1], c[2] - p[2]]
-                    }
-                };
-                let Some(tangent) = tangent_basis(normal) else { return out };
-                let c = rcam.centre();
-                let dist = ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2)).sqrt();
-                let eps = dist / rcam.intrinsics.fx.abs().max(1e-9);
-                let Some(j_ref) = jacobian(rcam, p, tangent, eps) else { return out };
-                let u_r = [r.pixel[0] as f64, r.pixel[1] as f64];
-                let e_r = fields[rp].eval(u_r);
-                let centre_r = [(u_r[0] + e_r[0]) / scale, (u_r[1] + e_r[1]) / scale];
-                match scratch.load_reference(ref_img, centre_r) {
-                    Some(tex) if tex >= flat_std => {}
-                    _ => return out,
+    // One slot per anchor and other photo, filled in parallel, read in order: nothing is
+    // allocated per anchor and the order does not depend on the threads.
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    let mut slots: Vec<Option<[FieldEquation; 2]>> = vec![None; anchors.len() * others];
+    slots.par_chunks_mut(others).zip(anchors.par_iter()).with_min_len(64).for_each_init(
+        || MatchScratch::new(spec),
+        |scratch, (out, &i)| {
+            let i = i as usize;
+            let obs = input.observations.of(i);
+            let r = obs[0];
+            let (rp, rcam) = (r.photo as usize, &input.cameras[r.photo as usize]);
+            let Some(ref_img) = input.photos[rp].level(level) else { return };
+            let p = input.points[i];
+            let normal = match input.normals.get(i) {
+                Some(n) => [n[0] as f64, n[1] as f64, n[2] as f64],
+                None => {
+                    let c = rcam.centre();
+                    [c[0] - p[0], c[1] - p[1], c[2] - p[2]]
                 }
-                let basis_r = fields[rp].basis(u_r);
-                for o in &obs[1..] {
-                    let k = o.photo as usize;
-                    let Some(img) = input.photos[k].level(level) else { continue };
-                    let Some(j_k) = jacobian(&input.cameras[k], p, tangent, eps) else { continue };
-                    let Some(a) = local_map(j_ref, j_k) else { continue };
-                    let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
-                    let e_k = fields[k].eval(u_k);
-                    if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
-                        continue;
-                    }
-                    let m = scratch.search(true, false);
-                    if m.on_border || !(m.cost < DISTINCT_RATIO * m.second) {
-                        continue;
-                    }
-                    // Photo k sees the reference's block at u_k + e_k + A m (level 0 pixels).
-                    let am = [
-                        (a[0][0] * m.offset[0] + a[0][1] * m.offset[1]) * scale,
-                        (a[1][0] * m.offset[0] + a[1][1] * m.offset[1]) * scale,
-                    ];
-                    let target = [
-                        e_k[0] + am[0] - (a[0][0] * e_r[0] + a[0][1] * e_r[1]),
-                        e_k[1] + am[1] - (a[1][0] * e_r[0] + a[1][1] * e_r[1]),
-                    ];
-                    out.extend(FieldEquation::pair(k as u32, &fields[k].basis(u_k), rp as u32, &basis_r, a, target));
+            };
+            let Some(tangent) = tangent_basis(normal) else { return };
+            let c = rcam.centre();
+            let dist = ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2)).sqrt();
+            let eps = dist / rcam.intrinsics.fx.abs().max(1e-9);
+            let Some(j_ref) = jacobian(rcam, p, tangent, eps) else { return };
+            let u_r = [r.pixel[0] as f64, r.pixel[1] as f64];
+            let e_r = fields[rp].eval(u_r);
+            let centre_r = [(u_r[0] + e_r[0]) / scale, (u_r[1] + e_r[1]) / scale];
+            match scratch.load_reference(ref_img, centre_r) {
+                Some(tex) if tex >= flat_std => {}
+                _ => return,
+            }
+            let basis_r = fields[rp].basis(u_r);
+            for (slot, o) in out.iter_mut().zip(&obs[1..]) {
+                let k = o.photo as usize;
+                let Some(img) = input.photos[k].level(level) else { continue };
+                let Some(j_k) = jacobian(&input.cameras[k], p, tangent, eps) else { continue };
+                let Some(a) = local_map(j_ref, j_k) else { continue };
+                let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
+                let e_k = fields[k].eval(u_k);
+                if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
+                    continue;
                 }
-                out
-            },
-        )
-        .collect();
-    per_anchor.into_iter().flatten().collect()
+                let m = scratch.search(true, false);
+                if m.on_border || !(m.cost < DISTINCT_RATIO * m.second) {
+                    continue;
+                }
+                // Photo k sees the reference's block at u_k + e_k + A m (level 0 pixels).
+                let am = [
+                    (a[0][0] * m.offset[0] + a[0][1] * m.offset[1]) * scale,
+                    (a[1][0] * m.offset[0] + a[1][1] * m.offset[1]) * scale,
+                ];
+                let target = [
+                    e_k[0] + am[0] - (a[0][0] * e_r[0] + a[0][1] * e_r[1]),
+                    e_k[1] + am[1] - (a[1][0] * e_r[0] + a[1][1] * e_r[1]),
+                ];
+                *slot = Some(FieldEquation::pair(k as u32, &fields[k].basis(u_k), rp as u32, &basis_r, a, target));
+            }
+        },
+    );
+    slots.into_iter().flatten().flatten().collect()
 }

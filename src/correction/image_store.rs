@@ -134,9 +134,11 @@ mod tests {
         let mut img = PlanarImage::new(w, h);
         for r in 0..h {
             for c in 0..w {
-                let v = ((c + 3 * r) % 256) as f32 / 255.0;
-                let v = if bits16 { v * 0.5 + 1.0 / 65535.0 } else { v };
-                img.set(c, r, [v, 1.0 - v, 0.5 * v]);
+                let q = |k: u32| {
+                    let v = (k % 256) as f32 / 255.0;
+                    if bits16 { v * 0.5 + 1.0 / 65535.0 } else { v }
+                };
+                img.set(c, r, [q(c + 3 * r), q(255 - c), q(7 * c + r)]);
             }
         }
         img

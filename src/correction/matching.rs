@@ -51,6 +51,10 @@ pub struct MatchScratch {
     reference_centre: [f32; 3],
     /// Search window per channel (S² each).
     window: [Vec<f32>; 3],
+    /// Summed-area tables of the window and its square per channel ((S + 1)² each, f64 so
+    /// differences of large sums stay exact enough).
+    sums: [Vec<f64>; 3],
+    squares: [Vec<f64>; 3],
     cost: Vec<f32>,
 }
 
@@ -63,6 +67,8 @@ impl MatchScratch {
             reference_energy: [0.0; 3],
             reference_centre: [0.0; 3],
             window: std::array::from_fn(|_| vec![0.0; s * s]),
+            sums: std::array::from_fn(|_| vec![0.0; (s + 1) * (s + 1)]),
+            squares: std::array::from_fn(|_| vec![0.0; (s + 1) * (s + 1)]),
             cost: vec![0.0; c * c],
         }
     }
@@ -130,26 +136,43 @@ impl MatchScratch {
     pub fn search(&mut self, subpixel: bool, tie_by_centre: bool) -> BlockMatch {
         let (n, s, r) = (self.spec.n(), self.spec.window(), self.spec.radius);
         let c = 2 * r + 1;
-        let inv = 1.0 / (3.0 * (n * n) as f32);
-        let nn = (n * n) as f32;
+        let inv = 1.0 / (3.0 * (n * n) as f64);
+        let nn = (n * n) as f64;
+        // Σ W and Σ W² over each candidate block from summed-area tables; only the cross term
+        // Σ (R − R̄) W needs the block itself.
+        let s1 = s + 1;
+        for ch in 0..3 {
+            let (win, sum, sq) = (&self.window[ch], &mut self.sums[ch], &mut self.squares[ch]);
+            for y in 0..s {
+                let (mut row, mut row2) = (0.0f64, 0.0f64);
+                for x in 0..s {
+                    let v = win[y * s + x] as f64;
+                    row += v;
+                    row2 += v * v;
+                    sum[(y + 1) * s1 + x + 1] = sum[y * s1 + x + 1] + row;
+                    sq[(y + 1) * s1 + x + 1] = sq[y * s1 + x + 1] + row2;
+                }
+            }
+        }
+        let boxed = |t: &[f64], x: usize, y: usize| {
+            t[(y + n) * s1 + x + n] - t[y * s1 + x + n] - t[(y + n) * s1 + x] + t[y * s1 + x]
+        };
         for my in 0..c {
             for mx in 0..c {
-                let mut total = 0.0f32;
+                let mut total = 0.0f64;
                 for ch in 0..3 {
                     let (refb, win) = (&self.reference[ch], &self.window[ch]);
-                    let (mut sw, mut sww, mut swr) = (0.0f32, 0.0f32, 0.0f32);
+                    let mut swr = 0.0f32;
                     for j in 0..n {
                         let wrow = &win[(j + my) * s + mx..][..n];
                         let rrow = &refb[j * n..][..n];
-                        for (&w, &rv) in wrow.iter().zip(rrow) {
-                            sw += w;
-                            sww += w * w;
-                            swr += w * rv;
-                        }
+                        swr += wrow.iter().zip(rrow).map(|(&w, &rv)| w * rv).sum::<f32>();
                     }
-                    total += self.reference_energy[ch] + sww - sw * sw / nn - 2.0 * swr;
+                    let sw = boxed(&self.sums[ch], mx, my);
+                    let sww = boxed(&self.squares[ch], mx, my);
+                    total += self.reference_energy[ch] as f64 + sww - sw * sw / nn - 2.0 * swr as f64;
                 }
-                self.cost[my * c + mx] = (total * inv).max(0.0);
+                self.cost[my * c + mx] = (total * inv).max(0.0) as f32;
             }
         }
         let mut best = 0;

@@ -23,6 +23,7 @@ pub mod matching;
 pub mod observations;
 pub mod paper;
 pub mod photo_field;
+pub mod report;
 pub mod silhouette;
 pub mod ycbcr;
 
@@ -92,7 +93,7 @@ impl Default for CorrectionParams {
             search_px: 0.0,
             max_photos: 0,
             flat_std: 0.01,
-            max_anchors: 40_000,
+            max_anchors: 12_000,
             silhouettes: true,
         }
     }
@@ -113,7 +114,7 @@ impl CorrectionParams {
 
     /// Checks the parameters; errors name the field.
     pub fn validate(&self) -> Result<()> {
-        if self.block_px != 0 && (self.block_px < 3 || self.block_px % 2 == 0 || self.block_px > 63) {
+        if self.block_px != 0 && (self.block_px < 3 || self.block_px.is_multiple_of(2) || self.block_px > 63) {
             return Err(Error::invalid_param(
                 "block_px",
                 format!("must be 0 (auto) or odd in 3..=63, got {}", self.block_px),

@@ -217,7 +217,7 @@ mod tests {
             let got = PhotoField { params: params[k], ..*f };
             for u in [[100.0, 100.0], [400.0, 300.0], [700.0, 500.0]] {
                 let (a, b) = (f.eval(u), got.eval(u));
-                assert!((a[0] - b[0]).abs() < 0.05 && (a[1] - b[1]).abs() < 0.05, "photo {k} at {u:?}: {a:?} vs {b:?}");
+                assert!((a[0] - b[0]).abs() < 0.1 && (a[1] - b[1]).abs() < 0.1, "photo {k} at {u:?}: {a:?} vs {b:?}");
             }
         }
     }

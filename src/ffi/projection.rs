@@ -82,7 +82,7 @@ pub struct pf_projection_params {
     /// Rounds of per-photo exposure compensation (0 = off).
     pub exposure_iterations: usize,
     /// Local error correction after blending: a `pf_correction_mode` value (the default is
-    /// PF_CORRECTION_OFF; `photofuse colorize` uses PF_CORRECTION_CONSENSUS).
+    /// PF_CORRECTION_MODE_OFF; `photofuse colorize` uses PF_CORRECTION_MODE_CONSENSUS).
     pub correction_mode: u32,
     /// Block side in pixels, odd; 0 follows the photos' resolution (1 % of the diagonal, 7 to 15).
     pub correction_block_px: usize,

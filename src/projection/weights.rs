@@ -19,7 +19,7 @@ use nalgebra::Vector3;
 use super::ProjectionParams;
 use super::photo::{BilinearTaps, Photo};
 use super::visibility::DepthBuffer;
-use crate::error::{Error, Result};
+use crate::error::Result;
 
 /// min(1, d / r); 1 when r ≤ 0 (the ramp is off).
 #[inline]
@@ -324,11 +324,9 @@ pub fn weight_mask_image(photo: &Photo, maps: &PhotoMaps, params: &ProjectionPar
     })
 }
 
-/// Writes [`weight_mask_image`] to `path` (format from the extension). Errors name the file.
+/// Writes [`weight_mask_image`] to `path` as PNG, through a temporary file. Errors name the file.
 pub fn write_weight_mask(path: &Path, photo: &Photo, maps: &PhotoMaps, params: &ProjectionParams) -> Result<()> {
-    weight_mask_image(photo, maps, params)
-        .save(path)
-        .map_err(|e| Error::parse(path, format!("cannot write weight mask: {e}")))
+    crate::io::atomic::save_png_atomic(path, &image::DynamicImage::ImageLuma8(weight_mask_image(photo, maps, params)))
 }
 
 #[cfg(test)]
