@@ -4,6 +4,8 @@
 //! is identifiable. The "scan" samples its whole surface densely and precisely; the
 //! "SfM cloud" sees part of it, noisily, with outliers, in a frame of its own.
 
+pub mod textured;
+
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 use crate::registration::sampling::SplitMix64;

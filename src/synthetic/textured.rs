@@ -1,0 +1,395 @@
+//! A textured heritage-like object photographed by known cameras, for colour projection and
+//! correction tests, benchmarks and the demo.
+//!
+//! The object is a vase (a solid of revolution with a wide body, a narrow neck and a flared
+//! lip, so it hides parts of itself). Its albedo is a Voronoi mosaic of random colours over
+//! (arc length, height): sharp edges in every direction, corners for feature matching, and an
+//! analytic distance to the nearest edge. Photos are rendered by rasterising the mesh at
+//! `supersample`× resolution, colouring each sub-pixel's surface point by the albedo function
+//! and box-filtering, then applying a per-photo exposure gain and Gaussian noise. Background
+//! pixels are a plain grey and the mask (white = object) marks pixels the object covers.
+
+use nalgebra::{Rotation3, Vector3};
+
+use super::Rng;
+use crate::camera::{Camera, Distortion, Intrinsics, Pose};
+use crate::projection::mesh::vertex_normals;
+use crate::projection::visibility::DepthBuffer;
+use crate::projection::{Photo, PlanarImage};
+
+/// What to generate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TexturedSceneSpec {
+    pub seed: u64,
+    /// Mesh grid: vertices around and along the vase.
+    pub n_theta: usize,
+    pub n_z: usize,
+    /// Photos on two rings (alternating elevations) around the vase.
+    pub photos: usize,
+    pub width: u32,
+    pub height: u32,
+    /// Sub-pixels per pixel side when rendering.
+    pub supersample: u32,
+    /// Mean Voronoi cell size, in world units (the vase is 2 units tall, 1.6 wide).
+    pub cell_size: f64,
+    /// Exposure gains drawn uniformly in [1 − spread, 1 + spread].
+    pub gain_spread: f64,
+    /// Gaussian pixel noise σ (code values 0..1).
+    pub noise: f64,
+}
+
+impl Default for TexturedSceneSpec {
+    fn default() -> Self {
+        TexturedSceneSpec {
+            seed: 1,
+            n_theta: 512,
+            n_z: 384,
+            photos: 16,
+            width: 800,
+            height: 600,
+            supersample: 2,
+            cell_size: 0.12,
+            gain_spread: 0.0,
+            noise: 0.005,
+        }
+    }
+}
+
+/// The generated scene: the scan (mesh), the true albedo per vertex, the true cameras and the
+/// rendered photos (with masks).
+#[derive(Debug, Clone)]
+pub struct TexturedScene {
+    pub points: Vec<[f64; 3]>,
+    pub faces: Vec<[u32; 3]>,
+    pub normals: Vec<[f32; 3]>,
+    pub albedo: Vec<[f32; 3]>,
+    /// Per vertex, the distance (world units, in the texture's parametrisation) to the nearest
+    /// Voronoi edge.
+    pub edge_distance: Vec<f64>,
+    pub texture: VoronoiTexture,
+    pub photos: Vec<Photo>,
+    pub gains: Vec<f32>,
+}
+
+/// Height of the vase.
+pub const VASE_HEIGHT: f64 = 2.0;
+
+/// Radius of the vase at height z.
+pub fn vase_radius(z: f64) -> f64 {
+    0.3 + 0.5 * (-((z - 0.6) / 0.45).powi(2)).exp() + 0.3 * (-((z - VASE_HEIGHT) / 0.25).powi(2)).exp()
+}
+
+/// Radius used to turn angle into arc length for the texture, so cells are about as wide as
+/// they are tall on the body.
+const TEXTURE_RADIUS: f64 = 0.6;
+
+/// A Voronoi mosaic over (θ·R, z), periodic in θ, one jittered seed per grid cell.
+#[derive(Debug, Clone)]
+pub struct VoronoiTexture {
+    cols: usize,
+    rows: usize,
+    cell_w: f64,
+    cell_h: f64,
+    seeds: Vec<([f64; 2], [f32; 3])>,
+}
+
+impl VoronoiTexture {
+    pub fn new(cell_size: f64, rng: &mut Rng) -> Self {
+        let circumference = std::f64::consts::TAU * TEXTURE_RADIUS;
+        let cols = ((circumference / cell_size).round() as usize).max(3);
+        let rows = (((VASE_HEIGHT + 0.4) / cell_size).round() as usize).max(3);
+        let (cell_w, cell_h) = (circumference / cols as f64, (VASE_HEIGHT + 0.4) / rows as f64);
+        let mut seeds = Vec::with_capacity(cols * rows);
+        for r in 0..rows {
+            for c in 0..cols {
+                let x = (c as f64 + rng.range(0.1, 0.9)) * cell_w;
+                let y = (r as f64 + rng.range(0.1, 0.9)) * cell_h - 0.2;
+                // Saturated, varied colours with a spread of luminance.
+                let colour = [rng.range(0.08, 0.92) as f32, rng.range(0.08, 0.92) as f32, rng.range(0.08, 0.92) as f32];
+                seeds.push(([x, y], colour));
+            }
+        }
+        VoronoiTexture { cols, rows, cell_w, cell_h, seeds }
+    }
+
+    fn coords(&self, p: [f64; 3]) -> [f64; 2] {
+        let theta = p[1].atan2(p[0]).rem_euclid(std::f64::consts::TAU);
+        [theta * TEXTURE_RADIUS, p[2]]
+    }
+
+    /// (colour, distance to the nearest cell edge) at texture coordinates.
+    fn lookup(&self, q: [f64; 2]) -> ([f32; 3], f64) {
+        let width = self.cols as f64 * self.cell_w;
+        let c0 = (q[0] / self.cell_w).floor() as i64;
+        let r0 = ((q[1] + 0.2) / self.cell_h).floor() as i64;
+        let mut best = [(f64::INFINITY, [0.0f64; 2], 0usize); 2];
+        for dr in -2..=2 {
+            let r = r0 + dr;
+            if r < 0 || r >= self.rows as i64 {
+                continue;
+            }
+            for dc in -2..=2 {
+                let c = c0 + dc;
+                let wrapped = c.rem_euclid(self.cols as i64) as usize;
+                let idx = r as usize * self.cols + wrapped;
+                let mut s = self.seeds[idx].0;
+                s[0] += (c - wrapped as i64) as f64 / self.cols as f64 * width;
+                let d2 = (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2);
+                if d2 < best[0].0 {
+                    best[1] = best[0];
+                    best[0] = (d2, s, idx);
+                } else if d2 < best[1].0 {
+                    best[1] = (d2, s, idx);
+                }
+            }
+        }
+        let (a, b) = (best[0].1, best[1].1);
+        // Distance from q to the bisector of the two nearest seeds.
+        let m = [(a[0] + b[0]) / 2.0, (a[1] + b[1]) / 2.0];
+        let n = [b[0] - a[0], b[1] - a[1]];
+        let len = (n[0] * n[0] + n[1] * n[1]).sqrt().max(1e-12);
+        let edge = ((m[0] - q[0]) * n[0] + (m[1] - q[1]) * n[1]) / len;
+        (self.seeds[best[0].2].1, edge.abs())
+    }
+
+    /// The albedo at a surface point.
+    pub fn albedo(&self, p: [f64; 3]) -> [f32; 3] {
+        self.lookup(self.coords(p)).0
+    }
+
+    /// Distance (texture units ≈ world units on the body) to the nearest colour edge.
+    pub fn edge_distance(&self, p: [f64; 3]) -> f64 {
+        self.lookup(self.coords(p)).1
+    }
+}
+
+/// The vase as a mesh grid with a half-cell offset in θ.
+pub fn vase_mesh(n_theta: usize, n_z: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let mut points = Vec::with_capacity(n_theta * n_z);
+    for j in 0..n_z {
+        let z = VASE_HEIGHT * j as f64 / (n_z - 1) as f64;
+        let r = vase_radius(z);
+        for i in 0..n_theta {
+            let t = std::f64::consts::TAU * (i as f64 + 0.5) / n_theta as f64;
+            points.push([r * t.cos(), r * t.sin(), z]);
+        }
+    }
+    let id = |i: usize, j: usize| (j * n_theta + i % n_theta) as u32;
+    let mut faces = Vec::with_capacity(2 * n_theta * (n_z - 1));
+    for j in 0..n_z - 1 {
+        for i in 0..n_theta {
+            let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i, j + 1), id(i + 1, j + 1));
+            faces.push([a, b, c]);
+            faces.push([b, d, c]);
+        }
+    }
+    (points, faces)
+}
+
+/// The true cameras: `n` views around the vase, alternating between 30° above and 10° below
+/// its middle, framing it with a margin.
+pub fn ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
+    let target = [0.0, 0.0, 0.95];
+    // The vase spans about 2.2 units; frame it in 85 % of the shorter side at distance 4.5.
+    let distance = 4.5;
+    let focal = 0.85 * width.min(height) as f64 * distance / 2.3;
+    (0..n)
+        .map(|k| {
+            let az = (k as f64 * 360.0 / n as f64 + 7.0).to_radians();
+            let el = if k % 2 == 0 { 30f64 } else { -10f64 }.to_radians();
+            let c = [distance * el.cos() * az.cos(), distance * el.cos() * az.sin(), target[2] + distance * el.sin()];
+            Camera::new(
+                format!("view{k:02}.png"),
+                width,
+                height,
+                Intrinsics::centred(focal, width, height),
+                Distortion::None,
+                Pose::look_at(c, target, [0.0, 0.0, 1.0]),
+            )
+            .expect("valid synthetic camera")
+        })
+        .collect()
+}
+
+/// Renders what `camera` sees: albedo × gain + noise on a grey background, with the coverage
+/// mask (white where at least half the sub-pixels hit the object).
+pub fn render(
+    camera: &Camera,
+    points: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    texture: &VoronoiTexture,
+    supersample: u32,
+    gain: f32,
+    noise: f64,
+    rng: &mut Rng,
+) -> PlanarImage {
+    let s = supersample.max(1);
+    let mut big = camera.clone();
+    big.width *= s;
+    big.height *= s;
+    let k = s as f64;
+    big.intrinsics = Intrinsics {
+        fx: camera.intrinsics.fx * k,
+        fy: camera.intrinsics.fy * k,
+        cx: camera.intrinsics.cx * k,
+        cy: camera.intrinsics.cy * k,
+    };
+    let depth = DepthBuffer::rasterise_mesh(&big, points, faces);
+    let (w, h) = (camera.width, camera.height);
+    let mut img = PlanarImage::new(w, h);
+    let mut mask = vec![0.0f32; (w * h) as usize];
+    let inv = 1.0 / (s * s) as f32;
+    for row in 0..h {
+        for col in 0..w {
+            let mut sum = [0.0f32; 3];
+            let mut hits = 0;
+            for dr in 0..s {
+                for dc in 0..s {
+                    let (c2, r2) = (col * s + dc, row * s + dr);
+                    let d = depth.at(c2, r2);
+                    let rgb = if d.is_finite() {
+                        hits += 1;
+                        texture.albedo(big.unproject([c2 as f64 + 0.5, r2 as f64 + 0.5], d as f64))
+                    } else {
+                        [0.5; 3]
+                    };
+                    for c in 0..3 {
+                        sum[c] += rgb[c] * inv;
+                    }
+                }
+            }
+            let px = sum.map(|v| (v * gain + (noise * rng.normal()) as f32).clamp(0.0, 1.0));
+            img.set(col, row, px);
+            mask[(row * w + col) as usize] = if 2 * hits >= s * s { 1.0 } else { 0.0 };
+        }
+    }
+    img.mask = Some(mask);
+    img
+}
+
+/// Generates the scene: mesh, albedo, cameras and photos (rendered in parallel, each from its
+/// own seeded noise stream, so the result does not depend on the thread count).
+pub fn textured_scene(spec: &TexturedSceneSpec) -> TexturedScene {
+    use rayon::prelude::*;
+    let mut rng = Rng::new(spec.seed);
+    let texture = VoronoiTexture::new(spec.cell_size, &mut rng);
+    let (points, faces) = vase_mesh(spec.n_theta, spec.n_z);
+    let normals = vertex_normals(&points, &faces);
+    let (albedo, edge_distance): (Vec<_>, Vec<_>) =
+        points.par_iter().map(|&p| texture.lookup(texture.coords(p))).unzip();
+    let cameras = ring_cameras(spec.photos, spec.width, spec.height);
+    let gains: Vec<f32> =
+        (0..spec.photos).map(|_| rng.range(1.0 - spec.gain_spread, 1.0 + spec.gain_spread) as f32).collect();
+    let seeds: Vec<u64> = (0..spec.photos).map(|k| spec.seed.wrapping_mul(1_000_003).wrapping_add(k as u64)).collect();
+    let photos = cameras
+        .par_iter()
+        .zip(&gains)
+        .zip(&seeds)
+        .map(|((camera, &gain), &seed)| {
+            let mut r = Rng::new(seed);
+            let img = render(camera, &points, &faces, &texture, spec.supersample, gain, spec.noise, &mut r);
+            Photo::new(camera.clone(), img).expect("rendered photo matches its camera")
+        })
+        .collect();
+    TexturedScene { points, faces, normals, albedo, edge_distance, texture, photos, gains }
+}
+
+/// How to disturb cameras the way SfM plus SICP leave them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CameraErrors {
+    pub seed: u64,
+    /// Each camera turns about its centre by a rotation vector with independent Gaussian
+    /// components of this σ (degrees).
+    pub rotation_deg: f64,
+    /// Each camera's focal length is scaled by 1 + u, u Gaussian with this σ.
+    pub focal_rel: f64,
+    /// All camera centres are scaled by 1 + rig_scale about `rig_centre` (a common SICP scale
+    /// error).
+    pub rig_scale: f64,
+    pub rig_centre: [f64; 3],
+}
+
+impl Default for CameraErrors {
+    /// About 0.2° of rotation, 0.2 % of focal length and a common 0.4 % scale of the rig.
+    fn default() -> Self {
+        CameraErrors { seed: 11, rotation_deg: 0.2, focal_rel: 0.002, rig_scale: 0.004, rig_centre: [0.0, 0.0, 0.95] }
+    }
+}
+
+/// The cameras with the errors applied (deterministic for a seed).
+pub fn disturb_cameras(cameras: &[Camera], errors: &CameraErrors) -> Vec<Camera> {
+    let mut rng = Rng::new(errors.seed);
+    cameras
+        .iter()
+        .map(|c| {
+            let sigma = errors.rotation_deg.to_radians();
+            let v = Vector3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
+            let turn = Rotation3::new(v).into_inner();
+            let f = 1.0 + errors.focal_rel * rng.normal();
+            let centre = Vector3::from(c.centre());
+            let rig = Vector3::from(errors.rig_centre);
+            let moved = rig + (centre - rig) * (1.0 + errors.rig_scale);
+            let rotation = turn * c.camera_from_world.rotation;
+            let mut out = c.clone();
+            out.camera_from_world = Pose::from_centre(rotation, [moved.x, moved.y, moved.z]);
+            out.intrinsics.fx *= f;
+            out.intrinsics.fy *= f;
+            out
+        })
+        .collect()
+}
+
+/// Mean and maximum reprojection difference (pixels) of `points` between two camera sets,
+/// over the points each true camera sees in its frame (a measure of the misregistration).
+pub fn misregistration_px(truth: &[Camera], disturbed: &[Camera], points: &[[f64; 3]]) -> (f64, f64) {
+    let (mut sum, mut max, mut n) = (0.0, 0.0f64, 0usize);
+    for (a, b) in truth.iter().zip(disturbed) {
+        for p in points.iter().step_by(7) {
+            let (Some(u), Some(v)) = (a.project(*p), b.project(*p)) else { continue };
+            if u[0] < 0.0 || u[1] < 0.0 || u[0] >= a.width as f64 || u[1] >= a.height as f64 {
+                continue;
+            }
+            let d = ((u[0] - v[0]).powi(2) + (u[1] - v[1]).powi(2)).sqrt();
+            sum += d;
+            max = max.max(d);
+            n += 1;
+        }
+    }
+    (sum / n.max(1) as f64, max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texture_edges_and_colours() {
+        let mut rng = Rng::new(3);
+        let t = VoronoiTexture::new(0.1, &mut rng);
+        // Far from an edge, small moves keep the colour; the edge distance is a distance.
+        let mut same = 0;
+        for k in 0..200 {
+            let z = 0.2 + 1.6 * k as f64 / 200.0;
+            let p = [0.6 * (k as f64).cos(), 0.6 * (k as f64).sin(), z];
+            let d = t.edge_distance(p);
+            assert!(d >= 0.0 && d < 0.2);
+            if d > 0.01 {
+                let q = [p[0], p[1], p[2] + 0.5 * d];
+                assert_eq!(t.albedo(p), t.albedo(q));
+                same += 1;
+            }
+        }
+        assert!(same > 100);
+    }
+
+    #[test]
+    fn disturbed_cameras_misregister_by_pixels() {
+        let cams = ring_cameras(8, 800, 600);
+        let (points, _) = vase_mesh(128, 96);
+        let moved = disturb_cameras(&cams, &CameraErrors::default());
+        let (mean, max) = misregistration_px(&cams, &moved, &points);
+        assert!(mean > 2.0 && max < 25.0, "mean {mean} max {max}");
+        let (zero, _) = misregistration_px(&cams, &cams, &points);
+        assert_eq!(zero, 0.0);
+    }
+}
