@@ -215,8 +215,7 @@ pub fn ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
 /// mask (white where at least half the sub-pixels hit the object).
 pub fn render(
     camera: &Camera,
-    points: &[[f64; 3]],
-    faces: &[[u32; 3]],
+    (points, faces): (&[[f64; 3]], &[[u32; 3]]),
     texture: &VoronoiTexture,
     supersample: u32,
     gain: f32,
@@ -287,7 +286,7 @@ pub fn textured_scene(spec: &TexturedSceneSpec) -> TexturedScene {
         .zip(&seeds)
         .map(|((camera, &gain), &seed)| {
             let mut r = Rng::new(seed);
-            let img = render(camera, &points, &faces, &texture, spec.supersample, gain, spec.noise, &mut r);
+            let img = render(camera, (&points, &faces), &texture, spec.supersample, gain, spec.noise, &mut r);
             Photo::new(camera.clone(), img).expect("rendered photo matches its camera")
         })
         .collect();
@@ -372,7 +371,7 @@ mod tests {
             let z = 0.2 + 1.6 * k as f64 / 200.0;
             let p = [0.6 * (k as f64).cos(), 0.6 * (k as f64).sin(), z];
             let d = t.edge_distance(p);
-            assert!(d >= 0.0 && d < 0.2);
+            assert!((0.0..0.2).contains(&d));
             if d > 0.01 {
                 let q = [p[0], p[1], p[2] + 0.5 * d];
                 assert_eq!(t.albedo(p), t.albedo(q));
