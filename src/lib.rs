@@ -20,6 +20,7 @@ pub mod neighbors;
 pub mod normals;
 pub mod projection;
 pub mod registration;
+pub mod sfm;
 pub mod synthetic;
 pub mod transform;
 
