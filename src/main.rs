@@ -29,6 +29,9 @@ enum Command {
     /// Generate an SfM-like cloud and a scan with a known similarity between them, register
     /// them, and print the recovered transform and its error against the truth.
     Demo(cli::demo::DemoArgs),
+    /// Structure from Motion with COLMAP on the CPU: cameras and a coloured sparse cloud from a
+    /// folder of photos (work folder: model/ as COLMAP text, sparse.ply, colmap.log).
+    Sfm(cli::sfm::SfmArgs),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +41,7 @@ fn main() -> ExitCode {
         Command::Cameras(command) => cli::cameras::run_cameras(&command),
         Command::Colorize(args) => cli::colorize::run_colorize(&args, cli.quiet),
         Command::Demo(args) => cli::demo::run_demo(&args, cli.quiet),
+        Command::Sfm(args) => cli::sfm::run_sfm(&args, cli.quiet),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -6,3 +6,4 @@ pub mod colorize;
 pub mod demo;
 pub mod progress;
 pub mod register;
+pub mod sfm;
