@@ -17,11 +17,13 @@
 //!    the whole search range), the next passes search small windows at full resolution around
 //!    the fitted fields, with sub-pixel refinement.
 
+use std::time::Instant;
+
 use rayon::prelude::*;
 
 use super::matching::{BlockSpec, MatchScratch};
 use super::photo_field::{FieldEquation, PhotoField, fit_fields};
-use super::{Correction, CorrectionInput, CorrectionParams, ResolvedSizes, blend_shifted};
+use super::{Correction, CorrectionInput, CorrectionParams, CorrectionTimings, ResolvedSizes, blend_shifted};
 
 /// A match is kept only when its cost is below this fraction of the runner-up minimum's.
 const DISTINCT_RATIO: f32 = 0.5;
@@ -67,23 +69,38 @@ pub(crate) fn correct_consensus(
     // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover it.
     passes.push((0, 3));
     let mut kept = 0;
+    let mut timings = CorrectionTimings::default();
     for &(level, radius) in &passes {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
+        let t0 = Instant::now();
         let mut eqs = match_anchors(input, &anchors, &fields, level, spec, params.flat_std);
+        let t1 = Instant::now();
         kept = eqs.len() / 2;
         eqs.extend_from_slice(&silhouette_eqs);
         let (fitted, _) = fit_fields(n_photos, &eqs, HUBER_PX * (1 << level) as f64, 5, RIDGE);
         for (f, p) in fields.iter_mut().zip(fitted) {
             f.params = p;
         }
+        timings.matching += (t1 - t0).as_secs_f64();
+        timings.fitting += t1.elapsed().as_secs_f64();
     }
+    let t_blend = Instant::now();
     let results: Vec<([f32; 3], f32)> = (0..n)
         .into_par_iter()
         .with_min_len(1024)
         .map(|i| blend_shifted(input, i, |_, o| fields[o.photo as usize].eval([o.pixel[0] as f64, o.pixel[1] as f64])))
         .collect();
     let (colors, displacement_px) = results.into_iter().unzip();
-    Correction { colors, displacement_px, fields, matches: kept, silhouette_samples: silhouette_eqs.len(), sizes }
+    timings.blending = t_blend.elapsed().as_secs_f64();
+    Correction {
+        colors,
+        displacement_px,
+        fields,
+        matches: kept,
+        silhouette_samples: silhouette_eqs.len(),
+        sizes,
+        timings,
+    }
 }
 
 /// Every ⌈m / max⌉-th of the m points seen by two or more photos.

@@ -198,6 +198,18 @@ pub struct Correction {
     /// Silhouette samples used.
     pub silhouette_samples: usize,
     pub sizes: ResolvedSizes,
+    pub timings: CorrectionTimings,
+}
+
+/// Where the correction's time went, wall seconds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CorrectionTimings {
+    /// Block matching (all passes).
+    pub matching: f64,
+    /// Field fitting (consensus).
+    pub fitting: f64,
+    /// Re-blending the colours at the corrected pixels.
+    pub blending: f64,
 }
 
 /// Runs the correction `params.mode` (not `Off`).

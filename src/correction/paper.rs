@@ -7,7 +7,9 @@
 use rayon::prelude::*;
 
 use super::matching::{BlockSpec, MatchScratch};
-use super::{Correction, CorrectionInput, CorrectionParams, PhotoField, ResolvedSizes, blend_shifted};
+use super::{
+    Correction, CorrectionInput, CorrectionParams, CorrectionTimings, PhotoField, ResolvedSizes, blend_shifted,
+};
 
 const IDENTITY: [[f64; 2]; 2] = [[1.0, 0.0], [0.0, 1.0]];
 
@@ -19,6 +21,7 @@ pub(crate) fn correct_paper(
     let spec = BlockSpec { half_block: sizes.half_block, radius: sizes.search_px.round() as usize };
     let best = params.per_point();
     let n = input.points.len();
+    let t0 = std::time::Instant::now();
     let results: Vec<([f32; 3], f32, u32)> = (0..n)
         .into_par_iter()
         .with_min_len(256)
@@ -58,5 +61,7 @@ pub(crate) fn correct_paper(
     let fields = input.cameras.iter().map(|c| PhotoField::zero(c.width, c.height)).collect();
     let matches = results.iter().map(|r| r.2 as usize).sum();
     let (colors, displacement_px) = results.into_iter().map(|(c, d, _)| (c, d)).unzip();
-    Correction { colors, displacement_px, fields, matches, silhouette_samples: 0, sizes }
+    // Matching and re-blending are one per-point pass here.
+    let timings = CorrectionTimings { matching: t0.elapsed().as_secs_f64(), ..Default::default() };
+    Correction { colors, displacement_px, fields, matches, silhouette_samples: 0, sizes, timings }
 }

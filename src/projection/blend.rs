@@ -36,6 +36,7 @@ pub struct CorrectionSummary {
     pub sizes: crate::correction::ResolvedSizes,
     /// The colours before correction (the plain blend), for reports.
     pub blended: Vec<[f32; 3]>,
+    pub timings: crate::correction::CorrectionTimings,
 }
 
 /// Something the caller should hear about; the projection still succeeded.

@@ -501,6 +501,7 @@ fn project_impl<'p>(
             silhouette_samples: c.silhouette_samples,
             sizes: c.sizes,
             blended,
+            timings: c.timings,
         });
         timings.correction = t_corr.elapsed().as_secs_f64();
     }
