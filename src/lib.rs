@@ -18,6 +18,7 @@ pub mod ffi;
 pub mod io;
 pub mod neighbors;
 pub mod normals;
+pub mod preprocess;
 pub mod projection;
 pub mod registration;
 pub mod synthetic;
