@@ -29,6 +29,9 @@ enum Command {
     /// Generate an SfM-like cloud and a scan with a known similarity between them, register
     /// them, and print the recovered transform and its error against the truth.
     Demo(cli::demo::DemoArgs),
+    /// Prepare photos: V-channel equalisation for SfM, colour-chart calibration, background masks.
+    #[command(subcommand)]
+    Preprocess(cli::preprocess::PreprocessCommand),
 }
 
 fn main() -> ExitCode {
@@ -38,6 +41,7 @@ fn main() -> ExitCode {
         Command::Cameras(command) => cli::cameras::run_cameras(&command),
         Command::Colorize(args) => cli::colorize::run_colorize(&args, cli.quiet),
         Command::Demo(args) => cli::demo::run_demo(&args, cli.quiet),
+        Command::Preprocess(command) => cli::preprocess::run_preprocess(&command, cli.quiet),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

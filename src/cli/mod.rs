@@ -4,5 +4,6 @@
 pub mod cameras;
 pub mod colorize;
 pub mod demo;
+pub mod preprocess;
 pub mod progress;
 pub mod register;

@@ -2,16 +2,28 @@
 //! photos taken on a plain backdrop. White (255) = object, black (0) = background.
 //!
 //! The automatic mask, every parameter taken from the photo itself:
-//! 1. The backdrop colour is the per-channel median, in CIE L*a*b* (D65), of a ring of pixels
-//!    along the image border ([`AutoMaskParams::border_fraction`] of the shorter side wide). The
-//!    median stands as long as the object covers less than half of that ring.
-//! 2. Each pixel's distance to it (Euclidean L*a*b*, lightness weighted by
-//!    [`AutoMaskParams::lightness_weight`]).
-//! 3. The threshold is Otsu's on the histogram of all distances, but never below the backdrop's own
-//!    spread: the border ring's median distance plus [`AutoMaskParams::noise_sigmas`] robust
-//!    standard deviations (1.4826 · MAD). [`AutoMaskParams::threshold`] overrides both.
+//! 1. The backdrop, in CIE L*a*b* (D65), is a quadratic surface per channel over the image (light
+//!    falling off towards the corners), fitted by least squares to a ring of pixels along the
+//!    image border ([`AutoMaskParams::border_fraction`] of the shorter side wide), then refitted
+//!    without the ring pixels that stand out (an object running off the image).
+//! 2. Each pixel's distance to the backdrop under it: Euclidean L*a*b*, with ΔL* weighted by
+//!    [`AutoMaskParams::shadow_lightness_weight`] (0.5) where the pixel is darker than the
+//!    backdrop, since shadows darken a backdrop but keep its chromaticity.
+//! 3. The threshold is Otsu's on the histogram of log distances, ln(1 + d / d0) with d0 the
+//!    border ring's median distance (at least 1 ΔE): the backdrop's distances form a narrow,
+//!    noise-scale cluster while the object's spread over decades, and on a linear scale Otsu
+//!    drags the threshold into the object. It is never below the backdrop's own spread: the
+//!    ring's median distance plus [`AutoMaskParams::noise_sigmas`] robust standard deviations
+//!    (1.4826 · MAD). [`AutoMaskParams::threshold`] overrides both.
 //! 4. Opening, then closing, with a disc of [`AutoMaskParams::radius_fraction`] of the image
-//!    diagonal; the largest 8-connected component is kept and its holes are filled.
+//!    diagonal (at least [`AutoMaskParams::min_radius_px`]); the largest 8-connected component is
+//!    kept and its holes are filled.
+//!
+//! Measured on rendered vases (a glazed object with a band close to the backdrop, a lighting
+//! gradient, a soft shadow, sensor noise, anti-aliased edges) on white, black and blue backdrops
+//! at 640x480 and 480x360, as PNG and as JPEG at quality 90 and 75: IoU mean 0.981, min 0.963
+//! (`tests/preprocess.rs`). Edges cost the most: at this size one pixel along the outline is about
+//! 1 % of IoU, and JPEG's chroma blocks bleed a pixel or two.
 
 use std::path::{Path, PathBuf};
 
@@ -57,14 +69,19 @@ pub struct AutoMaskParams {
     /// Width of the border ring that samples the backdrop, as a fraction of the shorter side
     /// (at least one pixel).
     pub border_fraction: f64,
-    /// Weight of ΔL* in the distance (1: plain ΔE76; below 1 forgives shading and soft shadows).
-    pub lightness_weight: f64,
+    /// Weight of ΔL* for pixels darker than the backdrop (1: plain ΔE76; below 1 forgives
+    /// shadows, which darken the backdrop but keep its chromaticity).
+    pub shadow_lightness_weight: f64,
     /// The threshold is at least the border's median distance plus this many robust σ.
     pub noise_sigmas: f64,
     /// A fixed distance threshold (ΔE) instead of the automatic one.
     pub threshold: Option<f64>,
-    /// Radius of the opening/closing disc, as a fraction of the image diagonal (0: none).
+    /// Radius of the opening/closing disc, as a fraction of the image diagonal (0: no opening or
+    /// closing).
     pub radius_fraction: f64,
+    /// The smallest radius in pixels (sensor noise and JPEG blocks are pixel-scale, whatever the
+    /// image size).
+    pub min_radius_px: f64,
     /// Keep only the largest connected component.
     pub keep_largest: bool,
     /// Fill holes in the object.
@@ -75,10 +92,11 @@ impl Default for AutoMaskParams {
     fn default() -> Self {
         AutoMaskParams {
             border_fraction: 0.02,
-            lightness_weight: 1.0,
+            shadow_lightness_weight: 0.5,
             noise_sigmas: 5.0,
             threshold: None,
             radius_fraction: 0.002,
+            min_radius_px: 2.0,
             keep_largest: true,
             fill_holes: true,
         }
@@ -94,8 +112,11 @@ impl AutoMaskParams {
                 format!("{} is not in (0, 0.5)", self.border_fraction),
             ));
         }
-        if !(self.lightness_weight >= 0.0 && self.lightness_weight.is_finite()) {
-            return Err(Error::invalid_param("lightness_weight", format!("{} is not ≥ 0", self.lightness_weight)));
+        if !(self.shadow_lightness_weight >= 0.0 && self.shadow_lightness_weight <= 1.0) {
+            return Err(Error::invalid_param(
+                "shadow_lightness_weight",
+                format!("{} is not in [0, 1]", self.shadow_lightness_weight),
+            ));
         }
         if !(self.noise_sigmas >= 0.0 && self.noise_sigmas.is_finite()) {
             return Err(Error::invalid_param("noise_sigmas", format!("{} is not ≥ 0", self.noise_sigmas)));
@@ -104,6 +125,9 @@ impl AutoMaskParams {
             && !(t > 0.0 && t.is_finite())
         {
             return Err(Error::invalid_param("threshold", format!("{t} is not > 0")));
+        }
+        if !(self.min_radius_px >= 0.0 && self.min_radius_px.is_finite()) {
+            return Err(Error::invalid_param("min_radius_px", format!("{} is not ≥ 0", self.min_radius_px)));
         }
         if !(self.radius_fraction >= 0.0 && self.radius_fraction < 0.5) {
             return Err(Error::invalid_param(
@@ -120,7 +144,7 @@ impl AutoMaskParams {
 pub struct AutoMask {
     /// 255 = object.
     pub mask: GrayImage,
-    /// The backdrop colour, L*a*b* D65.
+    /// The backdrop colour at the image centre, L*a*b* D65.
     pub backdrop_lab: [f64; 3],
     /// The threshold used (ΔE).
     pub threshold: f64,
@@ -156,25 +180,53 @@ pub fn auto_mask(img: &DynamicImage, params: &AutoMaskParams) -> Result<AutoMask
         c < band || r < band || c + band >= w || r + band >= h
     };
 
-    // 1. The backdrop colour.
+    // 1. The backdrop: per L*a*b* channel, a quadratic surface over the image (even lighting
+    //    falls off smoothly towards the corners), fitted by least squares to the border ring, then
+    //    refitted without the ring pixels that stand out (an object touching the border).
     let border: Vec<usize> = (0..w * h).filter(|&i| in_border(i)).collect();
     let border_lab: Vec<[f64; 3]> = border.par_iter().map(|&i| lab_of(i)).collect();
-    let backdrop_lab = [0, 1, 2].map(|k| median(border_lab.iter().map(|p| p[k]).collect()));
-
-    // 2. Distances.
-    let lw = params.lightness_weight;
-    let dist = |p: [f64; 3]| {
-        let d = [lw * (p[0] - backdrop_lab[0]), p[1] - backdrop_lab[1], p[2] - backdrop_lab[2]];
-        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    let basis = |i: usize| {
+        let x = 2.0 * ((i % w) as f64 + 0.5) / w as f64 - 1.0;
+        let y = 2.0 * ((i / w) as f64 + 0.5) / h as f64 - 1.0;
+        [1.0, x, y, x * x, x * y, y * y]
     };
-    let distances: Vec<f32> = (0..w * h).into_par_iter().map(|i| dist(lab_of(i)) as f32).collect();
+    let sl = params.shadow_lightness_weight;
+    let residual_distance = |p: [f64; 3], model: [f64; 3]| {
+        let dl = p[0] - model[0];
+        let dl = if dl < 0.0 { sl * dl } else { dl };
+        (dl * dl + (p[1] - model[1]).powi(2) + (p[2] - model[2]).powi(2)).sqrt()
+    };
+    let constant = [0, 1, 2].map(|k| median(border_lab.iter().map(|p| p[k]).collect()));
+    let mut surface = Surface::constant(constant);
+    let mut keep = vec![true; border.len()];
+    for _ in 0..2 {
+        if let Some(fit) = Surface::fit(&border, &border_lab, &keep, &basis) {
+            surface = fit;
+        }
+        let d: Vec<f64> =
+            border.iter().zip(&border_lab).map(|(&i, &p)| residual_distance(p, surface.at(basis(i)))).collect();
+        let med = median(d.clone());
+        let mad = median(d.iter().map(|x| (x - med).abs()).collect());
+        let cut = med + 5.0 * 1.4826 * mad.max(0.1);
+        keep = d.iter().map(|&x| x <= cut).collect();
+    }
+    let backdrop_lab = surface.at([1.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+
+    // 2. Distances to the backdrop surface.
+    let distances: Vec<f32> =
+        (0..w * h).into_par_iter().map(|i| residual_distance(lab_of(i), surface.at(basis(i))) as f32).collect();
 
     // 3. The threshold.
-    let border_d: Vec<f64> = border_lab.iter().map(|&p| dist(p)).collect();
+    let border_d: Vec<f64> = border.iter().map(|&i| f64::from(distances[i])).collect();
     let med = median(border_d.clone());
     let mad = median(border_d.iter().map(|d| (d - med).abs()).collect());
     let noise_threshold = med + params.noise_sigmas * 1.4826 * mad;
-    let otsu_threshold = otsu(&distances);
+    // Otsu on log distances: the backdrop's distances are a narrow, noise-scale cluster and the
+    // object's spread over decades, which on a linear scale drags the threshold into the object.
+    // The scale is the backdrop's own median distance (at least 1, a just-noticeable difference).
+    let scale = med.max(1.0);
+    let logs: Vec<f32> = distances.par_iter().map(|&d| (f64::from(d) / scale).ln_1p() as f32).collect();
+    let otsu_threshold = scale * otsu(&logs).exp_m1();
     let threshold = params.threshold.unwrap_or(otsu_threshold.max(noise_threshold));
     let border_object_fraction =
         border_d.iter().filter(|&&d| d > threshold).count() as f64 / border_d.len().max(1) as f64;
@@ -182,8 +234,8 @@ pub fn auto_mask(img: &DynamicImage, params: &AutoMaskParams) -> Result<AutoMask
     // 4. Clean-up.
     let mut bin =
         BinaryImage { width: w, height: h, data: distances.iter().map(|&d| f64::from(d) > threshold).collect() };
-    let radius = params.radius_fraction * ((w * w + h * h) as f64).sqrt();
-    if radius >= 1.0 {
+    let radius = (params.radius_fraction * ((w * w + h * h) as f64).sqrt()).max(params.min_radius_px);
+    if params.radius_fraction > 0.0 && radius >= 1.0 {
         bin = morphology::close(&morphology::open(&bin, radius), radius);
     }
     if params.keep_largest {
@@ -233,6 +285,67 @@ pub fn mask_iou(a: &GrayImage, b: &GrayImage) -> Result<f64> {
         ));
     }
     Ok(morphology::iou(&to_binary(a), &to_binary(b)))
+}
+
+/// A quadratic surface per L*a*b* channel: coefficients of 1, x, y, x², xy, y² (x, y in -1..1
+/// across the image).
+struct Surface([[f64; 6]; 3]);
+
+impl Surface {
+    fn constant(lab: [f64; 3]) -> Self {
+        Surface(lab.map(|v| [v, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    }
+
+    fn at(&self, b: [f64; 6]) -> [f64; 3] {
+        self.0.map(|c| c.iter().zip(&b).map(|(c, b)| c * b).sum())
+    }
+
+    /// Least squares over the kept samples; `None` when they do not determine a quadratic.
+    /// The normal equations are summed in fixed-size chunks, in order, so the result does not
+    /// depend on the number of threads.
+    fn fit(
+        pixels: &[usize],
+        lab: &[[f64; 3]],
+        keep: &[bool],
+        basis: &(dyn Fn(usize) -> [f64; 6] + Sync),
+    ) -> Option<Self> {
+        use nalgebra::{Matrix6, Matrix6x3};
+        let partial: Vec<(Matrix6<f64>, Matrix6x3<f64>, usize)> = pixels
+            .par_chunks(1 << 14)
+            .zip(lab.par_chunks(1 << 14))
+            .zip(keep.par_chunks(1 << 14))
+            .map(|((px, lab), keep)| {
+                let (mut ata, mut atb, mut n) = (Matrix6::zeros(), Matrix6x3::zeros(), 0usize);
+                for ((&i, p), _) in px.iter().zip(lab).zip(keep).filter(|(_, k)| **k) {
+                    let b = basis(i);
+                    for r in 0..6 {
+                        for c in 0..6 {
+                            ata[(r, c)] += b[r] * b[c];
+                        }
+                        for k in 0..3 {
+                            atb[(r, k)] += b[r] * p[k];
+                        }
+                    }
+                    n += 1;
+                }
+                (ata, atb, n)
+            })
+            .collect();
+        let (mut ata, mut atb, mut n) = (Matrix6::zeros(), Matrix6x3::zeros(), 0usize);
+        for (a, b, m) in partial {
+            ata += a;
+            atb += b;
+            n += m;
+        }
+        if n < 12 {
+            return None;
+        }
+        let x = ata.cholesky()?.solve(&atb);
+        if x.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        Some(Surface([0, 1, 2].map(|k| [0, 1, 2, 3, 4, 5].map(|r| x[(r, k)]))))
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -349,4 +462,19 @@ pub fn masks_folder(
         PathBuf::from(format!("{stem}.png"))
     };
     run_batch(photos, out_dir, &png_name, &work, progress)
+}
+
+/// The IoU of each mask in `masks` against the mask with the same file stem in `truth_dir`
+/// (sizes must agree); errors name the files.
+pub fn iou_against(masks: &[PathBuf], truth_dir: &Path) -> Result<Vec<f64>> {
+    let truths = find_masks(masks, truth_dir)?;
+    masks
+        .par_iter()
+        .zip(&truths)
+        .map(|(m, t)| {
+            let ours = load_mask(m, photo_size(m)?, m)?;
+            let truth = load_mask(t, ours.dimensions(), m)?;
+            mask_iou(&ours, &truth)
+        })
+        .collect()
 }
