@@ -32,6 +32,9 @@ enum Command {
     /// Structure from Motion with COLMAP on the CPU: cameras and a coloured sparse cloud from a
     /// folder of photos (work folder: model/ as COLMAP text, sparse.ply, colmap.log).
     Sfm(cli::sfm::SfmArgs),
+    /// Prepare photos: V-channel equalisation for SfM, colour-chart calibration, background masks.
+    #[command(subcommand)]
+    Preprocess(cli::preprocess::PreprocessCommand),
 }
 
 fn main() -> ExitCode {
@@ -42,6 +45,7 @@ fn main() -> ExitCode {
         Command::Colorize(args) => cli::colorize::run_colorize(&args, cli.quiet),
         Command::Demo(args) => cli::demo::run_demo(&args, cli.quiet),
         Command::Sfm(args) => cli::sfm::run_sfm(&args, cli.quiet),
+        Command::Preprocess(command) => cli::preprocess::run_preprocess(&command, cli.quiet),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,
