@@ -19,6 +19,7 @@ pub mod ffi;
 pub mod io;
 pub mod neighbors;
 pub mod normals;
+pub mod pipeline;
 pub mod preprocess;
 pub mod projection;
 pub mod registration;

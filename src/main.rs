@@ -26,6 +26,9 @@ enum Command {
     /// Colour a scan from photos: visibility, quality weights (angle, depth edges, border,
     /// mask) and weighted blending; writes a coloured PLY with per-point weight and photo count.
     Colorize(cli::colorize::ColorizeArgs),
+    /// The whole pipeline: equalise, SfM (COLMAP), SICP onto the scan, colour projection with
+    /// local correction; writes the coloured PLY, a MeshLab project and a report.
+    Run(cli::run::RunArgs),
     /// Generate an SfM-like cloud and a scan with a known similarity between them, register
     /// them, and print the recovered transform and its error against the truth.
     Demo(cli::demo::DemoArgs),
@@ -43,6 +46,7 @@ fn main() -> ExitCode {
         Command::Register(args) => cli::register::run_register(&args, cli.quiet),
         Command::Cameras(command) => cli::cameras::run_cameras(&command),
         Command::Colorize(args) => cli::colorize::run_colorize(&args, cli.quiet),
+        Command::Run(args) => cli::run::run_run(&args, cli.quiet),
         Command::Demo(args) => cli::demo::run_demo(&args, cli.quiet),
         Command::Sfm(args) => cli::sfm::run_sfm(&args, cli.quiet),
         Command::Preprocess(command) => cli::preprocess::run_preprocess(&command, cli.quiet),

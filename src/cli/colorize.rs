@@ -157,7 +157,7 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
             };
             let crops = photofuse::correction::report::write_report(
                 dir,
-                &inputs.scan.cloud.points,
+                (&inputs.scan.cloud.points, (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice())),
                 &cameras.cameras,
                 &c.blended,
                 &field.colors,

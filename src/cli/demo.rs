@@ -14,9 +14,16 @@ use super::register::summary;
 
 #[derive(clap::Args)]
 pub struct DemoArgs {
-    /// Write the generated clouds, the truth and the result here.
+    /// Write the generated inputs and the result here (default `demo_out`; with
+    /// --registration, nothing is written without it).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Only the registration demo: an SfM-like cloud and a scan with a known similarity.
+    #[arg(long)]
+    registration: bool,
+    /// Photos of the generated object (full pipeline).
+    #[arg(long, default_value_t = 24)]
+    photos: usize,
     /// Scene seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -29,6 +36,57 @@ pub struct DemoArgs {
 }
 
 pub fn run_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
+    if args.registration { run_registration_demo(args, quiet) } else { run_pipeline_demo(args, quiet) }
+}
+
+/// The whole pipeline on a generated textured vase: its photos, masks and scan are written as a
+/// user would have them, then `run` colours the scan from the photos alone (SfM, SICP, projection,
+/// correction) and the result is compared with the true albedo.
+fn run_pipeline_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
+    use photofuse::pipeline::demo::{DemoSpec, psnr, write_demo_inputs};
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("demo_out"));
+    let spec = DemoSpec { seed: args.seed, photos: args.photos, ..Default::default() };
+    println!(
+        "demo: rendering a textured vase ({} photos of {}x{}, masks) and its scan into {}",
+        spec.photos,
+        spec.width,
+        spec.height,
+        out.join("input").display()
+    );
+    let inputs = write_demo_inputs(&out.join("input"), &spec)?;
+    let mut config =
+        photofuse::pipeline::RunConfig::new(inputs.photos.clone(), inputs.scan.clone(), out.join("result"));
+    config.masks = Some(inputs.masks.clone());
+    config.sfm.seed = args.seed;
+    println!(
+        "demo: photofuse run --images {} --masks {} --scan {} --out {}",
+        inputs.photos.display(),
+        inputs.masks.display(),
+        inputs.scan.display(),
+        config.out.display()
+    );
+    let bar = super::run::run_bar(quiet);
+    let (summary, field) = photofuse::pipeline::run(&config, &|p| super::run::update(&bar, p))?;
+    bar.finish_and_clear();
+    super::run::print_summary(&summary);
+    let truth = &inputs.scene.albedo;
+    let after = psnr(&field.colors, truth, &field.n_photos);
+    match &field.correction {
+        Some(c) => println!(
+            "PSNR against the true albedo: {after:.2} dB with local correction, {:.2} dB blended without it",
+            psnr(&c.blended, truth, &field.n_photos)
+        ),
+        None => println!("PSNR against the true albedo: {after:.2} dB"),
+    }
+    println!(
+        "files: {} (coloured.ply, project.mlp, report.html); truth: {}",
+        config.out.display(),
+        inputs.truth.display()
+    );
+    Ok(())
+}
+
+fn run_registration_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
     let spec = RegistrationSceneSpec {
         seed: args.seed,
         target_points: args.target_points,

@@ -7,4 +7,5 @@ pub mod demo;
 pub mod preprocess;
 pub mod progress;
 pub mod register;
+pub mod run;
 pub mod sfm;

@@ -27,7 +27,7 @@ pub struct ReportCrop {
 /// `before` and `after`, at most one per photo. Points with `seen[i] == 0` are skipped.
 pub fn write_report(
     dir: &Path,
-    points: &[[f64; 3]],
+    (points, faces): (&[[f64; 3]], Option<&[[u32; 3]]>),
     cameras: &[Camera],
     before: &[[f32; 3]],
     after: &[[f32; 3]],
@@ -73,7 +73,7 @@ pub fn write_report(
     let mut out = Vec::new();
     for (n, &(sum, k, origin, side, npts)) in candidates.iter().take(count).enumerate() {
         let cam = &cameras[k];
-        let img = render_pair(points, cam, origin, side, before, after, seen);
+        let img = render_pair(points, faces, cam, origin, side, before, after, seen);
         let stem = Path::new(&cam.name).file_stem().unwrap_or_default().to_string_lossy().into_owned();
         let path = dir.join(format!("crop_{n:02}_{stem}.png"));
         crate::io::atomic::save_png_atomic(&path, &image::DynamicImage::ImageRgb8(img))?;
@@ -84,8 +84,10 @@ pub fn write_report(
 
 /// The tile rendered twice (before | after), each pixel the nearest point's colour, enlarged so
 /// the result is about 512 pixels wide per half.
+#[allow(clippy::too_many_arguments)]
 fn render_pair(
     points: &[[f64; 3]],
+    faces: Option<&[[u32; 3]]>,
     cam: &Camera,
     origin: [u32; 2],
     side: u32,
@@ -97,10 +99,26 @@ fn render_pair(
     let s = (side * zoom) as usize;
     let mut depth = vec![f64::INFINITY; s * s];
     let mut owner = vec![u32::MAX; s * s];
-    // Each point covers a disc of about one photo pixel, so neighbouring points leave no holes.
-    let radius = zoom as i64;
+    // The tile as a camera of its own, enlarged; with faces, a depth buffer keeps the points
+    // of the far side from showing through the gaps between near ones.
+    let mut tile = cam.clone();
+    (tile.width, tile.height) = (s as u32, s as u32);
+    let z = zoom as f64;
+    tile.intrinsics.fx *= z;
+    tile.intrinsics.fy *= z;
+    tile.intrinsics.cx = (tile.intrinsics.cx - origin[0] as f64) * z;
+    tile.intrinsics.cy = (tile.intrinsics.cy - origin[1] as f64) * z;
+    let buffer = faces.map(|f| crate::projection::DepthBuffer::rasterise_mesh(&tile, points, f));
+    let tolerance = 0.005 * crate::cloud::bounds_of(points).map_or(1.0, |b| b.diagonal());
+    // Each point covers a disc of about one and a half photo pixels, so neighbours leave no holes.
+    let radius = (3 * zoom as i64).div_euclid(2).max(1);
     for (i, p) in points.iter().enumerate() {
         if seen[i] == 0 {
+            continue;
+        }
+        if let Some(b) = &buffer
+            && crate::projection::visibility::visible(&tile, b, *p, tolerance).is_none()
+        {
             continue;
         }
         let z = cam.to_camera(*p)[2];

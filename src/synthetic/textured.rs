@@ -186,6 +186,28 @@ pub fn vase_mesh(n_theta: usize, n_z: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     (points, faces)
 }
 
+/// Breaks the vase's rotational symmetry the way handles or relief do, so that its pose about
+/// its axis is defined by the geometry alone (SICP cannot fix the turn of a perfect solid of
+/// revolution): `bumps` smooth radial bulges of `amplitude` (a fraction of the radius) at
+/// seeded places on the body, each about a quarter of the height across.
+pub fn add_relief(points: &mut [[f64; 3]], bumps: usize, amplitude: f64, seed: u64) {
+    let mut rng = Rng::new(seed);
+    let centres: Vec<(f64, f64, f64)> = (0..bumps)
+        .map(|_| (rng.range(0.0, std::f64::consts::TAU), rng.range(0.3, 1.5), amplitude * rng.range(0.5, 1.0)))
+        .collect();
+    for p in points.iter_mut() {
+        let (theta, z) = (p[1].atan2(p[0]), p[2]);
+        let mut k = 1.0;
+        for &(t0, z0, a) in &centres {
+            let dt = (theta - t0 + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+            let d2 = (dt * 0.8).powi(2) + (z - z0).powi(2);
+            k += a * (-d2 / (2.0 * 0.12f64.powi(2))).exp();
+        }
+        p[0] *= k;
+        p[1] *= k;
+    }
+}
+
 /// The true cameras: `n` views around the vase, alternating between 30° above and 10° below
 /// its middle, framing it with a margin.
 pub fn ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
@@ -200,6 +222,31 @@ pub fn ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
             let c = [distance * el.cos() * az.cos(), distance * el.cos() * az.sin(), target[2] + distance * el.sin()];
             Camera::new(
                 format!("view{k:02}.png"),
+                width,
+                height,
+                Intrinsics::centred(focal, width, height),
+                Distortion::None,
+                Pose::look_at(c, target, [0.0, 0.0, 1.0]),
+            )
+            .expect("valid synthetic camera")
+        })
+        .collect()
+}
+
+/// Cameras SfM can chain: `n` views evenly around the vase (15° apart for 24), alternately 12°
+/// and 32° above its middle, 4.5 units away, named `photoNN.png`. (The 30° steps of
+/// [`ring_cameras`] leave COLMAP too few matches between neighbours.)
+pub fn sfm_ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
+    let target = [0.0, 0.0, 0.95];
+    let distance = 4.5;
+    let focal = 0.85 * width.min(height) as f64 * distance / 2.3;
+    (0..n)
+        .map(|k| {
+            let az = (k as f64 * 360.0 / n.max(1) as f64).to_radians();
+            let el = if k % 2 == 0 { 12f64 } else { 32f64 }.to_radians();
+            let c = [distance * el.cos() * az.cos(), distance * el.cos() * az.sin(), target[2] + distance * el.sin()];
+            Camera::new(
+                format!("photo{k:02}.png"),
                 width,
                 height,
                 Intrinsics::centred(focal, width, height),

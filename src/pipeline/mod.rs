@@ -1,0 +1,499 @@
+//! `photofuse run`: the whole pipeline from a folder of photos and a scan to a coloured model.
+//!
+//! 1. Equalisation (HSV V channel) of copies of the photos, which feed SfM only.
+//! 2. SfM with COLMAP on the copies (or cameras the user already has).
+//! 3. SICP with automatic coarse alignment of the SfM points onto the scan (or a transform the
+//!    user already has); a fitness below the threshold stops the run with the figures, so a wrong
+//!    pose never colours the model.
+//! 4. The cameras moved into the scan's frame, colour projection from the original photos, with
+//!    local correction.
+//! 5. Outputs: the coloured PLY, a MeshLab project (the PLY and the aligned photos), the aligned
+//!    cameras (COLMAP text), the transform, `run.json` and `report.html` with its figures.
+//!
+//! Intermediate files (the equalised copies, COLMAP's work folder) go to `OUT/work/`. The outputs
+//! are built in a temporary folder inside `OUT` and moved into place only when every stage has
+//! succeeded, so a failed run leaves no half-written result.
+
+pub mod demo;
+pub mod plot;
+pub mod report;
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::camera::CameraSet;
+use crate::colorize::{ColorizeInputs, ImageSource};
+use crate::error::{Error, Result};
+use crate::io::mlp::{MlpMesh, MlpProject};
+use crate::io::ply::{self, PlyData};
+use crate::io::transform_json::{self, TransformFile};
+use crate::preprocess::equalize::{EqualizeParams, equalize_folder};
+use crate::projection::{ColorField, ProjectionParams};
+use crate::registration::{IcpParams, IcpResult, Stage};
+use crate::sfm::{SfmParams, SfmProgress, run_colmap};
+use crate::transform::Similarity;
+
+/// Everything `run` needs.
+#[derive(Debug, Clone)]
+pub struct RunConfig {
+    pub images: PathBuf,
+    pub scan: PathBuf,
+    pub out: PathBuf,
+    /// Background masks (photo stems), used by SfM, the projection and the correction.
+    pub masks: Option<PathBuf>,
+    /// Start from these cameras instead of SfM (any format photofuse reads).
+    pub cameras: Option<PathBuf>,
+    /// Start from this `scan_from_cameras` transform instead of SICP.
+    pub transform: Option<PathBuf>,
+    /// The cameras are already in the scan's frame (no SICP, no transform).
+    pub cameras_in_scan_frame: bool,
+    /// Equalise copies of the photos for SfM.
+    pub equalize: bool,
+    pub sfm: SfmParams,
+    pub icp: IcpParams,
+    /// SICP results with a lower fitness (inlier fraction of the SfM points) stop the run.
+    pub min_fitness: f64,
+    pub projection: ProjectionParams,
+    pub depth16: bool,
+}
+
+impl RunConfig {
+    /// The defaults for the given folders: equalisation on, SfM with one shared camera, SICP with
+    /// coarse alignment, a minimum fitness of 0.3, consensus correction.
+    pub fn new(images: PathBuf, scan: PathBuf, out: PathBuf) -> Self {
+        let mut projection = ProjectionParams::default();
+        projection.correction.mode = crate::correction::CorrectionMode::Consensus;
+        RunConfig {
+            images,
+            scan,
+            out,
+            masks: None,
+            cameras: None,
+            transform: None,
+            cameras_in_scan_frame: false,
+            equalize: true,
+            sfm: SfmParams::default(),
+            icp: IcpParams::default(),
+            min_fitness: 0.3,
+            projection,
+            depth16: false,
+        }
+    }
+}
+
+/// A stage and how far it is (0..=1), for progress bars.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunProgress {
+    pub stage: &'static str,
+    pub fraction: f64,
+}
+
+/// Seconds per stage.
+#[derive(Debug, Clone, Default, Serialize, PartialEq)]
+pub struct StageTimes {
+    pub read_scan: f64,
+    pub equalize: f64,
+    pub sfm: f64,
+    pub register: f64,
+    pub colorize: f64,
+    pub correction: f64,
+    pub write: f64,
+    pub total: f64,
+}
+
+/// What a run did, written as `run.json` (and printed with `--json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub photofuse_version: String,
+    pub colmap_version: Option<String>,
+    pub images: PathBuf,
+    pub scan: PathBuf,
+    pub photos: usize,
+    pub registered_photos: usize,
+    pub unregistered_photos: Vec<String>,
+    pub sfm_points: usize,
+    pub scan_points: usize,
+    pub scan_faces: usize,
+    pub cameras_from: String,
+    pub transform_from: String,
+    pub scale: f64,
+    pub fitness: Option<f64>,
+    pub rmse: Option<f64>,
+    pub coloured_points: usize,
+    pub correction: String,
+    pub correction_matches: usize,
+    pub mean_displacement_px: f64,
+    pub times: StageTimes,
+    pub outputs: Vec<PathBuf>,
+    pub settings: serde_json::Value,
+    pub warnings: Vec<String>,
+}
+
+/// What the report needs besides the summary.
+pub(crate) struct RunArtifacts<'a> {
+    pub scan: &'a PlyData,
+    pub coloured: &'a PlyData,
+    pub field: &'a ColorField,
+    pub cameras: &'a CameraSet,
+    pub photo_paths: &'a [PathBuf],
+    pub registration: Option<&'a IcpResult>,
+    pub config: &'a RunConfig,
+}
+
+const TMP_NAME: &str = ".photofuse-run.tmp";
+
+/// Runs the pipeline; see the module docs. Returns the summary and the projection's colour
+/// field (with the blend before correction). Errors name the stage's file or figures.
+pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Result<(RunSummary, ColorField)> {
+    let t_all = Instant::now();
+    let mut times = StageTimes::default();
+    let mut warnings = Vec::new();
+    config.projection.validate()?;
+    config.sfm.validate()?;
+    if !(0.0..=1.0).contains(&config.min_fitness) {
+        return Err(Error::invalid_param("min_fitness", format!("must be in [0, 1], got {}", config.min_fitness)));
+    }
+    if !config.images.is_dir() {
+        return Err(Error::io(
+            &config.images,
+            std::io::Error::new(std::io::ErrorKind::NotFound, "no such photo folder"),
+        ));
+    }
+    let photos = crate::preprocess::list_photos(&config.images)?;
+    prepare_out(&config.out)?;
+    let work = config.out.join("work");
+
+    let t = Instant::now();
+    progress(RunProgress { stage: "reading the scan", fraction: 0.0 });
+    let scan = ply::read_ply(&config.scan)?;
+    crate::cloud::validate_finite(&scan.cloud.points, &config.scan.display().to_string())?;
+    if scan.cloud.points.len() < 3 {
+        return Err(Error::TooFewPoints {
+            what: config.scan.display().to_string(),
+            found: scan.cloud.points.len(),
+            required: 3,
+        });
+    }
+    times.read_scan = t.elapsed().as_secs_f64();
+
+    // Cameras: from the user, or SfM on (equalised copies of) the photos.
+    let (cameras, cameras_path, cameras_from, colmap_version, unregistered) = match &config.cameras {
+        Some(path) => {
+            let (set, w) = crate::io::cameras::read_camera_set(path)?;
+            warnings.extend(w);
+            (set, path.clone(), format!("file {}", path.display()), None, Vec::new())
+        }
+        None => {
+            let sfm_images = if config.equalize {
+                let t = Instant::now();
+                let dir = work.join("equalized");
+                let done = |d: usize, n: usize| {
+                    progress(RunProgress { stage: "equalising (for SfM)", fraction: d as f64 / n.max(1) as f64 })
+                };
+                equalize_folder(&photos, config.masks.as_deref(), &dir, &EqualizeParams::default(), &done)?;
+                times.equalize = t.elapsed().as_secs_f64();
+                dir
+            } else {
+                config.images.clone()
+            };
+            let t = Instant::now();
+            let params = SfmParams { masks: config.masks.clone(), ..config.sfm.clone() };
+            let mut report = |p: SfmProgress| {
+                let f = if p.total > 0 { p.done as f64 / p.total as f64 } else { 0.0 };
+                progress(RunProgress { stage: p.step.name(), fraction: f });
+            };
+            let outcome = run_colmap(&sfm_images, &work.join("sfm"), &params, &mut report)?;
+            times.sfm = t.elapsed().as_secs_f64();
+            warnings.extend(outcome.warnings.iter().cloned());
+            let from = format!(
+                "COLMAP SfM: {} of {} photos registered, {} points",
+                outcome.registered.len(),
+                outcome.photos.len(),
+                outcome.points().len()
+            );
+            (
+                outcome.cameras.clone(),
+                outcome.model_dir.clone(),
+                from,
+                Some(outcome.colmap_version),
+                outcome.unregistered,
+            )
+        }
+    };
+    cameras.validate()?;
+    let sfm_points: Vec<[f64; 3]> = cameras.points.as_ref().map(|p| p.cloud.points.clone()).unwrap_or_default();
+
+    // The cameras' frame onto the scan's.
+    let t = Instant::now();
+    let (scan_from_cameras, registration, transform_from) = if config.cameras_in_scan_frame {
+        (Similarity::identity(), None, "none: the cameras are in the scan's frame".to_string())
+    } else if let Some(path) = &config.transform {
+        (transform_json::read_transform(path)?, None, format!("file {}", path.display()))
+    } else {
+        if sfm_points.len() < 3 {
+            return Err(Error::invalid_param(
+                "cameras",
+                format!(
+                    "{} has {} 3D points, too few to register onto the scan: give --transform or --cameras-in-scan-frame",
+                    cameras_path.display(),
+                    sfm_points.len()
+                ),
+            ));
+        }
+        let r = crate::registration::register_with_progress(
+            &sfm_points,
+            &scan.cloud.points,
+            &config.icp,
+            None,
+            &|s, f| {
+                let stage = match s {
+                    Stage::Index => "SICP: kd-trees",
+                    Stage::Coarse => "SICP: coarse alignment",
+                    Stage::Refine => "SICP: refining",
+                };
+                progress(RunProgress { stage, fraction: f })
+            },
+        )?;
+        if !(r.fitness >= config.min_fitness) {
+            return Err(Error::invalid_param(
+                "registration",
+                format!(
+                    "SICP of the {} SfM points onto the scan reached fitness {:.3} (inlier fraction; at least {:.3} required), \
+                     RMSE {:.4e} in scan units, scale {:.6e}: the pose is not trustworthy, so nothing was coloured. \
+                     Give masks (so SfM keeps the object only), a start pose with --transform, or lower --min-fitness",
+                    sfm_points.len(),
+                    r.fitness,
+                    config.min_fitness,
+                    r.rmse,
+                    r.target_from_source.scale
+                ),
+            ));
+        }
+        (r.target_from_source, Some(r), "SICP with automatic coarse alignment".to_string())
+    };
+    times.register = t.elapsed().as_secs_f64();
+    let aligned = cameras.transformed(&scan_from_cameras);
+
+    // Colour projection from the original photos.
+    let t = Instant::now();
+    let inputs = ColorizeInputs {
+        scan: scan.clone(),
+        cameras: aligned.clone(),
+        cameras_path: cameras_path.clone(),
+        images: ImageSource::Folder(config.images.clone()),
+        masks: config.masks.clone(),
+        scan_from_cameras: None,
+    };
+    let paths = crate::colorize::photo_paths(&aligned, &cameras_path, &inputs.images)?;
+    let n_cams = aligned.cameras.len();
+    let done = |d: usize, _: usize| {
+        progress(RunProgress { stage: "colour projection", fraction: d as f64 / n_cams.max(1) as f64 })
+    };
+    let (coloured, field, ptimes) =
+        crate::colorize::colorize_streaming_timed(&inputs, &config.projection, config.depth16, &done)?;
+    times.colorize = t.elapsed().as_secs_f64() - ptimes.correction;
+    times.correction = ptimes.correction;
+    warnings.extend(field.warnings.iter().map(|w| w.to_string()));
+
+    // MeshLab's shots have no lens distortion it applies: the project gets the pinhole part, and
+    // the user hears how far that is off at the image corners.
+    let mut mlp_cameras = aligned.clone();
+    let mut worst = 0.0f64;
+    for c in mlp_cameras.cameras.iter_mut() {
+        if !c.distortion.is_identity() {
+            worst = worst.max(corner_shift_px(c));
+            c.distortion = crate::camera::Distortion::None;
+        }
+    }
+    if worst > 0.5 {
+        warnings.push(format!(
+            "project.mlp: MeshLab does not apply lens distortion, so its rasters ignore the fitted distortion (up to {worst:.1} px at the image corners); coloured.ply uses it"
+        ));
+    }
+
+    // Outputs, staged and moved in at the end.
+    let t = Instant::now();
+    progress(RunProgress { stage: "writing outputs", fraction: 0.0 });
+    let staging = config.out.join(TMP_NAME);
+    let _ = std::fs::remove_dir_all(&staging);
+    std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
+    let result = (|| -> Result<Vec<PathBuf>> {
+        let mut names = vec![PathBuf::from("coloured.ply")];
+        ply::write_ply(&staging.join("coloured.ply"), &coloured)?;
+        let mut project = MlpProject::from_cameras(&mlp_cameras);
+        for (raster, path) in project.rasters.iter_mut().zip(&paths) {
+            let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
+            raster.filename = abs.display().to_string();
+        }
+        project.meshes.push(MlpMesh {
+            label: "coloured.ply".into(),
+            filename: "coloured.ply".into(),
+            matrix: [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0],
+            visible: true,
+        });
+        crate::io::mlp::write_mlp(&staging.join("project.mlp"), &project)?;
+        names.push("project.mlp".into());
+        let cams_dir = staging.join("cameras");
+        std::fs::create_dir_all(&cams_dir).map_err(|e| Error::io(&cams_dir, e))?;
+        crate::io::colmap::write_colmap(&cams_dir, &aligned, crate::io::colmap::ColmapFormat::Text)?;
+        names.push("cameras".into());
+        let tf = match &registration {
+            Some(r) => TransformFile { maps: "scan_from_cameras".into(), ..TransformFile::from_result(r) },
+            None => {
+                TransformFile { maps: "scan_from_cameras".into(), ..TransformFile::from_similarity(&scan_from_cameras) }
+            }
+        };
+        transform_json::write_transform(&staging.join("transform.json"), &tf)?;
+        names.push("transform.json".into());
+        Ok(names)
+    })();
+    let mut names = match result {
+        Ok(n) => n,
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    };
+    let seen = field.coloured();
+    let mean_displacement_px = if field.displacement_px.is_empty() {
+        0.0
+    } else {
+        field.displacement_px.iter().zip(&field.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d as f64).sum::<f64>()
+            / seen.max(1) as f64
+    };
+    let mut summary = RunSummary {
+        photofuse_version: env!("CARGO_PKG_VERSION").to_string(),
+        colmap_version,
+        images: config.images.clone(),
+        scan: config.scan.clone(),
+        photos: photos.len(),
+        registered_photos: aligned.cameras.len(),
+        unregistered_photos: unregistered,
+        sfm_points: sfm_points.len(),
+        scan_points: scan.cloud.points.len(),
+        scan_faces: scan.faces.len(),
+        cameras_from,
+        transform_from,
+        scale: scan_from_cameras.scale,
+        fitness: registration.as_ref().map(|r| r.fitness),
+        rmse: registration.as_ref().map(|r| r.rmse),
+        coloured_points: seen,
+        correction: config.projection.correction.mode.name().to_string(),
+        correction_matches: field.correction.as_ref().map_or(0, |c| c.matches),
+        mean_displacement_px,
+        times,
+        outputs: Vec::new(),
+        settings: settings_json(config),
+        warnings,
+    };
+    let artifacts = RunArtifacts {
+        scan: &scan,
+        coloured: &coloured,
+        field: &field,
+        cameras: &aligned,
+        photo_paths: &paths,
+        registration: registration.as_ref(),
+        config,
+    };
+    let report = report::write_report(&staging, &summary, &artifacts, progress);
+    match report {
+        Ok(mut extra) => names.append(&mut extra),
+        Err(e) => {
+            let _ = std::fs::remove_dir_all(&staging);
+            return Err(e);
+        }
+    }
+    names.push("run.json".into());
+    summary.times.write = t.elapsed().as_secs_f64();
+    summary.times.total = t_all.elapsed().as_secs_f64();
+    summary.outputs = names.iter().map(|n| config.out.join(n)).collect();
+    let json = serde_json::to_string_pretty(&summary).map_err(|e| Error::invalid_param("summary", e.to_string()))?;
+    crate::io::atomic::write_atomic(&staging.join("run.json"), |w| {
+        use std::io::Write;
+        w.write_all(json.as_bytes())
+    })?;
+    move_into_place(&staging, &config.out, &names)?;
+    Ok((summary, field))
+}
+
+/// How far the camera's distortion moves the image corners, pixels.
+fn corner_shift_px(c: &crate::camera::Camera) -> f64 {
+    let k = &c.intrinsics;
+    let mut worst = 0.0f64;
+    for (x, y) in [(0.0, 0.0), (c.width as f64, 0.0), (0.0, c.height as f64), (c.width as f64, c.height as f64)] {
+        let n = [(x - k.cx) / k.fx, (y - k.cy) / k.fy];
+        let d = c.distortion.distort(n);
+        worst = worst.max(((d[0] - n[0]) * k.fx).hypot((d[1] - n[1]) * k.fy));
+    }
+    worst
+}
+
+/// Creates the output folder and checks that it can be written (an error naming it, before any
+/// work).
+fn prepare_out(out: &Path) -> Result<()> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let probe = out.join(".photofuse-write-test");
+    std::fs::write(&probe, b"").map_err(|e| {
+        Error::io(out, std::io::Error::new(e.kind(), format!("the output folder cannot be written: {e}")))
+    })?;
+    let _ = std::fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Moves the staged outputs over the previous ones, then removes the staging folder.
+fn move_into_place(staging: &Path, out: &Path, names: &[PathBuf]) -> Result<()> {
+    for name in names {
+        let (from, to) = (staging.join(name), out.join(name));
+        if to.is_dir() {
+            std::fs::remove_dir_all(&to).map_err(|e| Error::io(&to, e))?;
+        }
+        std::fs::rename(&from, &to).map_err(|e| Error::io(&to, e))?;
+    }
+    let _ = std::fs::remove_dir_all(staging);
+    Ok(())
+}
+
+/// The settings that decide the result, for reproducing it.
+fn settings_json(c: &RunConfig) -> serde_json::Value {
+    let p = &c.projection;
+    let k = &p.correction;
+    serde_json::json!({
+        "masks": c.masks,
+        "cameras": c.cameras,
+        "transform": c.transform,
+        "cameras_in_scan_frame": c.cameras_in_scan_frame,
+        "equalize": c.equalize,
+        "sfm": {
+            "single_camera": c.sfm.single_camera,
+            "camera_model": c.sfm.camera_model.colmap_name(),
+            "max_image_size": c.sfm.max_image_size,
+            "max_num_features": c.sfm.max_num_features,
+            "matcher": format!("{:?}", c.sfm.matcher),
+            "min_registered_fraction": c.sfm.min_registered_fraction,
+            "seed": c.sfm.seed,
+        },
+        "icp": format!("{:?}", c.icp),
+        "min_fitness": c.min_fitness,
+        "projection": {
+            "depth_tolerance": p.depth_tolerance,
+            "angle": [p.use_angle, p.angle_exponent],
+            "depth_edges": [p.use_depth_edges, p.depth_edge_ratio, p.depth_edge_ramp],
+            "border": [p.use_border, p.border_ramp],
+            "mask": [p.use_mask, p.mask_ramp],
+            "best_k": p.best_k,
+            "exposure_iterations": p.exposure_iterations,
+        },
+        "correction": {
+            "mode": k.mode.name(),
+            "block_px": k.block_px,
+            "search_px": k.search_px,
+            "max_photos": k.max_photos,
+            "flat_std": k.flat_std,
+            "max_anchors": k.max_anchors,
+            "silhouettes": k.silhouettes,
+        },
+        "depth16": c.depth16,
+    })
+}
