@@ -9,6 +9,21 @@
 //! ```
 //!
 //! `PF_SCALE_PHOTOS`, `PF_SCALE_GRID`, `PF_SCALE_WIDTH` and `PF_SCALE_HEIGHT` shrink the scene.
+//!
+//! Local error correction at the same scale (issue 5): `generate_textured` renders the
+//! Voronoi-textured vase of `synthetic::textured` (same 1390 × 1390 grid) from 35 true cameras,
+//! writes the JPEGs (quality 90), their masks (`masks/`, PNG), the true albedo per vertex
+//! (`truth.ply`, 16-bit colours) and a COLMAP model of *disturbed* cameras (`sparse/`, up to
+//! ~10 px of misregistration; the true ones in `sparse_true/`); `colorize_corrected` runs the
+//! streaming colorize with masks and the correction of `PF_SCALE_MODE` (`consensus`, the
+//! default, `off` or `paper`), writes the PLY and prints the timings and the PSNR against the
+//! albedo. `PF_SCALE_ZBAND=lo,hi` keeps only the vertices (and faces) with z in [lo, hi], for
+//! the slow paper mode.
+//!
+//! ```text
+//! PF_SCALE_DIR=/tmp/pf_scale_tex cargo test --release --test projection_scale -- --ignored --exact generate_textured
+//! PF_SCALE_DIR=/tmp/pf_scale_tex /usr/bin/time -v target/release/deps/projection_scale-* --ignored --exact colorize_corrected
+//! ```
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -173,4 +188,245 @@ fn write_meshlab_project() {
         visible: true,
     });
     write_mlp(&dir.join("scene.mlp"), &project).unwrap();
+}
+
+fn env_f64(name: &str, default: f64) -> f64 {
+    std::env::var(name).ok().and_then(|v| v.parse().ok()).unwrap_or(default)
+}
+
+fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|s| s.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_default()
+}
+
+/// Seed of the textured scene (texture, noise streams); the camera errors have their own.
+const TEXTURED_SEED: u64 = 36147;
+
+#[test]
+#[ignore = "renders 35 × 21 MP photos (minutes, ~200 MB); run by hand for the issue-5 benchmark"]
+fn generate_textured() {
+    use photofuse::camera::CameraSet;
+    use photofuse::cloud::Colors;
+    use photofuse::synthetic::Rng;
+    use photofuse::synthetic::textured::{
+        CameraErrors, VoronoiTexture, disturb_cameras, misregistration_px, render, ring_cameras, vase_mesh,
+    };
+    let t0 = Instant::now();
+    let dir = dir();
+    let grid = env_usize("PF_SCALE_GRID", 1390);
+    let n_photos = env_usize("PF_SCALE_PHOTOS", 35);
+    let (w, h) = (env_usize("PF_SCALE_WIDTH", 4008) as u32, env_usize("PF_SCALE_HEIGHT", 5344) as u32);
+    // Cells of ~0.025 units: about 37 px in these photos (the vase, 2 units tall, spans ~3000 px).
+    let cell = env_f64("PF_SCALE_CELL", 0.025);
+    let noise = env_f64("PF_SCALE_NOISE", 0.005);
+    let errors = CameraErrors {
+        seed: 11,
+        rotation_deg: env_f64("PF_SCALE_ROT", 0.015),
+        focal_rel: env_f64("PF_SCALE_FOCAL", 0.0005),
+        rig_scale: env_f64("PF_SCALE_RIG", 0.002),
+        rig_centre: [0.0, 0.0, 0.95],
+    };
+    let mut rng = Rng::new(TEXTURED_SEED);
+    let texture = VoronoiTexture::new(cell, &mut rng);
+    let (points, faces) = vase_mesh(grid, grid);
+    let truth: Vec<Camera> = ring_cameras(n_photos, w, h)
+        .into_iter()
+        .enumerate()
+        .map(|(k, mut c)| {
+            c.name = format!("IMG_{k:04}.jpg");
+            c
+        })
+        .collect();
+    let disturbed = disturb_cameras(&truth, &errors);
+    let (mean, max) = misregistration_px(&truth, &disturbed, &points);
+    eprintln!(
+        "misregistration {mean:.2} px mean, {max:.2} px max (rotation σ {}°, focal σ {}, rig scale {})",
+        errors.rotation_deg, errors.focal_rel, errors.rig_scale
+    );
+    if std::env::var_os("PF_SCALE_CAMERAS_ONLY").is_some() {
+        return;
+    }
+    for sub in ["photos", "masks", "sparse", "sparse_true"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    write_camera_set(&dir.join("sparse"), &CameraSet { cameras: disturbed, points: None }).unwrap();
+    write_camera_set(&dir.join("sparse_true"), &CameraSet { cameras: truth.clone(), points: None }).unwrap();
+    let scan = PlyData {
+        cloud: PointCloud { points: points.clone(), normals: None, colors: None },
+        alpha: None,
+        faces: faces.clone(),
+        scalars: Vec::new(),
+    };
+    write_ply(&dir.join("scan.ply"), &scan).unwrap();
+    let albedo: Vec<[u16; 3]> =
+        points.par_iter().map(|&p| texture.albedo(p).map(|v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16)).collect();
+    let truth_ply = PlyData {
+        cloud: PointCloud { points: points.clone(), normals: None, colors: Some(Colors::Rgb16(albedo)) },
+        ..scan
+    };
+    write_ply(&dir.join("truth.ply"), &truth_ply).unwrap();
+    drop(truth_ply);
+    // Photos: one noise stream per photo, so the files do not depend on the thread count.
+    truth.par_iter().enumerate().for_each(|(k, cam)| {
+        let t = Instant::now();
+        let mut r = Rng::new(TEXTURED_SEED.wrapping_mul(1_000_003).wrapping_add(k as u64));
+        let img = render(cam, (&points, &faces), &texture, 1, 1.0, noise, &mut r);
+        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        let mut buf = Vec::with_capacity(img.len() * 3);
+        for i in 0..img.len() {
+            buf.extend_from_slice(&[q(img.r[i]), q(img.g[i]), q(img.b[i])]);
+        }
+        let file = std::fs::File::create(dir.join("photos").join(&cam.name)).unwrap();
+        let mut enc = JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 90);
+        enc.encode(&buf, w, h, image::ExtendedColorType::Rgb8).unwrap();
+        let mask = img.mask.as_ref().unwrap().iter().map(|&m| q(m)).collect::<Vec<u8>>();
+        image::GrayImage::from_raw(w, h, mask)
+            .unwrap()
+            .save(dir.join("masks").join(format!("IMG_{k:04}.png")))
+            .unwrap();
+        eprintln!("photo {k} in {:.1} s", t.elapsed().as_secs_f64());
+    });
+    eprintln!(
+        "generated {} points, {} textured photos of {w}x{h} in {:.1} s",
+        points.len(),
+        n_photos,
+        t0.elapsed().as_secs_f64()
+    );
+}
+
+/// Keeps the vertices with z in [lo, hi] and the faces among them; `keep` maps old to new.
+fn crop_z(scan: &mut PlyData, truth: &mut Vec<[f32; 3]>, lo: f64, hi: f64) {
+    let keep: Vec<Option<u32>> = {
+        let mut next = 0u32;
+        scan.cloud
+            .points
+            .iter()
+            .map(|p| {
+                (lo..=hi).contains(&p[2]).then(|| {
+                    next += 1;
+                    next - 1
+                })
+            })
+            .collect()
+    };
+    let mut i = 0;
+    scan.cloud.points.retain(|_| {
+        i += 1;
+        keep[i - 1].is_some()
+    });
+    let mut i = 0;
+    truth.retain(|_| {
+        i += 1;
+        keep[i - 1].is_some()
+    });
+    scan.faces = scan
+        .faces
+        .iter()
+        .filter_map(|f| Some([keep[f[0] as usize]?, keep[f[1] as usize]?, keep[f[2] as usize]?]))
+        .collect();
+}
+
+/// PSNR (dB) of `colors` against `truth` over the points with `n_photos` > 0.
+fn psnr(colors: &[[f32; 3]], truth: &[[f32; 3]], n_photos: &[u16]) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for ((c, a), &k) in colors.iter().zip(truth).zip(n_photos) {
+        if k > 0 {
+            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
+            n += 3;
+        }
+    }
+    10.0 * (sum / n.max(1) as f64).recip().log10()
+}
+
+#[test]
+#[ignore = "needs the `generate_textured` scene; run by hand for the issue-5 benchmark"]
+fn colorize_corrected() {
+    use photofuse::cloud::Colors;
+    use photofuse::correction::{CorrectionMode, CorrectionParams};
+    let dir = dir();
+    let mode = CorrectionMode::parse(&std::env::var("PF_SCALE_MODE").unwrap_or_else(|_| "consensus".into())).unwrap();
+    eprintln!("load average before: {}", load_average());
+    let t0 = Instant::now();
+    let mut scan = read_ply(&dir.join("scan.ply")).unwrap();
+    let (cameras, _) = read_camera_set(&dir.join("sparse")).unwrap();
+    let t_read = t0.elapsed().as_secs_f64();
+    // The truth is read outside the timed part (it is not part of a colorize job).
+    let t_truth = Instant::now();
+    let mut truth: Vec<[f32; 3]> = match read_ply(&dir.join("truth.ply")).unwrap().cloud.colors {
+        Some(Colors::Rgb16(c)) => c.iter().map(|c| c.map(|v| v as f32 / 65535.0)).collect(),
+        other => panic!("truth.ply without 16-bit colours: {other:?}"),
+    };
+    if let Ok(band) = std::env::var("PF_SCALE_ZBAND") {
+        let (lo, hi) = band.split_once(',').expect("PF_SCALE_ZBAND=lo,hi");
+        crop_z(&mut scan, &mut truth, lo.trim().parse().unwrap(), hi.trim().parse().unwrap());
+        eprintln!("cropped to {} points, {} faces (z in {band})", scan.cloud.points.len(), scan.faces.len());
+    }
+    let t_truth = t_truth.elapsed().as_secs_f64();
+    let inputs = ColorizeInputs {
+        scan,
+        cameras,
+        cameras_path: dir.join("sparse"),
+        images: ImageSource::Folder(dir.join("photos")),
+        masks: Some(dir.join("masks")),
+        scan_from_cameras: None,
+    };
+    let params = ProjectionParams { correction: CorrectionParams { mode, ..Default::default() }, ..Default::default() };
+    let t1 = Instant::now();
+    let (out, field, t) = colorize_streaming_timed(&inputs, &params, false, &|_, _| {}).unwrap();
+    let t_colorize = t1.elapsed().as_secs_f64();
+    let t2 = Instant::now();
+    write_ply(&dir.join(format!("coloured_{}.ply", mode.name())), &out).unwrap();
+    let t_write = t2.elapsed().as_secs_f64();
+    let wall = t_read + t_colorize + t_write;
+    eprintln!(
+        "mode {} points {} coloured {} photos {} threads {}: wall {wall:.2} s (read {t_read:.2} s, colorize \
+         {t_colorize:.2} s, write {t_write:.2} s; truth read/crop {t_truth:.2} s, not counted)",
+        mode.name(),
+        field.len(),
+        field.coloured(),
+        field.photo_points.len(),
+        rayon::current_num_threads()
+    );
+    eprintln!(
+        "  normals+setup {:.2} s; projection {:.2} s: load {:.2} thread-s, visibility {:.2} thread-s, weights {:.2} \
+         thread-s, blend+copies {:.2} s, correction {:.2} s",
+        t_colorize - t.total,
+        t.total,
+        t.load,
+        t.visibility,
+        t.weights,
+        t.blend,
+        t.correction
+    );
+    let p_out = psnr(&field.colors, &truth, &field.n_photos);
+    match &field.correction {
+        Some(c) => {
+            let seen: Vec<f32> =
+                field.displacement_px.iter().zip(&field.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d).collect();
+            let mean_d = seen.iter().sum::<f32>() / seen.len().max(1) as f32;
+            eprintln!(
+                "  correction: matching {:.2} s, fitting {:.2} s, re-blend {:.2} s; matches {}, silhouette samples {}, \
+                 block {} px, search {} px, top level {}; mean displacement {mean_d:.2} px",
+                c.timings.matching,
+                c.timings.fitting,
+                c.timings.blending,
+                c.matches,
+                c.silhouette_samples,
+                2 * c.sizes.half_block + 1,
+                c.sizes.search_px,
+                c.sizes.top_level
+            );
+            let p_blend = psnr(&c.blended, &truth, &field.n_photos);
+            eprintln!("  PSNR against the albedo: blend {p_blend:.2} dB, corrected {p_out:.2} dB");
+            eprintln!(
+                "  per point: {:.3} µs wall, {:.3} µs correction",
+                wall / field.len() as f64 * 1e6,
+                t.correction / field.len() as f64 * 1e6
+            );
+        }
+        None => eprintln!("  PSNR against the albedo: {p_out:.2} dB"),
+    }
+    eprintln!("load average after: {}", load_average());
+    assert!(field.coloured() * 2 > field.len());
 }
