@@ -42,7 +42,8 @@ pub struct RunArgs {
     /// Downscale photos to this longer side for SfM features (the model keeps full resolution).
     #[arg(long)]
     pub max_image_size: Option<u32>,
-    /// Stop when SICP's fitness (inlier fraction of the SfM points) is below this.
+    /// Stop when fewer than this fraction of the SfM points end within 1 % of the scan's size of
+    /// its surface after SICP.
     #[arg(long, default_value_t = 0.3)]
     pub min_fitness: f64,
     /// Local correction: consensus, paper or off.
@@ -106,7 +107,7 @@ pub fn print_summary(s: &RunSummary) {
         "registration: {}; scale {:.6e}{}{}",
         s.transform_from,
         s.scale,
-        s.fitness.map(|f| format!(", fitness {f:.3}")).unwrap_or_default(),
+        s.near_fraction.map(|f| format!(", {:.1} % of the SfM points on the scan", 100.0 * f)).unwrap_or_default(),
         s.rmse.map(|r| format!(", RMSE {r:.4e}")).unwrap_or_default()
     );
     println!(

@@ -13,26 +13,52 @@ enum Planes {
     U16([Vec<u16>; 3]),
 }
 
-/// One image level: planar R, G, B in 8 or 16 bits.
+/// One image level: planar R, G, B in 8 or 16 bits, of a window of the photo (the part the
+/// model covers) whose top-left pixel is `origin`; sampling takes full-image coordinates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredImage {
     pub width: u32,
     pub height: u32,
+    pub origin: [u32; 2],
     planes: Planes,
 }
 
 impl StoredImage {
     /// Stores `img` in 8 bits when every value is an exact multiple of 1/255, else in 16 bits.
     pub fn from_planar(img: &PlanarImage) -> StoredImage {
-        let exact8 = |p: &[f32]| p.iter().all(|&v| ((v * 255.0).round() - v * 255.0).abs() < 1e-3);
-        let planes = if exact8(&img.r) && exact8(&img.g) && exact8(&img.b) {
-            let q = |p: &[f32]| p.iter().map(|&v| (v.clamp(0.0, 1.0) * 255.0).round() as u8).collect();
-            Planes::U8([q(&img.r), q(&img.g), q(&img.b)])
-        } else {
-            let q = |p: &[f32]| p.iter().map(|&v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16).collect();
-            Planes::U16([q(&img.r), q(&img.g), q(&img.b)])
+        Self::from_planar_window(img, [0, 0], [img.width, img.height])
+    }
+
+    /// Stores the window of `img` at `origin` of `size` pixels (clamped to the image).
+    pub fn from_planar_window(img: &PlanarImage, origin: [u32; 2], size: [u32; 2]) -> StoredImage {
+        let x0 = origin[0].min(img.width);
+        let y0 = origin[1].min(img.height);
+        let (w, h) = (size[0].min(img.width - x0), size[1].min(img.height - y0));
+        let iw = img.width as usize;
+        let (x0u, y0u, wu, hu) = (x0 as usize, y0 as usize, w as usize, h as usize);
+        // One pass per channel: exact 8-bit values are kept as bytes, else the image goes 16-bit.
+        let to8 = |p: &[f32]| -> Option<Vec<u8>> {
+            let mut out = Vec::with_capacity(w as usize * h as usize);
+            for &v in window_rows(p, iw, x0u, y0u, wu, hu) {
+                let s = v.clamp(0.0, 1.0) * 255.0;
+                let q = (s + 0.5) as u8;
+                if !((q as f32 - s).abs() < 1e-3) {
+                    return None;
+                }
+                out.push(q);
+            }
+            Some(out)
         };
-        StoredImage { width: img.width, height: img.height, planes }
+        let planes = match (to8(&img.r), to8(&img.g), to8(&img.b)) {
+            (Some(r), Some(g), Some(b)) => Planes::U8([r, g, b]),
+            _ => {
+                let q = |p: &[f32]| {
+                    window_rows(p, iw, x0u, y0u, wu, hu).map(|&v| (v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16).collect()
+                };
+                Planes::U16([q(&img.r), q(&img.g), q(&img.b)])
+            }
+        };
+        StoredImage { width: w, height: h, origin: [x0, y0], planes }
     }
 
     /// True when stored in 8 bits.
@@ -46,49 +72,55 @@ impl StoredImage {
         if self.is_8bit() { n } else { 2 * n }
     }
 
-    /// The half-resolution level: each pixel the mean of a 2 × 2 block (the last row or column
-    /// of an odd size is dropped), so level-l coordinates are level-0 coordinates / 2^l.
+    /// The half-resolution level: each pixel the mean of a 2 × 2 block (an odd last row or
+    /// column is repeated), so level-l coordinates are level-0 coordinates / 2^l (the origin
+    /// must be even).
     pub fn half(&self) -> StoredImage {
+        if self.width == 0 || self.height == 0 {
+            let planes = match &self.planes {
+                Planes::U8(_) => Planes::U8(Default::default()),
+                Planes::U16(_) => Planes::U16(Default::default()),
+            };
+            return StoredImage { width: 0, height: 0, origin: [self.origin[0] / 2, self.origin[1] / 2], planes };
+        }
         let (w, h) = ((self.width / 2).max(1), (self.height / 2).max(1));
         let (sw, sh) = (self.width as usize, self.height as usize);
-        let idx = |c: usize, r: usize| r.min(sh - 1) * sw + c.min(sw - 1);
-        fn down<T: Copy + Into<u32>>(
-            p: &[T],
-            w: u32,
-            h: u32,
-            idx: &dyn Fn(usize, usize) -> usize,
-            from: impl Fn(u32) -> T,
-        ) -> Vec<T> {
+        fn down<T: Copy + Into<u32>>(p: &[T], sw: usize, sh: usize, w: u32, h: u32, from: impl Fn(u32) -> T) -> Vec<T> {
             let mut out = Vec::with_capacity(w as usize * h as usize);
             for r in 0..h as usize {
+                let a = &p[(2 * r).min(sh - 1) * sw..][..sw];
+                let b = &p[(2 * r + 1).min(sh - 1) * sw..][..sw];
                 for c in 0..w as usize {
-                    let s: u32 =
-                        [idx(2 * c, 2 * r), idx(2 * c + 1, 2 * r), idx(2 * c, 2 * r + 1), idx(2 * c + 1, 2 * r + 1)]
-                            .iter()
-                            .map(|&i| p[i].into())
-                            .sum();
+                    let (c0, c1) = ((2 * c).min(sw - 1), (2 * c + 1).min(sw - 1));
+                    let s: u32 = a[c0].into() + a[c1].into() + b[c0].into() + b[c1].into();
                     out.push(from((s + 2) / 4));
                 }
             }
             out
         }
         let planes = match &self.planes {
-            Planes::U8(p) => Planes::U8(p.each_ref().map(|c| down(c, w, h, &idx, |v| v as u8))),
-            Planes::U16(p) => Planes::U16(p.each_ref().map(|c| down(c, w, h, &idx, |v| v as u16))),
+            Planes::U8(p) => Planes::U8(p.each_ref().map(|c| down(c, sw, sh, w, h, |v| v as u8))),
+            Planes::U16(p) => Planes::U16(p.each_ref().map(|c| down(c, sw, sh, w, h, |v| v as u16))),
         };
-        StoredImage { width: w, height: h, planes }
+        StoredImage { width: w, height: h, origin: [self.origin[0] / 2, self.origin[1] / 2], planes }
     }
 
-    /// Bilinear colour (0..1) at internal pixel coordinates, the same convention as
-    /// [`PlanarImage::sample`]; `None` outside [0, W] × [0, H].
+    /// Bilinear colour (0..1) at internal pixel coordinates of the whole photo, the same
+    /// convention as [`PlanarImage::sample`]; `None` outside the stored window.
     #[inline]
     pub fn sample(&self, pixel: [f64; 2]) -> Option<[f32; 3]> {
-        let t = BilinearTaps::new(self.width as usize, self.height as usize, pixel)?;
+        let local = [pixel[0] - self.origin[0] as f64, pixel[1] - self.origin[1] as f64];
+        let t = BilinearTaps::new(self.width as usize, self.height as usize, local)?;
         Some(match &self.planes {
             Planes::U8(p) => p.each_ref().map(|c| t.apply_by(|i| c[i] as f32) * (1.0 / 255.0)),
             Planes::U16(p) => p.each_ref().map(|c| t.apply_by(|i| c[i] as f32) * (1.0 / 65535.0)),
         })
     }
+}
+
+/// The values of a window of a row-major plane of width `iw`, row by row.
+fn window_rows(p: &[f32], iw: usize, x0: usize, y0: usize, w: usize, h: usize) -> impl Iterator<Item = &f32> {
+    (y0..y0 + h).flat_map(move |r| &p[r * iw + x0..r * iw + x0 + w])
 }
 
 /// A photo's stored levels: level l has 1/2^l of the resolution; only the levels asked for are
@@ -101,9 +133,20 @@ pub struct StoredPhoto {
 impl StoredPhoto {
     /// Stores `img` and its levels in `keep` (level 0 is always kept).
     pub fn new(img: &PlanarImage, keep: &[usize]) -> StoredPhoto {
+        Self::new_window(img, keep, [0, 0, img.width, img.height])
+    }
+
+    /// Stores the window `[x0, y0, x1, y1)` of `img` (grown outwards to multiples of 2^top, so
+    /// every level's origin stays exact) and its levels in `keep`.
+    pub fn new_window(img: &PlanarImage, keep: &[usize], window: [u32; 4]) -> StoredPhoto {
         let top = keep.iter().copied().max().unwrap_or(0);
+        let align = 1u32 << top;
+        let x0 = window[0].min(img.width) / align * align;
+        let y0 = window[1].min(img.height) / align * align;
+        let x1 = window[2].min(img.width).max(x0);
+        let y1 = window[3].min(img.height).max(y0);
         let mut levels = Vec::with_capacity(top + 1);
-        let mut current = StoredImage::from_planar(img);
+        let mut current = StoredImage::from_planar_window(img, [x0, y0], [x1 - x0, y1 - y0]);
         for l in 0..=top {
             let next = (l < top).then(|| current.half());
             levels.push((l == 0 || keep.contains(&l)).then(|| current.clone()));
@@ -158,6 +201,26 @@ mod tests {
             }
             assert!(s.sample([-0.1, 3.0]).is_none() && s.sample([3.0, 21.1]).is_none());
         }
+    }
+
+    #[test]
+    fn a_window_samples_like_the_whole_photo_inside_and_refuses_outside() {
+        let img = ramp(64, 48, false);
+        let photo = StoredPhoto::new_window(&img, &[2], [13, 9, 50, 40]);
+        let (l0, l2) = (photo.level(0).unwrap(), photo.level(2).unwrap());
+        assert_eq!(l0.origin, [12, 8]);
+        assert_eq!(l2.origin, [3, 2]);
+        let whole = StoredPhoto::new(&img, &[2]);
+        for p in [[20.5, 20.5], [13.2, 9.9], [49.0, 39.5]] {
+            assert_eq!(l0.sample(p), whole.level(0).unwrap().sample(p), "{p:?}");
+        }
+        for p in [[8.0, 20.0], [30.0, 44.0]] {
+            assert!(l0.sample(p).is_none(), "{p:?}");
+        }
+        assert!(photo.bytes() < whole.bytes() / 2);
+        // A photo that sees nothing keeps an empty window.
+        let empty = StoredPhoto::new_window(&img, &[2, 3], [0, 0, 0, 0]);
+        assert!(empty.level(0).unwrap().sample([1.0, 1.0]).is_none() && empty.level(3).is_some());
     }
 
     #[test]

@@ -53,7 +53,8 @@ pub struct RunConfig {
     pub equalize: bool,
     pub sfm: SfmParams,
     pub icp: IcpParams,
-    /// SICP results with a lower fitness (inlier fraction of the SfM points) stop the run.
+    /// The run stops when fewer than this fraction of the SfM points end within 1 % of the scan's
+    /// size of its surface after SICP.
     pub min_fitness: f64,
     pub projection: ProjectionParams,
     pub depth16: bool,
@@ -119,7 +120,10 @@ pub struct RunSummary {
     pub cameras_from: String,
     pub transform_from: String,
     pub scale: f64,
+    /// SICP's fitness (inlier fraction at its final, adaptive inlier distance).
     pub fitness: Option<f64>,
+    /// The gate: the fraction of SfM points within 1 % of the scan's size of its surface.
+    pub near_fraction: Option<f64>,
     pub rmse: Option<f64>,
     pub coloured_points: usize,
     pub correction: String,
@@ -227,6 +231,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
 
     // The cameras' frame onto the scan's.
     let t = Instant::now();
+    let mut fitness_gate = None;
     let (scan_from_cameras, registration, transform_from) = if config.cameras_in_scan_frame {
         (Similarity::identity(), None, "none: the cameras are in the scan's frame".to_string())
     } else if let Some(path) = &config.transform {
@@ -256,21 +261,27 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
                 progress(RunProgress { stage, fraction: f })
             },
         )?;
-        if !(r.fitness >= config.min_fitness) {
+        // SICP's own fitness uses its adaptive inlier distance, which a wrong pose can inflate;
+        // the gate counts the SfM points that land within 1 % of the scan's size of its surface.
+        let near = near_fraction(&sfm_points, &scan.cloud.points, &r.target_from_source, 0.01)?;
+        if !(near >= config.min_fitness) {
             return Err(Error::invalid_param(
                 "registration",
                 format!(
-                    "SICP of the {} SfM points onto the scan reached fitness {:.3} (inlier fraction; at least {:.3} required), \
-                     RMSE {:.4e} in scan units, scale {:.6e}: the pose is not trustworthy, so nothing was coloured. \
-                     Give masks (so SfM keeps the object only), a start pose with --transform, or lower --min-fitness",
+                    "SICP of the {} SfM points onto the scan left {:.1} % of them within 1 % of the scan's size of its \
+                     surface (at least {:.1} % required; SICP fitness {:.3}, RMSE {:.4e} in scan units, scale {:.6e}): \
+                     the pose is not trustworthy, so nothing was coloured. Give masks (so SfM keeps the object \
+                     only), a start pose with --transform, or lower --min-fitness",
                     sfm_points.len(),
+                    100.0 * near,
+                    100.0 * config.min_fitness,
                     r.fitness,
-                    config.min_fitness,
                     r.rmse,
                     r.target_from_source.scale
                 ),
             ));
         }
+        fitness_gate = Some(near);
         (r.target_from_source, Some(r), "SICP with automatic coarse alignment".to_string())
     };
     times.register = t.elapsed().as_secs_f64();
@@ -378,6 +389,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         transform_from,
         scale: scan_from_cameras.scale,
         fitness: registration.as_ref().map(|r| r.fitness),
+        near_fraction: fitness_gate,
         rmse: registration.as_ref().map(|r| r.rmse),
         coloured_points: seen,
         correction: config.projection.correction.mode.name().to_string(),
@@ -416,6 +428,16 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     })?;
     move_into_place(&staging, &config.out, &names)?;
     Ok((summary, field))
+}
+
+/// The fraction of `source` points that `target_from_source` brings within `relative` × the
+/// target's bounding-box diagonal of a target point.
+fn near_fraction(source: &[[f64; 3]], target: &[[f64; 3]], t: &Similarity, relative: f64) -> Result<f64> {
+    use rayon::prelude::*;
+    let index = crate::neighbors::NeighborIndex::build(target)?;
+    let limit = relative * crate::cloud::bounds_of(target).map_or(0.0, |b| b.diagonal());
+    let near = source.par_iter().filter(|p| index.nearest(&t.apply(p)).1 <= limit).count();
+    Ok(near as f64 / source.len().max(1) as f64)
 }
 
 /// How far the camera's distortion moves the image corners, pixels.

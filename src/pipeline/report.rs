@@ -55,7 +55,10 @@ pub(crate) fn write_report(
         },
         esc(&summary.transform_from),
         summary.scale,
-        summary.fitness.map(|f| format!(", fitness {f:.3}")).unwrap_or_default(),
+        summary
+            .near_fraction
+            .map(|f| format!(", {:.1} % of the SfM points within 1 % of the scan's size of it", 100.0 * f))
+            .unwrap_or_default(),
         summary.rmse.map(|r| format!(", RMSE {r:.4e}")).unwrap_or_default(),
         summary.coloured_points,
         summary.scan_points,

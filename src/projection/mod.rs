@@ -229,6 +229,8 @@ pub struct ProjectionTimings {
     /// Per-point visibility test, weights, sampling and accumulation (and exposure
     /// compensation), wall seconds.
     pub blend: f64,
+    /// With correction: the photos' compact copies and silhouette samples, wall seconds.
+    pub copies: f64,
     /// Local correction (matching, fitting, re-blending), wall seconds; 0 when off.
     pub correction: f64,
     /// The whole call, wall seconds.
@@ -270,6 +272,25 @@ pub fn project_colors_streaming_timed(
         Ok(Cow::Owned(p))
     };
     project_impl(&model, normals, n_photos, &get, params)
+}
+
+/// The bounding box `[x0, y0, x1, y1)` of the pixels `depth` covers, grown by `margin` and
+/// clamped to the image (empty when nothing is covered).
+fn coverage_window(depth: &DepthBuffer, margin: u32) -> [u32; 4] {
+    let (w, h) = (depth.width, depth.height);
+    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
+    for (r, row) in depth.depth.chunks_exact(w.max(1) as usize).enumerate() {
+        if let (Some(a), Some(b)) = (row.iter().position(|d| d.is_finite()), row.iter().rposition(|d| d.is_finite())) {
+            x0 = x0.min(a as u32);
+            x1 = x1.max(b as u32 + 1);
+            y0 = y0.min(r as u32);
+            y1 = y1.max(r as u32 + 1);
+        }
+    }
+    if x0 > x1 {
+        return [0, 0, 0, 0];
+    }
+    [x0.saturating_sub(margin), y0.saturating_sub(margin), (x1 + margin).min(w), (y1 + margin).min(h)]
 }
 
 fn check_inputs(points: &[[f64; 3]], normals: &[[f32; 3]], params: &ProjectionParams) -> Result<()> {
@@ -413,6 +434,8 @@ fn project_impl<'p>(
             photo_points[start + k] = count;
             names.push(photo.camera.name.clone());
         }
+        timings.blend += t_blend.elapsed().as_secs_f64();
+        let t_copies = Instant::now();
         if correcting {
             let search = params.correction.search_px.max(12.0);
             let copies: Vec<_> = group
@@ -427,7 +450,16 @@ fn project_impl<'p>(
                         ),
                         _ => Vec::new(),
                     };
-                    (StoredPhoto::new(&photo.image, &keep_levels), outline)
+                    // Only the part the model covers (and the correction's reach around it).
+                    let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
+                    let sizes = params.correction.sizes(diag);
+                    let reach = sizes
+                        .search_px
+                        .max(((sizes.half_block + CorrectionParams::TOP_RADIUS) << sizes.top_level) as f64)
+                        + sizes.half_block as f64
+                        + 8.0;
+                    let window = coverage_window(&m.depth, reach.ceil() as u32);
+                    (StoredPhoto::new_window(&photo.image, &keep_levels, window), outline)
                 })
                 .collect();
             for ((photo, _), (copy, outline)) in group.iter().zip(copies) {
@@ -436,7 +468,7 @@ fn project_impl<'p>(
                 cameras.push(photo.camera.clone());
             }
         }
-        timings.blend += t_blend.elapsed().as_secs_f64();
+        timings.copies += t_copies.elapsed().as_secs_f64();
         // `group` (images and maps) is dropped here, before the next photos are loaded.
         drop(group);
         start = end;

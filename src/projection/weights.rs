@@ -205,6 +205,40 @@ fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
     }
 }
 
+/// Distance of each pixel to the nearest pixel outside the mask (< 0.5), 0 outside. Computed
+/// over the mask's bounding box grown by one pixel only: that ring is all outside, and any
+/// outside pixel beyond it is farther from every inside pixel than its clamp onto the ring, so
+/// the result is exact.
+pub fn mask_distance(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
+    let inside = |v: f32| v >= 0.5;
+    let (mut c0, mut c1, mut r0, mut r1) = (usize::MAX, 0, usize::MAX, 0);
+    for (row, line) in mask.chunks_exact(w.max(1)).enumerate() {
+        if let Some(first) = line.iter().position(|&v| inside(v)) {
+            let last = line.iter().rposition(|&v| inside(v)).unwrap_or(first);
+            c0 = c0.min(first);
+            c1 = c1.max(last);
+            r0 = r0.min(row);
+            r1 = r1.max(row);
+        }
+    }
+    let mut out = vec![0.0f32; w * h];
+    if c0 > c1 {
+        return out;
+    }
+    let (c0, r0) = (c0.saturating_sub(1), r0.saturating_sub(1));
+    let (c1, r1) = ((c1 + 1).min(w - 1), (r1 + 1).min(h - 1));
+    let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
+    let mut crop = Vec::with_capacity(cw * ch);
+    for row in r0..=r1 {
+        crop.extend(mask[row * w + c0..=row * w + c1].iter().map(|&v| !inside(v)));
+    }
+    let d = distance_transform(&crop, cw, ch);
+    for (k, row) in (r0..=r1).enumerate() {
+        out[row * w + c0..=row * w + c1].copy_from_slice(&d[k * cw..(k + 1) * cw]);
+    }
+    out
+}
+
 /// A photo's per-pixel maps, computed once per photo.
 #[derive(Debug, Clone)]
 pub struct PhotoMaps {
@@ -227,10 +261,7 @@ impl PhotoMaps {
         let diag = ((w * w + h * h) as f64).sqrt();
         let edge_distance = params.use_depth_edges.then(|| edge_distance(&depth, params.depth_edge_ratio));
         let mask_distance = match (&photo.image.mask, params.use_mask) {
-            (Some(m), true) => {
-                let outside: Vec<bool> = m.iter().map(|&v| !(v >= 0.5)).collect();
-                Some(distance_transform(&outside, w, h))
-            }
+            (Some(m), true) => Some(mask_distance(m, w, h)),
             _ => None,
         };
         PhotoMaps {
@@ -357,6 +388,20 @@ mod tests {
         assert!(edge_distance(&DepthBuffer::new(4, 3), 0.02).iter().all(|d| d.is_infinite()));
     }
     use super::*;
+
+    #[test]
+    fn cropped_mask_distance_equals_the_whole_image_transform() {
+        let (w, h) = (40usize, 30usize);
+        let mask: Vec<f32> = (0..w * h)
+            .map(|i| {
+                let (c, r) = ((i % w) as f64, (i / w) as f64);
+                if (c - 18.0).hypot(r - 14.0) < 9.0 || (c > 30.0 && r < 6.0) { 1.0 } else { 0.0 }
+            })
+            .collect();
+        let full = distance_transform(&mask.iter().map(|&v| !(v >= 0.5)).collect::<Vec<_>>(), w, h);
+        assert_eq!(mask_distance(&mask, w, h), full);
+        assert!(mask_distance(&vec![0.0; 12], 4, 3).iter().all(|&d| d == 0.0));
+    }
 
     #[test]
     fn edt_matches_brute_force() {
