@@ -400,7 +400,7 @@ mod tests {
             .collect();
         let full = distance_transform(&mask.iter().map(|&v| !(v >= 0.5)).collect::<Vec<_>>(), w, h);
         assert_eq!(mask_distance(&mask, w, h), full);
-        assert!(mask_distance(&vec![0.0; 12], 4, 3).iter().all(|&d| d == 0.0));
+        assert!(mask_distance(&[0.0; 12], 4, 3).iter().all(|&d| d == 0.0));
     }
 
     #[test]
