@@ -211,42 +211,30 @@ pub fn add_relief(points: &mut [[f64; 3]], bumps: usize, amplitude: f64, seed: u
 /// The true cameras: `n` views around the vase, alternating between 30° above and 10° below
 /// its middle, framing it with a margin.
 pub fn ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
-    let target = [0.0, 0.0, 0.95];
-    // The vase spans about 2.2 units; frame it in 85 % of the shorter side at distance 4.5.
-    let distance = 4.5;
-    let focal = 0.85 * width.min(height) as f64 * distance / 2.3;
-    (0..n)
-        .map(|k| {
-            let az = (k as f64 * 360.0 / n as f64 + 7.0).to_radians();
-            let el = if k % 2 == 0 { 30f64 } else { -10f64 }.to_radians();
-            let c = [distance * el.cos() * az.cos(), distance * el.cos() * az.sin(), target[2] + distance * el.sin()];
-            Camera::new(
-                format!("view{k:02}.png"),
-                width,
-                height,
-                Intrinsics::centred(focal, width, height),
-                Distortion::None,
-                Pose::look_at(c, target, [0.0, 0.0, 1.0]),
-            )
-            .expect("valid synthetic camera")
-        })
-        .collect()
+    ring(n, (width, height), 7.0, [30.0, -10.0], "view")
 }
 
 /// Cameras SfM can chain: `n` views evenly around the vase (15° apart for 24), alternately 12°
-/// and 32° above its middle, 4.5 units away, named `photoNN.png`. (The 30° steps of
-/// [`ring_cameras`] leave COLMAP too few matches between neighbours.)
+/// and 32° above its middle, named `photoNN.png`. (The 30° steps of [`ring_cameras`] leave
+/// COLMAP too few matches between neighbours.)
 pub fn sfm_ring_cameras(n: usize, width: u32, height: u32) -> Vec<Camera> {
+    ring(n, (width, height), 0.0, [12.0, 32.0], "photo")
+}
+
+/// `n` cameras evenly around the vase from azimuth `start_deg`, 4.5 units from its middle,
+/// alternating between the two elevations (degrees), framing the vase (about 2.2 units) in 85 %
+/// of the shorter side; named `<prefix>NN.png`.
+fn ring(n: usize, (width, height): (u32, u32), start_deg: f64, elevations: [f64; 2], prefix: &str) -> Vec<Camera> {
     let target = [0.0, 0.0, 0.95];
     let distance = 4.5;
     let focal = 0.85 * width.min(height) as f64 * distance / 2.3;
     (0..n)
         .map(|k| {
-            let az = (k as f64 * 360.0 / n.max(1) as f64).to_radians();
-            let el = if k % 2 == 0 { 12f64 } else { 32f64 }.to_radians();
+            let az = (k as f64 * 360.0 / n.max(1) as f64 + start_deg).to_radians();
+            let el = elevations[k % 2].to_radians();
             let c = [distance * el.cos() * az.cos(), distance * el.cos() * az.sin(), target[2] + distance * el.sin()];
             Camera::new(
-                format!("photo{k:02}.png"),
+                format!("{prefix}{k:02}.png"),
                 width,
                 height,
                 Intrinsics::centred(focal, width, height),
