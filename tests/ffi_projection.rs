@@ -94,6 +94,22 @@ fn view(xyz: &[f32]) -> pf_points {
 
 /// A BGR8 image with rows padded to `stride` bytes: left half red, right half blue; the
 /// padding is green so that reading it would show.
+/// A photo set of the one camera and its BGR image passed as a view with row stride `stride`.
+fn photos_from_bgr_view(dir: &Path, stride: usize) -> Photos {
+    let cams = load_cameras(dir);
+    let photos = new_photos();
+    let data = bgr_image(stride);
+    let image = pf_image_view {
+        data: data.as_ptr(),
+        width: W,
+        height: H,
+        row_stride_bytes: stride,
+        pixel_format: pf_pixel_format::Bgr8 as u32,
+    };
+    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    photos
+}
+
 fn bgr_image(stride: usize) -> Vec<u8> {
     let mut data = vec![0u8; stride * H as usize];
     for y in 0..H as usize {
@@ -166,18 +182,7 @@ fn check_halves(xyz: &[f32], out: &Output) {
 #[test]
 fn plane_from_padded_bgr_view() {
     let dir = tempfile::tempdir().unwrap();
-    let cams = load_cameras(dir.path());
-    let photos = new_photos();
-    let stride = 3 * W as usize + 17;
-    let data = bgr_image(stride);
-    let image = pf_image_view {
-        data: data.as_ptr(),
-        width: W,
-        height: H,
-        row_stride_bytes: stride,
-        pixel_format: pf_pixel_format::Bgr8 as u32,
-    };
-    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    let photos = photos_from_bgr_view(dir.path(), 3 * W as usize + 17);
     assert_eq!(unsafe { pf_photo_set_len(photos.0) }, 1);
     let (xyz, faces) = plane(41);
     let out = project(&view(&xyz), &faces, &photos);
@@ -252,18 +257,7 @@ fn defaults_mirror_the_library() {
 #[test]
 fn correction_runs_through_the_abi_and_bad_modes_are_named() {
     let dir = tempfile::tempdir().unwrap();
-    let cams = load_cameras(dir.path());
-    let photos = new_photos();
-    let stride = 3 * W as usize;
-    let data = bgr_image(stride);
-    let image = pf_image_view {
-        data: data.as_ptr(),
-        width: W,
-        height: H,
-        row_stride_bytes: stride,
-        pixel_format: pf_pixel_format::Bgr8 as u32,
-    };
-    assert_eq!(unsafe { pf_photo_set_add_image(photos.0, cams.0, 0, &image) }, pf_status::Ok, "{}", last_message());
+    let photos = photos_from_bgr_view(dir.path(), 3 * W as usize);
     let (xyz, faces) = plane(41);
     let points = view(&xyz);
     let n = points.count;

@@ -54,7 +54,12 @@ pub fn write_demo_inputs(dir: &Path, spec: &DemoSpec) -> Result<DemoInputs> {
         cell_size: spec.cell_size,
         ..Default::default()
     });
-    // Relief, so the scan's geometry fixes the turn about the vase's axis.
+    // An oval body and relief, so the scan's geometry alone fixes the vase's turn about its
+    // axis (SICP's coarse search cannot tell the turns of a circular vase with small relief
+    // apart reliably: 3 of 12 random poses went wrong in a trial; 0 of 12 with the oval).
+    for p in scene.points.iter_mut() {
+        p[1] *= 0.8;
+    }
     add_relief(&mut scene.points, 6, 0.12, spec.seed.wrapping_add(17));
     scene.normals = crate::projection::mesh::vertex_normals(&scene.points, &scene.faces);
     scene.albedo = scene.points.par_iter().map(|&p| scene.texture.albedo(p)).collect();
