@@ -4,8 +4,10 @@
 //! error does to the image: a shift, a rotation, a magnification and a slight perspective
 //! tilt. [`PhotoField`] models it as the linearised homography
 //!
-//!     e_x = p0 + p1 q_x + p2 q_y + q_x (p6 q_x + p7 q_y)
-//!     e_y = p3 + p4 q_x + p5 q_y + q_y (p6 q_x + p7 q_y),   q = (u − c) / s,
+//! ```text
+//! e_x = p0 + p1 q_x + p2 q_y + q_x (p6 q_x + p7 q_y)
+//! e_y = p3 + p4 q_x + p5 q_y + q_y (p6 q_x + p7 q_y),   q = (u − c) / s,
+//! ```
 //!
 //! in pixels, over the photo's pixels u as projected with the given camera. [`FieldSystem`]
 //! fits every photo's eight parameters at once from two kinds of equations: block matches

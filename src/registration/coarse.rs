@@ -35,7 +35,9 @@ pub fn spread_ratio(source: &[[f64; 3]], target: &[[f64; 3]]) -> f64 {
     robust_frame(&t, FRAME_TRIM).spread / robust_frame(&s, FRAME_TRIM).spread
 }
 
-/// A start pose near the global optimum, and its score (a trimmed bidirectional mean distance).
+/// Start poses near the global optimum with their scores (a trimmed bidirectional mean distance),
+/// best first: the last stage's survivors (up to 4), so the caller can decide between close ones
+/// on more points.
 pub fn coarse_align(
     source: &[[f64; 3]],
     target: &[[f64; 3]],
@@ -43,7 +45,7 @@ pub fn coarse_align(
     scale_bounds: (f64, f64),
     inlier_multiplier: f64,
     progress: &(dyn Fn(f64) + Sync),
-) -> Result<(Similarity, f64)> {
+) -> Result<Vec<(Similarity, f64)>> {
     let (src, tgt) = subsamples(source, target);
     let fs = robust_frame(&src, FRAME_TRIM);
     let ft = robust_frame(&tgt, FRAME_TRIM);
@@ -113,11 +115,25 @@ pub fn coarse_align(
             break;
         }
     }
-    candidates.into_iter().next().ok_or_else(|| crate::error::Error::TooFewCorrespondences {
-        found: 0,
-        required: 3,
-        context: "no rotation hypothesis of the coarse alignment could be refined".into(),
-    })
+    if candidates.is_empty() {
+        return Err(crate::error::Error::TooFewCorrespondences {
+            found: 0,
+            required: 3,
+            context: "no rotation hypothesis of the coarse alignment could be refined".into(),
+        });
+    }
+    Ok(candidates)
+}
+
+/// The finalists' tie-break on the full problem: the mean distance of the 90 % nearest source
+/// samples to the target plus that of the 50 % nearest target samples to the source. Small
+/// asymmetric features (a handle, relief) that fix the turn of a nearly symmetric object touch
+/// few points, so the source side must keep most of them to see them.
+pub fn final_score(problem: &Problem<'_>, t: &Similarity) -> f64 {
+    let m = problem.find_matches(t);
+    let mut fwd: Vec<f64> = m.forward.iter().map(|p| p.distance).collect();
+    let mut rev: Vec<f64> = m.reverse.iter().map(|p| p.distance).collect();
+    trimmed_mean_in_place(&mut fwd, 0.9) + trimmed_mean_in_place(&mut rev, SCORE_KEEP)
 }
 
 /// Trimmed bidirectional mean distance in target units: low when the clouds overlap well,

@@ -44,6 +44,8 @@ const DEFAULT_SCALE_RANGE: f64 = 4.0;
 const WARM_UP_ITERATIONS: u32 = 30;
 /// Neighbours for target normals.
 const NORMAL_NEIGHBOURS: usize = 16;
+/// Coarse finalists within this factor of the best coarse score are compared on the full samples.
+const FINALIST_RATIO: f64 = 1.5;
 
 /// Registers `source` onto `target`: returns `target_from_source`, the similarity with
 /// x_target = s R x_source + t. With `initial`, refinement starts there and the coarse
@@ -95,15 +97,18 @@ pub fn register_with_progress(
     let (source_index, target_index) = (source_index?, target_index?);
     progress(Stage::Index, 1.0);
 
-    let start = match initial {
-        Some(t) => *t,
+    let finalists = match initial {
+        Some(t) => vec![*t],
         None if params.coarse_alignment => {
-            coarse::coarse_align(source, target, start_scale, scale_bounds, params.inlier_multiplier, &|f| {
-                progress(Stage::Coarse, f)
-            })?
-            .0
+            let list =
+                coarse::coarse_align(source, target, start_scale, scale_bounds, params.inlier_multiplier, &|f| {
+                    progress(Stage::Coarse, f)
+                })?;
+            // Finalists whose coarse score is close to the best are decided below, on more points.
+            let best = list[0].1;
+            list.into_iter().filter(|(_, s)| *s <= FINALIST_RATIO * best).map(|(t, _)| t).collect()
         }
-        None => Similarity::identity(),
+        None => vec![Similarity::identity()],
     };
 
     // Per-iteration matching runs on samples: against a target sample with normals (the
@@ -138,6 +143,16 @@ pub fn register_with_progress(
         target_diagonal: diagonal,
     };
     progress(Stage::Refine, 0.0);
+    // Close finalists are scored again on the full samples, with most of the source kept (see
+    // `coarse::final_score`); the best starts the refinement. A clear coarse winner is alone.
+    let start = if finalists.len() > 1 {
+        let scores: Vec<f64> = finalists.iter().map(|t| coarse::final_score(&problem, t)).collect();
+        // The first of equal scores wins (finalists are in coarse order): deterministic.
+        let best = (1..scores.len()).fold(0, |b, i| if scores[i] < scores[b] { i } else { b });
+        finalists[best]
+    } else {
+        finalists[0]
+    };
     let mut outcome = if params.point_to_plane {
         // Closed-form SICP brings the clouds into the plane step's basin; the plane step
         // then converges in a few iterations where point-to-point would slide for hundreds.
