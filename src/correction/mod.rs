@@ -243,8 +243,8 @@ pub fn levels_to_keep(params: &CorrectionParams) -> Vec<usize> {
     }
 }
 
-/// The colour of point `i` blended from its observations at pixels moved by `shift(k, obs)`:
-/// (colour, weight sum, weighted mean |shift|).
+/// The colour of point `i` blended from its observations (the k-th one sampled at its pixel
+/// moved by `shift(k, obs)`): (colour, weighted mean |shift| applied).
 pub(crate) fn blend_shifted(
     input: &CorrectionInput<'_>,
     i: usize,

@@ -290,7 +290,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     // Colour projection from the original photos.
     let t = Instant::now();
     let inputs = ColorizeInputs {
-        scan: scan.clone(),
+        scan,
         cameras: aligned.clone(),
         cameras_path: cameras_path.clone(),
         images: ImageSource::Folder(config.images.clone()),
@@ -383,8 +383,8 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         registered_photos: aligned.cameras.len(),
         unregistered_photos: unregistered,
         sfm_points: sfm_points.len(),
-        scan_points: scan.cloud.points.len(),
-        scan_faces: scan.faces.len(),
+        scan_points: inputs.scan.cloud.points.len(),
+        scan_faces: inputs.scan.faces.len(),
         cameras_from,
         transform_from,
         scale: scan_from_cameras.scale,
@@ -401,7 +401,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         warnings,
     };
     let artifacts = RunArtifacts {
-        scan: &scan,
+        scan: &inputs.scan,
         coloured: &coloured,
         field: &field,
         cameras: &aligned,

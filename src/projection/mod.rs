@@ -437,22 +437,21 @@ fn project_impl<'p>(
         timings.blend += t_blend.elapsed().as_secs_f64();
         let t_copies = Instant::now();
         if correcting {
-            let search = params.correction.search_px.max(12.0);
             let copies: Vec<_> = group
                 .par_iter()
                 .map(|(photo, m)| {
+                    let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
+                    let sizes = params.correction.sizes(diag);
                     let outline = match (&photo.image.mask, params.correction.silhouettes) {
                         (Some(mask), true) => correction::silhouette::silhouette_samples(
                             &m.depth,
                             mask,
-                            search.max(0.003 * (photo.image.width as f64).hypot(photo.image.height as f64)) + 2.0,
+                            params.correction.search_px.max(12.0).max(0.003 * diag) + 2.0,
                             4000,
                         ),
                         _ => Vec::new(),
                     };
                     // Only the part the model covers (and the correction's reach around it).
-                    let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
-                    let sizes = params.correction.sizes(diag);
                     let reach = sizes
                         .search_px
                         .max(((sizes.half_block + CorrectionParams::TOP_RADIUS) << sizes.top_level) as f64)
