@@ -132,15 +132,7 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     ply::write_ply(&args.out, &ply_out)?;
     bar.finish_and_clear();
     if let Some(c) = &field.correction {
-        let seen = field.coloured().max(1) as f64;
-        let mean: f64 = field
-            .displacement_px
-            .iter()
-            .zip(&field.n_photos)
-            .filter(|(_, k)| **k > 0)
-            .map(|(d, _)| *d as f64)
-            .sum::<f64>()
-            / seen;
+        let mean = field.mean_displacement_px();
         println!(
             "correction {}: {} matches, {} silhouette samples, block {} px, search {:.0} px; mean displacement {:.2} px",
             mode.name(),

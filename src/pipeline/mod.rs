@@ -368,12 +368,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         }
     };
     let seen = field.coloured();
-    let mean_displacement_px = if field.displacement_px.is_empty() {
-        0.0
-    } else {
-        field.displacement_px.iter().zip(&field.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d as f64).sum::<f64>()
-            / seen.max(1) as f64
-    };
+    let mean_displacement_px = field.mean_displacement_px();
     let mut summary = RunSummary {
         photofuse_version: env!("CARGO_PKG_VERSION").to_string(),
         colmap_version,

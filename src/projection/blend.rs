@@ -73,6 +73,18 @@ impl ColorField {
         self.n_photos.iter().filter(|&&n| n > 0).count()
     }
 
+    /// The mean displacement the local correction applied over the points some photo sees,
+    /// pixels (0 without correction).
+    pub fn mean_displacement_px(&self) -> f64 {
+        let seen = self.coloured();
+        if self.displacement_px.len() != self.len() || seen == 0 {
+            return 0.0;
+        }
+        let sum: f64 =
+            self.displacement_px.iter().zip(&self.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d as f64).sum();
+        sum / seen as f64
+    }
+
     /// Colours as 8-bit (rounded, clamped); `fallback` where no photo contributed.
     pub fn to_rgb8(&self, fallback: [u8; 3]) -> Vec<[u8; 3]> {
         self.colors
