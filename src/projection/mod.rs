@@ -328,6 +328,12 @@ fn project_impl<'p>(
     // With correction: each point's best photos, compact copies of the photos, their cameras
     // and silhouette samples.
     let correcting = params.correction.mode != CorrectionMode::Off;
+    if correcting && n_photos >= Observation::NONE as usize {
+        return Err(Error::invalid_param(
+            "correction",
+            format!("{n_photos} photos: the local correction indexes at most {} photos", Observation::NONE - 1),
+        ));
+    }
     let mut observations = Observations::new(if correcting { n } else { 0 }, params.correction.per_point());
     let mut stored: Vec<StoredPhoto> = Vec::new();
     let mut cameras = Vec::new();
