@@ -8,6 +8,7 @@
 //! result is the same for any thread count.
 
 pub mod blend;
+pub mod distance_map;
 pub mod mesh;
 pub mod photo;
 pub mod visibility;
@@ -372,16 +373,29 @@ fn project_impl<'p>(
             let photo: &Photo = photo;
             let centre = photo.camera.centre();
             let contribution = |i: usize| -> Option<(f64, [f32; 3], [f64; 2])> {
-                let (uv, _z) = visibility::visible(&photo.camera, &m.depth, points[i], model.tolerance)?;
-                let mut w = m.image_weight(uv, params.use_border);
-                if params.use_angle && w > 0.0 {
-                    w *= weights::angle_weight(
+                // The angle factor first: it is cheap, and a point that faces away (about half of
+                // them) then needs no projection, depth test or map lookups.
+                let angle = if params.use_angle {
+                    let a = weights::angle_weight(
                         normals[i],
                         points[i],
                         centre,
                         params.angle_exponent,
                         params.angle_two_sided,
                     );
+                    if !(a > 0.0) {
+                        return None;
+                    }
+                    Some(a)
+                } else {
+                    None
+                };
+                let (uv, _z) = visibility::visible(&photo.camera, &m.depth, points[i], model.tolerance)?;
+                let mut w = m.image_weight(uv, params.use_border);
+                if let Some(a) = angle
+                    && w > 0.0
+                {
+                    w *= a;
                 }
                 if !(w > params.min_weight) || !(w > 0.0) {
                     return None;

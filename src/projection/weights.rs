@@ -16,8 +16,10 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
+pub use super::distance_map::distance_transform;
 use super::ProjectionParams;
-use super::photo::{BilinearTaps, Photo};
+use super::distance_map::{DistanceMap, cell_size};
+use super::photo::Photo;
 use super::visibility::DepthBuffer;
 use crate::error::Result;
 
@@ -43,7 +45,14 @@ pub fn angle_weight(normal: [f32; 3], point: [f64; 3], centre: [f64; 3], exponen
     }
     let c = n.dot(&v) / (nn * vn);
     let c = if two_sided { c.abs() } else { c };
-    if c <= 0.0 { 0.0 } else { c.min(1.0).powf(exponent) }
+    if c <= 0.0 {
+        0.0
+    } else if exponent == 1.0 {
+        // The default; powf(c, 1) is c, without the call.
+        c.min(1.0)
+    } else {
+        c.min(1.0).powf(exponent)
+    }
 }
 
 /// The border factor at internal pixel coordinates in a `width` × `height` image.
@@ -53,166 +62,35 @@ pub fn border_weight(pixel: [f64; 2], width: u32, height: u32, ramp_px: f64) -> 
     ramp(d.max(0.0), ramp_px)
 }
 
-/// Depth-edge pixels: covered pixels with a background 4-neighbour or a relative depth jump
-/// |Δz| / min(z) > `ratio` to one. Both sides of an internal jump are marked.
-pub fn depth_edges(buffer: &DepthBuffer, ratio: f64) -> Vec<bool> {
+/// True when covered pixel (col, row) is a depth edge: it has a background 4-neighbour or a
+/// relative depth jump |Δz| / min(z) > `ratio` to one. Both sides of an internal jump are edges.
+#[inline]
+fn is_depth_edge(buffer: &DepthBuffer, col: usize, row: usize, ratio: f64) -> bool {
     let (w, h) = (buffer.width as usize, buffer.height as usize);
     let d = &buffer.depth;
-    let mut out = vec![false; w * h];
-    for row in 0..h {
-        for col in 0..w {
-            let i = row * w + col;
-            let z = d[i];
-            if !z.is_finite() {
-                continue;
-            }
-            let jump = |j: usize| {
-                let o = d[j];
-                !o.is_finite() || ((z - o).abs() as f64) > ratio * z.min(o) as f64
-            };
-            out[i] = (col > 0 && jump(i - 1))
-                || (col + 1 < w && jump(i + 1))
-                || (row > 0 && jump(i - w))
-                || (row + 1 < h && jump(i + w));
-        }
+    let i = row * w + col;
+    let z = d[i];
+    if !z.is_finite() {
+        return false;
     }
-    out
+    let jump = |j: usize| {
+        let o = d[j];
+        !o.is_finite() || ((z - o).abs() as f64) > ratio * z.min(o) as f64
+    };
+    (col > 0 && jump(i - 1)) || (col + 1 < w && jump(i + 1)) || (row > 0 && jump(i - w)) || (row + 1 < h && jump(i + w))
 }
 
-/// Margin in pixels kept around the covered region by [`edge_distance`] (bilinear taps reach
-/// one pixel beyond the pixel that holds a sample).
-const EDGE_MARGIN: usize = 2;
-
-/// Distance to the nearest depth edge ([`depth_edges`]), computed only over the bounding box of
-/// the covered pixels grown by [`EDGE_MARGIN`] (every edge pixel is covered, so the values there
-/// equal the whole-image transform's); `f32::INFINITY` outside that box.
-pub fn edge_distance(buffer: &DepthBuffer, ratio: f64) -> Vec<f32> {
+/// Depth-edge pixels of the whole image (see [`is_depth_edge`]).
+pub fn depth_edges(buffer: &DepthBuffer, ratio: f64) -> Vec<bool> {
     let (w, h) = (buffer.width as usize, buffer.height as usize);
-    let seeds = depth_edges(buffer, ratio);
+    (0..w * h).map(|i| is_depth_edge(buffer, i % w, i / w, ratio)).collect()
+}
+
+/// The bounding box `[x0, y0, x1, y1)` of the pixels where `inside(col, row)` over rows of
+/// `width` values, grown by `margin` and clamped to the image; `None` when there is none.
+fn bounding_box<T: Copy>(values: &[T], width: usize, margin: usize, inside: impl Fn(T) -> bool) -> Option<[usize; 4]> {
     let (mut c0, mut c1, mut r0, mut r1) = (usize::MAX, 0, usize::MAX, 0);
-    for (row, line) in buffer.depth.chunks_exact(w.max(1)).enumerate() {
-        if let Some(first) = line.iter().position(|d| d.is_finite()) {
-            let last = line.iter().rposition(|d| d.is_finite()).unwrap_or(first);
-            c0 = c0.min(first);
-            c1 = c1.max(last);
-            r0 = r0.min(row);
-            r1 = r1.max(row);
-        }
-    }
-    let mut out = vec![f32::INFINITY; w * h];
-    if c0 > c1 {
-        return out;
-    }
-    let (c0, r0) = (c0.saturating_sub(EDGE_MARGIN), r0.saturating_sub(EDGE_MARGIN));
-    let (c1, r1) = ((c1 + EDGE_MARGIN).min(w - 1), (r1 + EDGE_MARGIN).min(h - 1));
-    let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
-    let mut crop = Vec::with_capacity(cw * ch);
-    for row in r0..=r1 {
-        crop.extend_from_slice(&seeds[row * w + c0..=row * w + c1]);
-    }
-    let d = distance_transform(&crop, cw, ch);
-    for (k, row) in (r0..=r1).enumerate() {
-        out[row * w + c0..=row * w + c1].copy_from_slice(&d[k * cw..(k + 1) * cw]);
-    }
-    out
-}
-
-/// Exact Euclidean distance transform (Felzenszwalb & Huttenlocher 2012): per pixel, the distance
-/// in pixels to the nearest `seed` pixel; `f32::INFINITY` everywhere when there is no seed.
-pub fn distance_transform(seeds: &[bool], width: usize, height: usize) -> Vec<f32> {
-    assert_eq!(seeds.len(), width * height);
-    if !seeds.iter().any(|&s| s) {
-        return vec![f32::INFINITY; width * height];
-    }
-    // Larger than any squared distance in an image (60000 × 40000 px gives 5.2e9), small enough
-    // that BIG + q² keeps q²'s precision.
-    const BIG: f64 = 1e12;
-    let mut g: Vec<f64> = seeds.iter().map(|&s| if s { 0.0 } else { BIG }).collect();
-    let n = width.max(height);
-    let (mut f, mut out, mut v, mut z) = (vec![0.0; n], vec![0.0; n], vec![0usize; n], vec![0.0; n + 1]);
-    // Columns in blocks of BLOCK, gathered row by row, so the strided reads share cache lines.
-    const BLOCK: usize = 16;
-    let mut block = vec![0.0f64; BLOCK * height];
-    for c0 in (0..width).step_by(BLOCK) {
-        let bw = BLOCK.min(width - c0);
-        for row in 0..height {
-            for k in 0..bw {
-                block[k * height + row] = g[row * width + c0 + k];
-            }
-        }
-        for k in 0..bw {
-            let col = &mut block[k * height..(k + 1) * height];
-            f[..height].copy_from_slice(col);
-            edt_1d(&f[..height], &mut out[..height], &mut v, &mut z);
-            col.copy_from_slice(&out[..height]);
-        }
-        for row in 0..height {
-            for k in 0..bw {
-                g[row * width + c0 + k] = block[k * height + row];
-            }
-        }
-    }
-    for row in 0..height {
-        let line = &mut g[row * width..(row + 1) * width];
-        f[..width].copy_from_slice(line);
-        edt_1d(&f[..width], &mut out[..width], &mut v, &mut z);
-        line.copy_from_slice(&out[..width]);
-    }
-    g.iter().map(|&s| s.sqrt() as f32).collect()
-}
-
-/// Squared 1D distance transform of sampled function f (lower envelope of parabolas).
-fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
-    let n = f.len();
-    if n == 0 {
-        return;
-    }
-    let mut k = 0usize;
-    v[0] = 0;
-    z[0] = f64::NEG_INFINITY;
-    z[1] = f64::INFINITY;
-    for q in 1..n {
-        let qf = q as f64;
-        loop {
-            let p = v[k];
-            let pf = p as f64;
-            let s = ((f[q] + qf * qf) - (f[p] + pf * pf)) / (2.0 * qf - 2.0 * pf);
-            if s <= z[k] && k > 0 {
-                k -= 1;
-                continue;
-            }
-            if s <= z[k] {
-                // k == 0 and z[0] = −∞: unreachable, kept for clarity.
-                v[0] = q;
-                z[1] = f64::INFINITY;
-                break;
-            }
-            k += 1;
-            v[k] = q;
-            z[k] = s;
-            z[k + 1] = f64::INFINITY;
-            break;
-        }
-    }
-    k = 0;
-    for q in 0..n {
-        let qf = q as f64;
-        while z[k + 1] < qf {
-            k += 1;
-        }
-        let p = v[k] as f64;
-        d[q] = (qf - p) * (qf - p) + f[v[k]];
-    }
-}
-
-/// Distance of each pixel to the nearest pixel outside the mask (< 0.5), 0 outside. Computed
-/// over the mask's bounding box grown by one pixel only: that ring is all outside, and any
-/// outside pixel beyond it is farther from every inside pixel than its clamp onto the ring, so
-/// the result is exact.
-pub fn mask_distance(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
-    let inside = |v: f32| v >= 0.5;
-    let (mut c0, mut c1, mut r0, mut r1) = (usize::MAX, 0, usize::MAX, 0);
-    for (row, line) in mask.chunks_exact(w.max(1)).enumerate() {
+    for (row, line) in values.chunks_exact(width.max(1)).enumerate() {
         if let Some(first) = line.iter().position(|&v| inside(v)) {
             let last = line.iter().rposition(|&v| inside(v)).unwrap_or(first);
             c0 = c0.min(first);
@@ -221,33 +99,76 @@ pub fn mask_distance(mask: &[f32], w: usize, h: usize) -> Vec<f32> {
             r1 = r1.max(row);
         }
     }
-    let mut out = vec![0.0f32; w * h];
-    if c0 > c1 {
-        return out;
+    let height = values.len() / width.max(1);
+    (c0 <= c1).then(|| {
+        [c0.saturating_sub(margin), r0.saturating_sub(margin), (c1 + 1 + margin).min(width), (r1 + 1 + margin).min(height)]
+    })
+}
+
+/// Distance to the nearest depth edge ([`is_depth_edge`]) on cells of `scale` pixels (see
+/// [`DistanceMap`]), over the covered pixels' bounding box grown by two cells (bilinear taps
+/// reach one cell beyond the one that holds a sample); every edge pixel is covered, so the
+/// values there equal the whole image's. `f32::INFINITY` outside that window.
+pub fn edge_distance(buffer: &DepthBuffer, ratio: f64, scale: usize) -> DistanceMap {
+    let (w, h) = (buffer.width as usize, buffer.height as usize);
+    let window = bounding_box(&buffer.depth, w, 2 * scale.max(1), |d: f32| d.is_finite()).unwrap_or([0, 0, 0, 0]);
+    DistanceMap::from_seeds(w, h, window, scale, f32::INFINITY, |c, r| is_depth_edge(buffer, c, r, ratio))
+}
+
+/// Distance of each pixel to the nearest pixel outside the mask (value < 0.5, or not a number)
+/// on cells of `scale` pixels, over the mask's bounding box grown by one cell: that ring is all
+/// outside, and any outside pixel beyond it is farther from every inside pixel than its clamp
+/// onto the ring, so the values equal the whole image's. 0 outside that window.
+pub fn mask_distance(mask: &[f32], w: usize, h: usize, scale: usize) -> DistanceMap {
+    let window = bounding_box(mask, w, scale.max(1), |v: f32| v >= 0.5).unwrap_or([0, 0, 0, 0]);
+    DistanceMap::from_seeds(w, h, window, scale, 0.0, |c, r| !(mask[r * w + c] >= 0.5))
+}
+
+/// Which pixels a mask keeps (value ≥ 0.5), one bit each.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MaskBits {
+    width: usize,
+    height: usize,
+    bits: Vec<u64>,
+}
+
+impl MaskBits {
+    pub fn new(mask: &[f32], width: usize, height: usize) -> MaskBits {
+        let mut bits = vec![0u64; (width * height).div_ceil(64)];
+        for (i, &v) in mask.iter().enumerate().take(width * height) {
+            if v >= 0.5 {
+                bits[i / 64] |= 1 << (i % 64);
+            }
+        }
+        MaskBits { width, height, bits }
     }
-    let (c0, r0) = (c0.saturating_sub(1), r0.saturating_sub(1));
-    let (c1, r1) = ((c1 + 1).min(w - 1), (r1 + 1).min(h - 1));
-    let (cw, ch) = (c1 - c0 + 1, r1 - r0 + 1);
-    let mut crop = Vec::with_capacity(cw * ch);
-    for row in r0..=r1 {
-        crop.extend(mask[row * w + c0..=row * w + c1].iter().map(|&v| !inside(v)));
+
+    /// Whether the pixel that contains internal coordinates `pixel` is kept (the nearest pixel
+    /// within the image for coordinates on its outer edge).
+    #[inline]
+    pub fn inside(&self, pixel: [f64; 2]) -> bool {
+        if self.width == 0 || self.height == 0 || !(pixel[0] >= 0.0 && pixel[1] >= 0.0) {
+            return false;
+        }
+        let col = (pixel[0] as usize).min(self.width - 1);
+        let row = (pixel[1] as usize).min(self.height - 1);
+        let i = row * self.width + col;
+        self.bits[i / 64] >> (i % 64) & 1 == 1
     }
-    let d = distance_transform(&crop, cw, ch);
-    for (k, row) in (r0..=r1).enumerate() {
-        out[row * w + c0..=row * w + c1].copy_from_slice(&d[k * cw..(k + 1) * cw]);
-    }
-    out
 }
 
 /// A photo's per-pixel maps, computed once per photo.
 #[derive(Debug, Clone)]
 pub struct PhotoMaps {
     pub depth: DepthBuffer,
-    /// Distance in pixels to the nearest depth edge (when the factor is on).
-    pub edge_distance: Option<Vec<f32>>,
-    /// Distance in pixels to the nearest pixel outside the mask (when the photo has a mask and the
-    /// factor is on); 0 outside.
-    pub mask_distance: Option<Vec<f32>>,
+    /// Distance in pixels to the nearest depth edge (when the factor is on and its ramp is
+    /// positive).
+    pub edge_distance: Option<DistanceMap>,
+    /// The pixels the photo's mask keeps (when the photo has a mask and the factor is on).
+    pub mask_inside: Option<MaskBits>,
+    /// Distance in pixels to the nearest pixel outside the mask (as `mask_inside`, with a
+    /// positive ramp); 0 outside.
+    pub mask_distance: Option<DistanceMap>,
     /// Ramp widths in pixels.
     pub edge_ramp_px: f64,
     pub border_ramp_px: f64,
@@ -255,23 +176,20 @@ pub struct PhotoMaps {
 }
 
 impl PhotoMaps {
-    /// The maps of `photo` over a rendered `depth` buffer.
+    /// The maps of `photo` over a rendered `depth` buffer. Distance fields are kept on cells that
+    /// follow their ramp's width ([`super::distance_map::cell_size`]).
     pub fn new(photo: &Photo, depth: DepthBuffer, params: &ProjectionParams) -> PhotoMaps {
         let (w, h) = (depth.width as usize, depth.height as usize);
         let diag = ((w * w + h * h) as f64).sqrt();
-        let edge_distance = params.use_depth_edges.then(|| edge_distance(&depth, params.depth_edge_ratio));
-        let mask_distance = match (&photo.image.mask, params.use_mask) {
-            (Some(m), true) => Some(mask_distance(m, w, h)),
-            _ => None,
-        };
-        PhotoMaps {
-            depth,
-            edge_distance,
-            mask_distance,
-            edge_ramp_px: params.depth_edge_ramp * diag,
-            border_ramp_px: params.border_ramp * diag,
-            mask_ramp_px: params.mask_ramp * diag,
-        }
+        let (edge_ramp_px, border_ramp_px, mask_ramp_px) =
+            (params.depth_edge_ramp * diag, params.border_ramp * diag, params.mask_ramp * diag);
+        let edge_distance = (params.use_depth_edges && edge_ramp_px > 0.0)
+            .then(|| edge_distance(&depth, params.depth_edge_ratio, cell_size(edge_ramp_px)));
+        let mask = photo.image.mask.as_deref().filter(|_| params.use_mask);
+        let mask_inside = mask.map(|m| MaskBits::new(m, w, h));
+        let mask_distance =
+            mask.filter(|_| mask_ramp_px > 0.0).map(|m| mask_distance(m, w, h, cell_size(mask_ramp_px)));
+        PhotoMaps { depth, edge_distance, mask_inside, mask_distance, edge_ramp_px, border_ramp_px, mask_ramp_px }
     }
 
     /// The product of the image-space factors (depth edge, border, mask) at `pixel`.
@@ -282,36 +200,19 @@ impl PhotoMaps {
         if q == 0.0 {
             return 0.0;
         }
-        let taps = BilinearTaps::new(w as usize, h as usize, pixel);
-        if let (Some(e), Some(t)) = (&self.edge_distance, &taps) {
-            q *= ramp(sample_distance(e, t, pixel, w), self.edge_ramp_px);
-        }
-        if let Some(m) = &self.mask_distance {
+        if let Some(m) = &self.mask_inside {
             // Nearest pixel decides inside/outside; the ramp then uses the bilinear distance.
-            let col = (pixel[0] as usize).min(w as usize - 1);
-            let row = (pixel[1] as usize).min(h as usize - 1);
-            let d0 = m[row * w as usize + col];
-            if d0 <= 0.0 {
+            if !m.inside(pixel) {
                 return 0.0;
             }
-            if let Some(t) = &taps {
-                q *= ramp(sample_distance(m, t, pixel, w), self.mask_ramp_px);
+            if let Some(d) = &self.mask_distance {
+                q *= ramp(d.sample(pixel), self.mask_ramp_px);
             }
         }
+        if let Some(e) = &self.edge_distance {
+            q *= ramp(e.sample(pixel), self.edge_ramp_px);
+        }
         q
-    }
-}
-
-/// Bilinear distance, falling back to the nearest pixel where a tap is infinite (no seed).
-#[inline]
-fn sample_distance(plane: &[f32], taps: &BilinearTaps, pixel: [f64; 2], width: u32) -> f64 {
-    let v = taps.apply(plane);
-    if v.is_finite() {
-        v as f64
-    } else {
-        let col = (pixel[0] as usize).min(width as usize - 1);
-        let row = (pixel[1] as usize).min(plane.len() / width as usize - 1);
-        plane[row * width as usize + col] as f64
     }
 }
 
@@ -362,6 +263,11 @@ pub fn write_weight_mask(path: &Path, photo: &Photo, maps: &PhotoMaps, params: &
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
+    fn sample_all(map: &DistanceMap, w: usize, h: usize) -> Vec<f32> {
+        (0..w * h).map(|i| map.sample([(i % w) as f64 + 0.5, (i / w) as f64 + 0.5]) as f32).collect()
+    }
 
     #[test]
     fn cropped_edge_distance_matches_the_whole_image_near_the_model() {
@@ -374,7 +280,9 @@ mod tests {
             }
         }
         let full = distance_transform(&depth_edges(&buf, 0.02), w as usize, h as usize);
-        let crop = edge_distance(&buf, 0.02);
+        let map = edge_distance(&buf, 0.02, 1);
+        assert_eq!((map.x0, map.y0, map.cols, map.rows), (18, 8, 59, 44));
+        let crop = sample_all(&map, w as usize, h as usize);
         for row in 0..h as usize {
             for col in 0..w as usize {
                 let i = row * w as usize + col;
@@ -385,9 +293,15 @@ mod tests {
                 }
             }
         }
-        assert!(edge_distance(&DepthBuffer::new(4, 3), 0.02).iter().all(|d| d.is_infinite()));
+        assert!(sample_all(&edge_distance(&DepthBuffer::new(4, 3), 0.02, 1), 4, 3).iter().all(|d| d.is_infinite()));
+        // On 3-pixel cells: within the cells' bound of the exact distance over the covered part.
+        let coarse = sample_all(&edge_distance(&buf, 0.02, 3), w as usize, h as usize);
+        for (i, (&c, &f)) in coarse.iter().zip(&full).enumerate() {
+            if buf.depth[i].is_finite() {
+                assert!((c - f).abs() <= 3.0 * 1.25, "{i}: {c} vs {f}");
+            }
+        }
     }
-    use super::*;
 
     #[test]
     fn cropped_mask_distance_equals_the_whole_image_transform() {
@@ -399,22 +313,12 @@ mod tests {
             })
             .collect();
         let full = distance_transform(&mask.iter().map(|&v| !(v >= 0.5)).collect::<Vec<_>>(), w, h);
-        assert_eq!(mask_distance(&mask, w, h), full);
-        assert!(mask_distance(&[0.0; 12], 4, 3).iter().all(|&d| d == 0.0));
-    }
-
-    #[test]
-    fn edt_matches_brute_force() {
-        let (w, h) = (23, 17);
-        let seeds: Vec<bool> = (0..w * h).map(|i| (i * 7919) % 53 == 0).collect();
-        let d = distance_transform(&seeds, w, h);
-        for i in 0..w * h {
-            let (c, r) = ((i % w) as f64, (i / w) as f64);
-            let best = (0..w * h)
-                .filter(|&j| seeds[j])
-                .map(|j| (((j % w) as f64 - c).powi(2) + ((j / w) as f64 - r).powi(2)).sqrt())
-                .fold(f64::INFINITY, f64::min);
-            assert!((d[i] as f64 - best).abs() < 1e-5, "{i}: {} vs {best}", d[i]);
+        assert_eq!(sample_all(&mask_distance(&mask, w, h, 1), w, h), full);
+        assert!(sample_all(&mask_distance(&[0.0; 12], 4, 3, 1), 4, 3).iter().all(|&d| d == 0.0));
+        let bits = MaskBits::new(&mask, w, h);
+        for (i, &v) in mask.iter().enumerate() {
+            assert_eq!(bits.inside([(i % w) as f64 + 0.5, (i / w) as f64 + 0.5]), v >= 0.5, "{i}");
         }
+        assert!(!bits.inside([-0.5, 3.0]) && !bits.inside([f64::NAN, 3.0]));
     }
 }
