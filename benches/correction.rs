@@ -18,12 +18,12 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use photofuse::correction::image_store::StoredImage;
 use photofuse::correction::matching::{BlockSpec, MatchScratch};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::projection::{Photo, PlanarImage, ProjectionParams, project_colors};
+use photofuse::projection::{Photo, PhotoImage, ProjectionParams, project_colors};
 use photofuse::synthetic::textured::{CameraErrors, TexturedSceneSpec, disturb_cameras, textured_scene};
 
 /// A textured 8-bit image (sums of sinusoids), shifted by `shift` pixels.
 fn texture(w: u32, h: u32, shift: [f64; 2]) -> StoredImage {
-    let mut img = PlanarImage::new(w, h);
+    let mut img = PhotoImage::new(w, h);
     for r in 0..h {
         for c in 0..w {
             let (x, y) = (c as f64 + 0.5 - shift[0], r as f64 + 0.5 - shift[1]);
@@ -34,7 +34,7 @@ fn texture(w: u32, h: u32, shift: [f64; 2]) -> StoredImage {
             img.set(c, r, [v(0.31, 0.17, 0.0), v(0.23, -0.29, 1.0), v(-0.13, 0.37, 2.0)]);
         }
     }
-    let stored = StoredImage::from_planar(&img);
+    let stored = StoredImage::from_image(&img);
     assert!(stored.is_8bit());
     stored
 }

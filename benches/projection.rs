@@ -8,7 +8,7 @@ use std::hint::black_box;
 use criterion::{Criterion, criterion_group, criterion_main};
 use photofuse::camera::{Camera, Distortion, Intrinsics, Pose};
 use photofuse::projection::mesh::vertex_normals;
-use photofuse::projection::{Photo, PlanarImage, ProjectionParams, project_colors, project_colors_streaming};
+use photofuse::projection::{Photo, PhotoImage, ProjectionParams, project_colors, project_colors_streaming};
 
 const GRID: usize = 200;
 const N_PHOTOS: usize = 8;
@@ -53,7 +53,7 @@ fn photo(k: usize) -> Photo {
         Pose::look_at([5.0 * a.cos(), 5.0 * a.sin(), 1.0], [0.0, 0.0, 1.0], [0.0, 0.0, 1.0]),
     )
     .unwrap();
-    let mut img = PlanarImage::new(W, H);
+    let mut img = PhotoImage::new(W, H);
     for row in 0..H {
         for col in 0..W {
             img.set(col, row, [col as f32 / W as f32, row as f32 / H as f32, (k as f32 / N_PHOTOS as f32)]);

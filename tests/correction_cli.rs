@@ -26,7 +26,7 @@ fn write_scene(dir: &Path) -> TexturedScene {
         let mask = img.mask.as_ref().unwrap();
         let out = image::RgbaImage::from_fn(img.width, img.height, |c, r| {
             let [a, b, cc] = img.get(c, r).map(|v| (v * 255.0).round() as u8);
-            image::Rgba([a, b, cc, (mask[(r * img.width + c) as usize] * 255.0) as u8])
+            image::Rgba([a, b, cc, mask[(r * img.width + c) as usize]])
         });
         out.save(dir.join("photos").join(&p.camera.name)).unwrap();
     }

@@ -272,15 +272,11 @@ fn generate_textured() {
         let t = Instant::now();
         let mut r = Rng::new(TEXTURED_SEED.wrapping_mul(1_000_003).wrapping_add(k as u64));
         let img = render(cam, (&points, &faces), &texture, 1, 1.0, noise, &mut r);
-        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-        let mut buf = Vec::with_capacity(img.len() * 3);
-        for i in 0..img.len() {
-            buf.extend_from_slice(&[q(img.r[i]), q(img.g[i]), q(img.b[i])]);
-        }
+        let buf = img.to_rgb8().into_raw();
         let file = std::fs::File::create(dir.join("photos").join(&cam.name)).unwrap();
         let mut enc = JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 90);
         enc.encode(&buf, w, h, image::ExtendedColorType::Rgb8).unwrap();
-        let mask = img.mask.as_ref().unwrap().iter().map(|&m| q(m)).collect::<Vec<u8>>();
+        let mask = img.mask.clone().unwrap();
         image::GrayImage::from_raw(w, h, mask)
             .unwrap()
             .save(dir.join("masks").join(format!("IMG_{k:04}.png")))

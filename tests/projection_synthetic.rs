@@ -14,7 +14,7 @@ use photofuse::projection::mesh::vertex_normals;
 use photofuse::projection::visibility::DepthBuffer;
 use photofuse::projection::weights::{angle_weight, border_weight, depth_edges, distance_transform, ramp};
 use photofuse::projection::{
-    ColorField, Photo, PhotoMaps, PlanarImage, ProjectionParams, ProjectionWarning, project_colors,
+    ColorField, Photo, PhotoImage, PhotoMaps, ProjectionParams, ProjectionWarning, project_colors,
 };
 use photofuse::synthetic::Rng;
 
@@ -85,7 +85,7 @@ fn camera(name: &str, centre: [f64; 3], target: [f64; 3], scale: u32) -> Camera 
 fn render(v: &Vase, centre: [f64; 3], target: [f64; 3], name: &str, gain: f32, rng: &mut Rng) -> Photo {
     let big = camera(name, centre, target, 2);
     let depth = DepthBuffer::rasterise_mesh(&big, &v.points, &v.faces);
-    let mut img = PlanarImage::new(W, H);
+    let mut img = PhotoImage::new(W, H);
     for row in 0..H {
         for col in 0..W {
             let mut sum = [0.0f32; 3];
@@ -325,7 +325,7 @@ fn lip_hides_neck_cloud() {
 #[test]
 fn photo_that_sees_nothing_is_named() {
     let v = vase();
-    let away = Photo::new(camera("away.png", [0.0, 0.0, 10.0], [0.0, 0.0, 20.0], 1), PlanarImage::new(W, H)).unwrap();
+    let away = Photo::new(camera("away.png", [0.0, 0.0, 10.0], [0.0, 0.0, 20.0], 1), PhotoImage::new(W, H)).unwrap();
     let field = project_colors(&v.points, &v.normals, Some(&v.faces), &[away], &ProjectionParams::default()).unwrap();
     assert_eq!(field.coloured(), 0);
     assert_eq!(field.warnings, vec![ProjectionWarning::PhotoSeesNoPoint { photo: 0, name: "away.png".into() }]);
@@ -335,10 +335,10 @@ fn photo_that_sees_nothing_is_named() {
 #[test]
 fn size_mismatch_and_bad_params_are_named() {
     let cam = camera("a.png", [0.0, -5.0, 1.0], [0.0, 0.0, 1.0], 1);
-    let e = Photo::new(cam.clone(), PlanarImage::new(W, H + 1)).unwrap_err().to_string();
+    let e = Photo::new(cam.clone(), PhotoImage::new(W, H + 1)).unwrap_err().to_string();
     assert!(e.contains("640x481") && e.contains("640x480") && e.contains("a.png"), "{e}");
-    let mut img = PlanarImage::new(W, H);
-    img.mask = Some(vec![1.0; 10]);
+    let mut img = PhotoImage::new(W, H);
+    img.mask = Some(vec![255; 10]);
     assert!(Photo::new(cam, img).unwrap_err().to_string().contains("mask"));
     let p = ProjectionParams { depth_tolerance: -1.0, ..Default::default() };
     assert!(p.validate().unwrap_err().to_string().contains("depth_tolerance"));
@@ -387,7 +387,7 @@ fn depth_edge_distance() {
     assert_eq!(d[3 * 40 + 2], 3.0);
     // Through PhotoMaps: the weight ramps with the distance (ramp = 0.02 · diagonal = 0.894 px ...)
     let cam = Camera::new("e", 40, 20, Intrinsics::centred(30.0, 40, 20), Distortion::None, Pose::default()).unwrap();
-    let photo = Photo::new(cam, PlanarImage::new(40, 20)).unwrap();
+    let photo = Photo::new(cam, PhotoImage::new(40, 20)).unwrap();
     let params = ProjectionParams { depth_edge_ramp: 0.2, use_border: false, ..Default::default() };
     let maps = PhotoMaps::new(&photo, buf, &params);
     let r = maps.edge_ramp_px;
@@ -401,8 +401,8 @@ fn depth_edge_distance() {
 #[test]
 fn mask_zeroes_weight_outside_and_ramps_inside() {
     let cam = Camera::new("m", 40, 20, Intrinsics::centred(30.0, 40, 20), Distortion::None, Pose::default()).unwrap();
-    let mut img = PlanarImage::new(40, 20);
-    img.mask = Some((0..800).map(|i| if i % 40 < 10 { 0.0 } else { 1.0 }).collect());
+    let mut img = PhotoImage::new(40, 20);
+    img.mask = Some((0..800).map(|i| if i % 40 < 10 { 0 } else { 255 }).collect());
     let photo = Photo::new(cam, img).unwrap();
     let mut buf = DepthBuffer::new(40, 20);
     buf.depth.fill(3.0);
@@ -426,9 +426,9 @@ fn weight_mask_image_covers_the_model() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("mask.png");
     photofuse::projection::weights::write_weight_mask(&path, &photo, &maps[0], &params).unwrap();
-    let back = PlanarImage::load(&path).unwrap();
+    let back = PhotoImage::load(&path).unwrap();
     assert_eq!((back.width, back.height), (W, H));
-    let lit = back.r.iter().filter(|&&x| x > 0.5).count();
+    let lit = (0..W * H).filter(|&i| back.get(i % W, i / W)[0] > 0.5).count();
     assert!(lit > 1000 && lit < maps[0].depth.covered(), "{lit}");
     assert_eq!(back.get(0, 0), [0.0; 3]);
 }
@@ -445,14 +445,16 @@ fn photo_file_round_trip_with_alpha_and_16_bit() {
     .unwrap();
     let photo = Photo::load(cam.clone(), &p8).unwrap();
     assert_eq!(photo.image.get(3, 2), [180.0 / 255.0, 200.0 / 255.0, 1.0]);
-    assert_eq!(photo.image.mask.as_ref().unwrap()[0], 0.0);
-    assert_eq!(photo.image.mask.as_ref().unwrap()[3], 1.0);
+    assert_eq!(photo.image.bits_per_channel(), 8);
+    assert_eq!(photo.image.mask.as_ref().unwrap()[0], 0);
+    assert_eq!(photo.image.mask.as_ref().unwrap()[3], 255);
     let p16 = dir.path().join("p16.png");
     image::ImageBuffer::<image::Rgb<u16>, _>::from_fn(4, 3, |x, _| image::Rgb([x as u16 * 1000, 65535, 0]))
         .save(&p16)
         .unwrap();
     let photo = Photo::load(cam.clone(), &p16).unwrap();
     assert_eq!(photo.image.get(1, 0)[0], 1000.0 / 65535.0);
+    assert_eq!(photo.image.bits_per_channel(), 16);
     assert!(photo.image.mask.is_none());
     let small = Camera { width: 5, ..cam.clone() };
     let e = Photo::load(small, &p16).unwrap_err().to_string();
@@ -482,5 +484,7 @@ fn photo_loads_jpeg_and_16_bit_tiff() {
         .unwrap();
     let photo = Photo::load(cam, &tif).unwrap();
     assert_eq!(photo.image.get(0, 0), [30000.0 / 65535.0, 0.0, 1.0]);
-    assert_eq!(photo.image.mask.as_ref().unwrap()[5], 32768.0 / 65535.0);
+    assert_eq!(photo.image.bits_per_channel(), 16);
+    // Alpha 32768 of 65535 rounds to 128 of 255: kept, as ≥ 0.5 of full scale.
+    assert_eq!(photo.image.mask.as_ref().unwrap()[5], 128);
 }

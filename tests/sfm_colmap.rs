@@ -18,7 +18,7 @@ use rayon::prelude::*;
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, SfmPoints};
 use photofuse::cloud::{Colors, PointCloud};
 use photofuse::io::colmap::{ColmapFormat, read_colmap, write_colmap};
-use photofuse::projection::PlanarImage;
+use photofuse::projection::PhotoImage;
 use photofuse::sfm::evaluate::evaluate_cameras;
 use photofuse::sfm::{SfmParams, SfmProgress, SfmStep, colmap_driver, run_colmap};
 use photofuse::synthetic::Rng;
@@ -26,13 +26,8 @@ use photofuse::synthetic::textured::{TexturedSceneSpec, render, textured_scene, 
 
 use common::s;
 
-fn save_png(img: &PlanarImage, path: &Path) {
-    let mut out = image::RgbImage::new(img.width, img.height);
-    for (i, px) in out.pixels_mut().enumerate() {
-        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
-        *px = image::Rgb([q(img.r[i]), q(img.g[i]), q(img.b[i])]);
-    }
-    out.save(path).unwrap();
+fn save_png(img: &PhotoImage, path: &Path) {
+    img.to_rgb8().save(path).unwrap();
 }
 
 /// True when the default `colmap` runs. Under `CI=true` a missing COLMAP is a failure.

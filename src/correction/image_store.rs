@@ -1,10 +1,11 @@
 //! Compact copies of the photos for the correction, which must see several photos at once:
-//! planar 8-bit channels when the photo's values are exactly 8-bit (JPEG, 8-bit PNG), 16-bit
-//! otherwise, plus box-filtered half-resolution levels for the coarse-to-fine search. A
+//! planar 8-bit channels for 8-bit photos (JPEG, 8-bit PNG; float images whose values are exact
+//! multiples of 1/255), 16-bit otherwise, plus box-filtered half-resolution levels for the coarse-to-fine search. A
 //! 20-megapixel photo takes 60 MB at 8 bits instead of 240 MB as `f32`.
 
-use crate::projection::PlanarImage;
+use crate::projection::PhotoImage;
 use crate::projection::photo::BilinearTaps;
+use crate::projection::photo::Pixels;
 
 /// The channels of one stored level.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,38 +25,41 @@ pub struct StoredImage {
 }
 
 impl StoredImage {
-    /// Stores `img` in 8 bits when every value is an exact multiple of 1/255, else in 16 bits.
-    pub fn from_planar(img: &PlanarImage) -> StoredImage {
-        Self::from_planar_window(img, [0, 0], [img.width, img.height])
+    /// Stores `img` in 8 bits when it is 8-bit (or float with every value an exact multiple of
+    /// 1/255), else in 16 bits.
+    pub fn from_image(img: &PhotoImage) -> StoredImage {
+        Self::from_image_window(img, [0, 0], [img.width, img.height])
     }
 
     /// Stores the window of `img` at `origin` of `size` pixels (clamped to the image).
-    pub fn from_planar_window(img: &PlanarImage, origin: [u32; 2], size: [u32; 2]) -> StoredImage {
+    pub fn from_image_window(img: &PhotoImage, origin: [u32; 2], size: [u32; 2]) -> StoredImage {
         let x0 = origin[0].min(img.width);
         let y0 = origin[1].min(img.height);
         let (w, h) = (size[0].min(img.width - x0), size[1].min(img.height - y0));
         let iw = img.width as usize;
         let (x0u, y0u, wu, hu) = (x0 as usize, y0 as usize, w as usize, h as usize);
-        // One pass per channel: exact 8-bit values are kept as bytes, else the image goes 16-bit.
-        let to8 = |p: &[f32]| -> Option<Vec<u8>> {
-            let mut out = Vec::with_capacity(w as usize * h as usize);
-            for &v in window_rows(p, iw, x0u, y0u, wu, hu) {
-                let s = v.clamp(0.0, 1.0) * 255.0;
-                let q = (s + 0.5) as u8;
-                if !((q as f32 - s).abs() < 1e-3) {
-                    return None;
+        // Channel c of the window, row by row.
+        fn channel<T: Copy, U>(p: &[T], c: usize, win: [usize; 5], f: impl Fn(T) -> U) -> Vec<U> {
+            let [iw, x0, y0, w, h] = win;
+            (y0..y0 + h).flat_map(|r| (x0..x0 + w).map(move |x| 3 * (r * iw + x) + c)).map(|i| f(p[i])).collect()
+        }
+        let win = [iw, x0u, y0u, wu, hu];
+        let planes = match &img.pixels {
+            Pixels::U8(p) => Planes::U8([0, 1, 2].map(|c| channel(p, c, win, |v| v))),
+            Pixels::U16(p) => Planes::U16([0, 1, 2].map(|c| channel(p, c, win, |v| v))),
+            // Exact 8-bit values are kept as bytes, else the image goes 16-bit.
+            Pixels::F32(p) => {
+                let exact8 = (y0u..y0u + hu).all(|r| {
+                    p[3 * (r * iw + x0u)..3 * (r * iw + x0u + wu)].iter().all(|&v| {
+                        let s = v.clamp(0.0, 1.0) * 255.0;
+                        ((s + 0.5) as u8 as f32 - s).abs() < 1e-3
+                    })
+                });
+                if exact8 {
+                    Planes::U8([0, 1, 2].map(|c| channel(p, c, win, |v| (v.clamp(0.0, 1.0) * 255.0 + 0.5) as u8)))
+                } else {
+                    Planes::U16([0, 1, 2].map(|c| channel(p, c, win, |v| (v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16)))
                 }
-                out.push(q);
-            }
-            Some(out)
-        };
-        let planes = match (to8(&img.r), to8(&img.g), to8(&img.b)) {
-            (Some(r), Some(g), Some(b)) => Planes::U8([r, g, b]),
-            _ => {
-                let q = |p: &[f32]| {
-                    window_rows(p, iw, x0u, y0u, wu, hu).map(|&v| (v.clamp(0.0, 1.0) * 65535.0 + 0.5) as u16).collect()
-                };
-                Planes::U16([q(&img.r), q(&img.g), q(&img.b)])
             }
         };
         StoredImage { width: w, height: h, origin: [x0, y0], planes }
@@ -106,7 +110,7 @@ impl StoredImage {
     }
 
     /// Bilinear colour (0..1) at internal pixel coordinates of the whole photo, the same
-    /// convention as [`PlanarImage::sample`]; `None` outside the stored window.
+    /// convention as [`PhotoImage::sample`]; `None` outside the stored window.
     #[inline]
     pub fn sample(&self, pixel: [f64; 2]) -> Option<[f32; 3]> {
         let local = [pixel[0] - self.origin[0] as f64, pixel[1] - self.origin[1] as f64];
@@ -118,11 +122,6 @@ impl StoredImage {
     }
 }
 
-/// The values of a window of a row-major plane of width `iw`, row by row.
-fn window_rows(p: &[f32], iw: usize, x0: usize, y0: usize, w: usize, h: usize) -> impl Iterator<Item = &f32> {
-    (y0..y0 + h).flat_map(move |r| &p[r * iw + x0..r * iw + x0 + w])
-}
-
 /// A photo's stored levels: level l has 1/2^l of the resolution; only the levels asked for are
 /// kept (level 0 always).
 #[derive(Debug, Clone, PartialEq)]
@@ -132,13 +131,13 @@ pub struct StoredPhoto {
 
 impl StoredPhoto {
     /// Stores `img` and its levels in `keep` (level 0 is always kept).
-    pub fn new(img: &PlanarImage, keep: &[usize]) -> StoredPhoto {
+    pub fn new(img: &PhotoImage, keep: &[usize]) -> StoredPhoto {
         Self::new_window(img, keep, [0, 0, img.width, img.height])
     }
 
     /// Stores the window `[x0, y0, x1, y1)` of `img` (grown outwards to multiples of 2^top, so
     /// every level's origin stays exact) and its levels in `keep`.
-    pub fn new_window(img: &PlanarImage, keep: &[usize], window: [u32; 4]) -> StoredPhoto {
+    pub fn new_window(img: &PhotoImage, keep: &[usize], window: [u32; 4]) -> StoredPhoto {
         let top = keep.iter().copied().max().unwrap_or(0);
         let align = 1u32 << top;
         let x0 = window[0].min(img.width) / align * align;
@@ -146,7 +145,7 @@ impl StoredPhoto {
         let x1 = window[2].min(img.width).max(x0);
         let y1 = window[3].min(img.height).max(y0);
         let mut levels = Vec::with_capacity(top + 1);
-        let mut current = StoredImage::from_planar_window(img, [x0, y0], [x1 - x0, y1 - y0]);
+        let mut current = StoredImage::from_image_window(img, [x0, y0], [x1 - x0, y1 - y0]);
         for l in 0..=top {
             let next = (l < top).then(|| current.half());
             levels.push((l == 0 || keep.contains(&l)).then(|| current.clone()));
@@ -173,8 +172,8 @@ impl StoredPhoto {
 mod tests {
     use super::*;
 
-    fn ramp(w: u32, h: u32, bits16: bool) -> PlanarImage {
-        let mut img = PlanarImage::new(w, h);
+    fn ramp(w: u32, h: u32, bits16: bool) -> PhotoImage {
+        let mut img = PhotoImage::new(w, h);
         for r in 0..h {
             for c in 0..w {
                 let q = |k: u32| {
@@ -191,7 +190,7 @@ mod tests {
     fn samples_like_the_planar_image_in_8_and_16_bits() {
         for bits16 in [false, true] {
             let img = ramp(37, 21, bits16);
-            let s = StoredImage::from_planar(&img);
+            let s = StoredImage::from_image(&img);
             assert_eq!(s.is_8bit(), !bits16);
             for p in [[0.0, 0.0], [0.5, 0.5], [3.7, 9.2], [37.0, 21.0], [20.25, 4.75]] {
                 let (a, b) = (img.sample(p).unwrap(), s.sample(p).unwrap());

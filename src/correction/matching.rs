@@ -228,11 +228,11 @@ impl MatchScratch {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::projection::PlanarImage;
+    use crate::projection::PhotoImage;
 
     /// A smooth random texture (sum of sinusoids), shifted by `shift` pixels.
     fn texture(w: u32, h: u32, shift: [f64; 2]) -> StoredImage {
-        let mut img = PlanarImage::new(w, h);
+        let mut img = PhotoImage::new(w, h);
         for r in 0..h {
             for c in 0..w {
                 let (x, y) = (c as f64 + 0.5 - shift[0], r as f64 + 0.5 - shift[1]);
@@ -243,7 +243,7 @@ mod tests {
             }
         }
         // Quantise like a 16-bit photo so the store keeps it exact enough.
-        StoredImage::from_planar(&img)
+        StoredImage::from_image(&img)
     }
 
     #[test]
@@ -264,20 +264,20 @@ mod tests {
     #[test]
     fn cost_ignores_a_brightness_offset_and_flat_blocks_report_no_texture() {
         let a = texture(48, 48, [0.0, 0.0]);
-        let mut brighter = PlanarImage::new(48, 48);
+        let mut brighter = PhotoImage::new(48, 48);
         for r in 0..48 {
             for c in 0..48 {
                 let p = a.sample([c as f64 + 0.5, r as f64 + 0.5]).unwrap();
                 brighter.set(c, r, p.map(|v| v + 0.1));
             }
         }
-        let b = StoredImage::from_planar(&brighter);
+        let b = StoredImage::from_image(&brighter);
         let mut s = MatchScratch::new(BlockSpec { half_block: 4, radius: 2 });
         s.load_reference(&a, [24.0, 24.0]).unwrap();
         assert!(s.load_window(&b, [24.0, 24.0], [[1.0, 0.0], [0.0, 1.0]]));
         let m = s.search(true, false);
         assert!(m.cost < 1e-7 && m.offset[0].abs() < 0.05 && m.offset[1].abs() < 0.05, "{m:?}");
-        let flat = StoredImage::from_planar(&PlanarImage::new(32, 32));
+        let flat = StoredImage::from_image(&PhotoImage::new(32, 32));
         assert!(s.load_reference(&flat, [16.0, 16.0]).unwrap() < 1e-6);
         // A window leaving the image is refused.
         assert!(!s.load_window(&b, [2.0, 24.0], [[1.0, 0.0], [0.0, 1.0]]));

@@ -19,10 +19,10 @@ pub struct SilhouetteSample {
 }
 
 /// Samples of the projected outline of `depth` (covered pixels next to background) against
-/// `mask` (0..1, white = object, same size), looking up to `max_px` pixels along the normal
+/// the 8-bit `mask` (white = object, same size; its 0.5 level is 127.5), looking up to `max_px` pixels along the normal
 /// and skipping pixels within `max_px` of the image border; at most `max_samples`, spread
 /// evenly along the outline.
-pub fn silhouette_samples(depth: &DepthBuffer, mask: &[f32], max_px: f64, max_samples: usize) -> Vec<SilhouetteSample> {
+pub fn silhouette_samples(depth: &DepthBuffer, mask: &[u8], max_px: f64, max_samples: usize) -> Vec<SilhouetteSample> {
     let (w, h) = (depth.width as usize, depth.height as usize);
     if mask.len() != w * h || w < 8 || h < 8 {
         return Vec::new();
@@ -44,7 +44,7 @@ pub fn silhouette_samples(depth: &DepthBuffer, mask: &[f32], max_px: f64, max_sa
         let (cx, cy) = ((x - 0.5).clamp(0.0, (w - 1) as f64), (y - 0.5).clamp(0.0, (h - 1) as f64));
         let (c0, r0) = ((cx.floor() as usize).min(w - 2), (cy.floor() as usize).min(h - 2));
         let (fx, fy) = (cx - c0 as f64, cy - r0 as f64);
-        let m = |c: usize, r: usize| mask[r * w + c] as f64;
+        let m = |c: usize, r: usize| mask[r * w + c] as f64 * (1.0 / 255.0);
         (1.0 - fy) * ((1.0 - fx) * m(c0, r0) + fx * m(c0 + 1, r0))
             + fy * ((1.0 - fx) * m(c0, r0 + 1) + fx * m(c0 + 1, r0 + 1))
     };
@@ -131,7 +131,8 @@ mod tests {
             }
         }
         // The mask is the same disc moved by (1.5, −0.7) px.
-        let mask = disc(w, h, [81.5, 59.3], 40.0, true);
+        let mask: Vec<u8> =
+            disc(w, h, [81.5, 59.3], 40.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
         let samples = silhouette_samples(&depth, &mask, 5.0, 10_000);
         assert!(samples.len() > 150, "{}", samples.len());
         // Least squares for the shift e from n · e = offset.

@@ -12,7 +12,7 @@ use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
 use crate::correction::{CorrectionMode, CorrectionParams};
-use crate::projection::{Photo, PlanarImage, ProjectionParams, mesh, project_colors};
+use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh, project_colors};
 
 /// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
 const NORMAL_NEIGHBOURS: usize = 16;
@@ -282,12 +282,12 @@ pub unsafe extern "C" fn pf_photo_set_add_file(
     })
 }
 
-/// Copies a view into a planar image (0..1 channels; alpha → mask).
+/// Copies a view into an image (8 or 16 bits as given, R, G, B order; alpha → mask).
 ///
 /// # Safety
 /// `view.data` is valid for reads of `height` rows of `row_stride_bytes` (the last row: at
 /// least `width` pixels).
-unsafe fn read_image(view: &pf_image_view) -> Result<PlanarImage, FfiError> {
+unsafe fn read_image(view: &pf_image_view) -> Result<PhotoImage, FfiError> {
     let format = match view.pixel_format {
         1 => pf_pixel_format::Bgr8,
         2 => pf_pixel_format::Rgb8,
@@ -321,29 +321,29 @@ unsafe fn read_image(view: &pf_image_view) -> Result<PlanarImage, FfiError> {
     if view.row_stride_bytes.checked_mul(h).is_none_or(|n| n > isize::MAX as usize) {
         return Err(FfiError::Invalid(format!("`image`: {h} rows of stride {} overflow", view.row_stride_bytes)));
     }
-    let mut out = PlanarImage::new(view.width, view.height);
-    let mut mask = if alpha { vec![0.0f32; w * h] } else { Vec::new() };
-    for y in 0..h {
+    let mut mask = if alpha { Vec::with_capacity(w * h) } else { Vec::new() };
+    let rows = (0..h).map(|y| {
         // SAFETY: row y lies within the caller's buffer by the contract and the checks above.
-        let row = unsafe { std::slice::from_raw_parts(view.data.add(y * view.row_stride_bytes), row_bytes) };
-        for x in 0..w {
-            let px = &row[x * bpp..(x + 1) * bpp];
-            let i = y * w + x;
-            let v = |c: usize| -> f32 {
-                if format == pf_pixel_format::Rgb16 {
-                    u16::from_ne_bytes([px[2 * c], px[2 * c + 1]]) as f32 / 65535.0
-                } else {
-                    px[c] as f32 / 255.0
+        unsafe { std::slice::from_raw_parts(view.data.add(y * view.row_stride_bytes), row_bytes) }
+    });
+    let mut out = if format == pf_pixel_format::Rgb16 {
+        let mut rgb = Vec::with_capacity(3 * w * h);
+        for row in rows {
+            rgb.extend(row.chunks_exact(2).map(|b| u16::from_ne_bytes([b[0], b[1]])));
+        }
+        PhotoImage::from_rgb16(view.width, view.height, rgb)?
+    } else {
+        let mut rgb = Vec::with_capacity(3 * w * h);
+        for row in rows {
+            for px in row.chunks_exact(bpp) {
+                rgb.extend_from_slice(&[px[order[0]], px[order[1]], px[order[2]]]);
+                if alpha {
+                    mask.push(px[3]);
                 }
-            };
-            out.r[i] = v(order[0]);
-            out.g[i] = v(order[1]);
-            out.b[i] = v(order[2]);
-            if alpha {
-                mask[i] = px[3] as f32 / 255.0;
             }
         }
-    }
+        PhotoImage::from_rgb8(view.width, view.height, rgb)?
+    };
     if alpha {
         out.mask = Some(mask);
     }
@@ -384,8 +384,8 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
             )));
         }
         // SAFETY: the caller's contract for the pixel data.
-        let planar = unsafe { read_image(view)? };
-        let photo = Photo::new(camera, planar)?;
+        let image = unsafe { read_image(view)? };
+        let photo = Photo::new(camera, image)?;
         set.photos.push(photo);
         Ok(())
     })

@@ -8,7 +8,7 @@ use rayon::prelude::*;
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 use crate::io::ply::{self, PlyData};
-use crate::projection::PlanarImage;
+use crate::projection::PhotoImage;
 use crate::synthetic::Rng;
 use crate::synthetic::textured::{
     TexturedScene, TexturedSceneSpec, add_relief, render, sfm_ring_cameras, textured_scene,
@@ -87,14 +87,11 @@ pub fn write_demo_inputs(dir: &Path, spec: &DemoSpec) -> Result<DemoInputs> {
     Ok(DemoInputs { photos, masks, scan, truth, scene, cameras })
 }
 
-fn save_photo(img: &PlanarImage, photo: &Path, mask: &Path) -> Result<()> {
-    let rgb = image::RgbImage::from_fn(img.width, img.height, |c, r| {
-        image::Rgb(img.get(c, r).map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8))
-    });
-    crate::io::atomic::save_png_atomic(photo, &image::DynamicImage::ImageRgb8(rgb))?;
+fn save_photo(img: &PhotoImage, photo: &Path, mask: &Path) -> Result<()> {
+    crate::io::atomic::save_png_atomic(photo, &image::DynamicImage::ImageRgb8(img.to_rgb8()))?;
     let m = img.mask.as_deref().unwrap_or(&[]);
     let gray = image::GrayImage::from_fn(img.width, img.height, |c, r| {
-        image::Luma([(m.get((r * img.width + c) as usize).copied().unwrap_or(1.0) * 255.0).round() as u8])
+        image::Luma([m.get((r * img.width + c) as usize).copied().unwrap_or(255)])
     });
     crate::io::atomic::save_png_atomic(mask, &image::DynamicImage::ImageLuma8(gray))
 }

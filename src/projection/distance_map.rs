@@ -5,10 +5,9 @@
 //! A ramp min(1, d / R) only needs d to a small fraction of R, and R is a fraction of the image
 //! diagonal (133 px for the depth-edge ramp of a 20-megapixel photo), so the field is computed on
 //! cells of s × s pixels with s = ⌊R / [`CELLS_PER_RAMP`]⌋ (at least 1): a cell is a seed when any
-//! of its pixels is, distances are between cell centres, and a sample interpolates them
-//! bilinearly and takes off (s − 1) / 2, the farthest a seed pixel lies from its cell's centre
-//! along an axis. The estimate is within about 1.2 s px of the exact distance, i.e. within 4 % of
-//! the ramp; at s = 1 it is the exact transform. The field costs s² times less time and memory
+//! of its pixels is, distances are between cell centres (times s), and a sample interpolates them
+//! bilinearly. The estimate is within s px of the exact distance (≤ 3.2 % of the ramp; 0.25 s px
+//! on average, unit-tested); at s = 1 it is the exact transform. The field costs s² times less time and memory
 //! than a full-resolution one.
 
 use super::photo::BilinearTaps;
@@ -78,7 +77,7 @@ impl DistanceMap {
         let mut values = distance_transform(&seeds, cols, rows);
         if s > 1 {
             for v in &mut values {
-                *v = (*v * s as f32 - 0.5 * (s - 1) as f32).max(0.0);
+                *v *= s as f32;
             }
         }
         DistanceMap { scale: s, x0, y0, cols, rows, values, outside }
@@ -254,17 +253,20 @@ mod tests {
     fn coarse_cells_stay_within_their_bound_of_the_exact_distance() {
         let (w, h, seeds) = scene();
         let exact = distance_transform(&seeds, w, h);
-        for s in [2usize, 3, 4, 8] {
+        for s in [2usize, 3, 4, 8, 16] {
             let map = DistanceMap::from_seeds(w, h, [0, 0, w, h], s, f32::INFINITY, |c, r| seeds[r * w + c]);
             assert_eq!((map.cols, map.rows), (w.div_ceil(s), h.div_ceil(s)));
-            let mut worst = 0.0f64;
+            let (mut worst, mut sum) = (0.0f64, 0.0f64);
             for r in 0..h {
                 for c in 0..w {
-                    let d = map.sample([c as f64 + 0.5, r as f64 + 0.5]);
-                    worst = worst.max((d - exact[r * w + c] as f64).abs());
+                    let e = (map.sample([c as f64 + 0.5, r as f64 + 0.5]) - exact[r * w + c] as f64).abs();
+                    worst = worst.max(e);
+                    sum += e;
                 }
             }
-            assert!(worst <= 1.25 * s as f64, "cell {s}: worst error {worst:.2} px");
+            let mean = sum / (w * h) as f64;
+            assert!(worst <= s as f64, "cell {s}: worst error {worst:.2} px");
+            assert!(mean <= 0.3 * s as f64, "cell {s}: mean error {mean:.2} px");
             assert!(worst > 0.0, "cell {s}: an approximation that is exact everywhere is suspicious");
         }
     }

@@ -20,7 +20,7 @@ use std::time::Instant;
 use rayon::prelude::*;
 
 pub use blend::{ColorField, CorrectionSummary, ProjectionWarning};
-pub use photo::{Photo, PlanarImage};
+pub use photo::{Photo, PhotoImage};
 pub use visibility::DepthBuffer;
 pub use weights::PhotoMaps;
 
@@ -601,12 +601,13 @@ mod tests {
                     Pose::look_at(centre, [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
                 )
                 .unwrap();
-                let mut img = PlanarImage::new(w, h);
-                for v in img.r.iter_mut().chain(img.g.iter_mut()).chain(img.b.iter_mut()) {
+                let mut img = PhotoImage::new(w, h);
+                let photo::Pixels::F32(values) = &mut img.pixels else { unreachable!("a new image is f32") };
+                for v in values.iter_mut() {
                     *v = rng.uniform() as f32;
                 }
                 if k % 2 == 1 {
-                    img.mask = Some((0..w * h).map(|i| if i % w < w - 10 { 1.0 } else { 0.0 }).collect());
+                    img.mask = Some((0..w * h).map(|i| if i % w < w - 10 { 255 } else { 0 }).collect());
                 }
                 Photo::new(cam, img).unwrap()
             })
@@ -650,7 +651,9 @@ mod tests {
         assert!(err.to_string().contains("cannot load 2"), "{err}");
         let bad = |i: usize| {
             let mut p = photos[i].clone();
-            p.image.r.pop();
+            if let photo::Pixels::F32(values) = &mut p.image.pixels {
+                values.pop();
+            }
             Ok(p)
         };
         assert!(project_colors_streaming(&points, &normals, Some(&faces), 4, &bad, &params).is_err());

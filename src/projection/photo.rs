@@ -1,9 +1,12 @@
-//! Photos for colour projection: a camera and its image as planar `f32` channels.
+//! Photos for colour projection: a camera and its image, kept as decoded (interleaved R, G, B
+//! in 8 or 16 bits, or floats), with an optional 8-bit mask.
 //!
-//! Values are the source's code values scaled to 0..1 (8-bit / 255, 16-bit / 65535, float as
-//! stored): **no gamma change** is applied, so an sRGB JPEG stays sRGB-encoded and blending
-//! averages encoded values, as MeshLab does. Pixel coordinates are the internal convention
-//! (top-left origin, pixel (col, row) centred at (col + 0.5, row + 0.5)).
+//! Values read from an image are the source's code values scaled to 0..1 (8-bit / 255, 16-bit
+//! / 65535, float as stored): **no gamma change** is applied, so an sRGB JPEG stays sRGB-encoded
+//! and blending averages encoded values, as MeshLab does. Pixel coordinates are the internal
+//! convention (top-left origin, pixel (col, row) centred at (col + 0.5, row + 0.5)). Keeping the
+//! decoder's 8-bit buffer as it is (a 20-megapixel photo is 64 MB, not 257 MB of `f32` planes)
+//! saves the conversion and most of the memory traffic of the streaming projection.
 
 use std::path::Path;
 
@@ -12,23 +15,75 @@ use image::{DynamicImage, ImageReader};
 use crate::camera::Camera;
 use crate::error::{Error, Result};
 
-/// An image as planar R, G, B channels in 0..1, row-major, with an optional mask plane
-/// (0..1, white = object).
+/// Interleaved R, G, B values, row-major, three per pixel.
 #[derive(Debug, Clone, PartialEq)]
-pub struct PlanarImage {
-    pub width: u32,
-    pub height: u32,
-    pub r: Vec<f32>,
-    pub g: Vec<f32>,
-    pub b: Vec<f32>,
-    pub mask: Option<Vec<f32>>,
+pub enum Pixels {
+    /// 8-bit code values (0..255).
+    U8(Vec<u8>),
+    /// 16-bit code values (0..65535).
+    U16(Vec<u16>),
+    /// Values in 0..1 (rendered or float images).
+    F32(Vec<f32>),
 }
 
-impl PlanarImage {
-    /// A black image without a mask.
+impl Pixels {
+    /// Values held (three per pixel).
+    pub fn len(&self) -> usize {
+        match self {
+            Pixels::U8(v) => v.len(),
+            Pixels::U16(v) => v.len(),
+            Pixels::F32(v) => v.len(),
+        }
+    }
+
+    /// True when no value is held.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// A mask value (0..1, white = object) as the 8-bit value masks are kept in; not a number is 0.
+#[inline]
+pub fn mask_byte(v: f32) -> u8 {
+    if v.is_nan() { 0 } else { (v.clamp(0.0, 1.0) * 255.0).round() as u8 }
+}
+
+/// Whether an 8-bit mask value keeps its pixel (≥ 128, i.e. ≥ 0.5 of full scale).
+#[inline]
+pub fn mask_keeps(v: u8) -> bool {
+    v >= 128
+}
+
+/// An image: R, G, B in the storage it was decoded or rendered in, and an optional mask
+/// (0..255, white = object; a pixel is kept at ≥ 128).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhotoImage {
+    pub width: u32,
+    pub height: u32,
+    pub pixels: Pixels,
+    pub mask: Option<Vec<u8>>,
+}
+
+impl PhotoImage {
+    /// A black `f32` image without a mask (for rendering).
     pub fn new(width: u32, height: u32) -> Self {
         let n = width as usize * height as usize;
-        PlanarImage { width, height, r: vec![0.0; n], g: vec![0.0; n], b: vec![0.0; n], mask: None }
+        PhotoImage { width, height, pixels: Pixels::F32(vec![0.0; 3 * n]), mask: None }
+    }
+
+    /// An image over interleaved 8-bit R, G, B values; an error unless there are 3 · width ·
+    /// height of them.
+    pub fn from_rgb8(width: u32, height: u32, rgb: Vec<u8>) -> Result<Self> {
+        let img = PhotoImage { width, height, pixels: Pixels::U8(rgb), mask: None };
+        img.check("image")?;
+        Ok(img)
+    }
+
+    /// An image over interleaved 16-bit R, G, B values (see [`PhotoImage::from_rgb8`]).
+    pub fn from_rgb16(width: u32, height: u32, rgb: Vec<u16>) -> Result<Self> {
+        let img = PhotoImage { width, height, pixels: Pixels::U16(rgb), mask: None };
+        img.check("image")?;
+        Ok(img)
     }
 
     /// Number of pixels.
@@ -41,29 +96,75 @@ impl PlanarImage {
         self.len() == 0
     }
 
-    /// Sets pixel (col, row).
+    /// Bits per channel of the storage: 8, 16 or 32 (float).
+    pub fn bits_per_channel(&self) -> u32 {
+        match self.pixels {
+            Pixels::U8(_) => 8,
+            Pixels::U16(_) => 16,
+            Pixels::F32(_) => 32,
+        }
+    }
+
+    /// Sets pixel (col, row) from values in 0..1 (rounded to the nearest code value for 8- and
+    /// 16-bit storage).
     #[inline]
     pub fn set(&mut self, col: u32, row: u32, rgb: [f32; 3]) {
-        let i = row as usize * self.width as usize + col as usize;
-        self.r[i] = rgb[0];
-        self.g[i] = rgb[1];
-        self.b[i] = rgb[2];
+        let i = 3 * (row as usize * self.width as usize + col as usize);
+        match &mut self.pixels {
+            Pixels::U8(p) => {
+                for c in 0..3 {
+                    p[i + c] = (rgb[c].clamp(0.0, 1.0) * 255.0).round() as u8;
+                }
+            }
+            Pixels::U16(p) => {
+                for c in 0..3 {
+                    p[i + c] = (rgb[c].clamp(0.0, 1.0) * 65535.0).round() as u16;
+                }
+            }
+            Pixels::F32(p) => p[i..i + 3].copy_from_slice(&rgb),
+        }
     }
 
-    /// Pixel (col, row).
+    /// Pixel (col, row), values in 0..1.
     #[inline]
     pub fn get(&self, col: u32, row: u32) -> [f32; 3] {
-        let i = row as usize * self.width as usize + col as usize;
-        [self.r[i], self.g[i], self.b[i]]
+        let i = 3 * (row as usize * self.width as usize + col as usize);
+        match &self.pixels {
+            Pixels::U8(p) => [p[i] as f32 / 255.0, p[i + 1] as f32 / 255.0, p[i + 2] as f32 / 255.0],
+            Pixels::U16(p) => [p[i] as f32 / 65535.0, p[i + 1] as f32 / 65535.0, p[i + 2] as f32 / 65535.0],
+            Pixels::F32(p) => [p[i], p[i + 1], p[i + 2]],
+        }
     }
 
-    /// Checks that the planes (and the mask) have width × height values.
+    /// The image as 8-bit RGB (rounded to the nearest code value), e.g. to save a render.
+    pub fn to_rgb8(&self) -> image::RgbImage {
+        let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
+        let raw = match &self.pixels {
+            Pixels::U8(p) => p.clone(),
+            Pixels::U16(p) => p.iter().map(|&v| ((v as u32 * 255 + 32767) / 65535) as u8).collect(),
+            Pixels::F32(p) => p.iter().map(|&v| q(v)).collect(),
+        };
+        image::RgbImage::from_raw(self.width, self.height, raw).expect("checked size")
+    }
+
+    /// Sets the mask from values in 0..1 (one per pixel; see [`mask_byte`]).
+    pub fn set_mask_f32(&mut self, mask: &[f32]) {
+        self.mask = Some(mask.iter().map(|&v| mask_byte(v)).collect());
+    }
+
+    /// Checks that the pixels (and the mask) hold width × height values.
     pub fn check(&self, what: &str) -> Result<()> {
         let n = self.len();
-        if self.r.len() != n || self.g.len() != n || self.b.len() != n {
+        if self.pixels.len() != 3 * n {
             return Err(Error::invalid_param(
                 what,
-                format!("image planes do not hold {}x{} values", self.width, self.height),
+                format!(
+                    "image holds {} values, {}x{} RGB pixels need {}",
+                    self.pixels.len(),
+                    self.width,
+                    self.height,
+                    3 * n
+                ),
             ));
         }
         if let Some(m) = &self.mask
@@ -77,91 +178,69 @@ impl PlanarImage {
         Ok(())
     }
 
-    /// Bilinear colour at the internal pixel coordinates (x, y); `None` outside [0, W] × [0, H]
-    /// (edges are clamped within the image, so the outer half-pixel replicates the border).
+    /// Bilinear colour (0..1) at the internal pixel coordinates (x, y); `None` outside [0, W] ×
+    /// [0, H] (edges are clamped within the image, so the outer half-pixel replicates the
+    /// border).
     #[inline]
     pub fn sample(&self, pixel: [f64; 2]) -> Option<[f32; 3]> {
         let (w, h) = (self.width as usize, self.height as usize);
         let s = BilinearTaps::new(w, h, pixel)?;
-        Some([s.apply(&self.r), s.apply(&self.g), s.apply(&self.b)])
+        Some(match &self.pixels {
+            Pixels::U8(p) => [0, 1, 2].map(|c| s.apply_by(|i| p[3 * i + c] as f32) * (1.0 / 255.0)),
+            Pixels::U16(p) => [0, 1, 2].map(|c| s.apply_by(|i| p[3 * i + c] as f32) * (1.0 / 65535.0)),
+            Pixels::F32(p) => [0, 1, 2].map(|c| s.apply_by(|i| p[3 * i + c])),
+        })
     }
 
-    /// Bilinear mask value at (x, y); 1 where there is no mask, `None` outside the image.
+    /// Bilinear mask value (0..1) at (x, y); 1 where there is no mask, `None` outside the image.
     #[inline]
     pub fn sample_mask(&self, pixel: [f64; 2]) -> Option<f32> {
         let s = BilinearTaps::new(self.width as usize, self.height as usize, pixel)?;
-        Some(self.mask.as_ref().map_or(1.0, |m| s.apply(m)))
+        Some(self.mask.as_ref().map_or(1.0, |m| s.apply_by(|i| m[i] as f32) * (1.0 / 255.0)))
     }
 
     /// Decodes an image file (PNG, JPEG or TIFF; 8 or 16 bit, or float). An alpha channel becomes
     /// the mask. Errors name the file.
-    pub fn load(path: &Path) -> Result<PlanarImage> {
+    pub fn load(path: &Path) -> Result<PhotoImage> {
         let img = decode(path)?;
         let (width, height) = (img.width(), img.height());
-        let n = width as usize * height as usize;
-        let mut out = PlanarImage::new(width, height);
         let has_alpha = img.color().has_alpha();
-        let mut mask = if has_alpha { vec![0.0f32; n] } else { Vec::new() };
         let bits = img.color().bits_per_pixel() / u16::from(img.color().channel_count());
-        match (bits, &img) {
-            // The common JPEG case, without an RGBA copy of the image.
-            (_, DynamicImage::ImageRgb8(buf)) => {
-                for (i, p) in buf.as_raw().chunks_exact(3).enumerate() {
-                    out.r[i] = p[0] as f32 / 255.0;
-                    out.g[i] = p[1] as f32 / 255.0;
-                    out.b[i] = p[2] as f32 / 255.0;
-                }
-            }
-            (8, _) => {
+        let take_alpha = |a: Vec<u8>| has_alpha.then_some(a);
+        let (pixels, mask) = match img {
+            // The common JPEG case: the decoder's buffer as it is.
+            DynamicImage::ImageRgb8(buf) => (Pixels::U8(buf.into_raw()), None),
+            DynamicImage::ImageRgb16(buf) => (Pixels::U16(buf.into_raw()), None),
+            img if bits == 8 => {
                 let buf = img.to_rgba8();
-                for (i, p) in buf.pixels().enumerate() {
-                    out.r[i] = p[0] as f32 / 255.0;
-                    out.g[i] = p[1] as f32 / 255.0;
-                    out.b[i] = p[2] as f32 / 255.0;
-                    if has_alpha {
-                        mask[i] = p[3] as f32 / 255.0;
-                    }
-                }
+                let rgb = buf.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+                (Pixels::U8(rgb), take_alpha(buf.pixels().map(|p| p[3]).collect()))
             }
-            (16, _) => {
+            img if bits == 16 => {
                 let buf = img.to_rgba16();
-                for (i, p) in buf.pixels().enumerate() {
-                    out.r[i] = p[0] as f32 / 65535.0;
-                    out.g[i] = p[1] as f32 / 65535.0;
-                    out.b[i] = p[2] as f32 / 65535.0;
-                    if has_alpha {
-                        mask[i] = p[3] as f32 / 65535.0;
-                    }
-                }
+                let rgb = buf.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+                let alpha = buf.pixels().map(|p| ((p[3] as u32 * 255 + 32767) / 65535) as u8).collect();
+                (Pixels::U16(rgb), take_alpha(alpha))
             }
-            _ => {
+            img => {
                 let buf = img.to_rgba32f();
-                for (i, p) in buf.pixels().enumerate() {
-                    out.r[i] = p[0];
-                    out.g[i] = p[1];
-                    out.b[i] = p[2];
-                    if has_alpha {
-                        mask[i] = p[3].clamp(0.0, 1.0);
-                    }
-                }
+                let rgb = buf.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
+                (Pixels::F32(rgb), take_alpha(buf.pixels().map(|p| mask_byte(p[3])).collect()))
             }
-        }
-        if has_alpha {
-            out.mask = Some(mask);
-        }
-        Ok(out)
+        };
+        Ok(PhotoImage { width, height, pixels, mask })
     }
 }
 
 /// Reads a mask file (any format the image loader reads; its luminance, or alpha when it has
-/// one, scaled to 0..1, white = object).
-pub fn load_mask(path: &Path) -> Result<(u32, u32, Vec<f32>)> {
+/// one, as 8-bit values, white = object).
+pub fn load_mask(path: &Path) -> Result<(u32, u32, Vec<u8>)> {
     let img = decode(path)?;
     let (w, h) = (img.width(), img.height());
-    let vals: Vec<f32> = if img.color().has_alpha() {
-        img.to_luma_alpha32f().pixels().map(|p| p[1].clamp(0.0, 1.0)).collect()
-    } else {
-        img.to_luma32f().pixels().map(|p| p[0].clamp(0.0, 1.0)).collect()
+    let vals: Vec<u8> = match img {
+        DynamicImage::ImageLuma8(buf) => buf.into_raw(),
+        img if img.color().has_alpha() => img.to_luma_alpha32f().pixels().map(|p| mask_byte(p[1])).collect(),
+        img => img.to_luma32f().pixels().map(|p| mask_byte(p[0])).collect(),
     };
     Ok((w, h, vals))
 }
@@ -225,18 +304,18 @@ impl BilinearTaps {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Photo {
     pub camera: Camera,
-    pub image: PlanarImage,
+    pub image: PhotoImage,
 }
 
 impl Photo {
     /// Pairs a camera with an image; an error naming both sizes when they differ.
-    pub fn new(camera: Camera, image: PlanarImage) -> Result<Photo> {
+    pub fn new(camera: Camera, image: PhotoImage) -> Result<Photo> {
         let p = Photo { camera, image };
         p.validate()?;
         Ok(p)
     }
 
-    /// Checks the camera, the image planes, and that the sizes agree.
+    /// Checks the camera, the image's pixels, and that the sizes agree.
     pub fn validate(&self) -> Result<()> {
         self.camera.validate()?;
         let what = format!("photo `{}`", self.camera.name);
@@ -255,7 +334,7 @@ impl Photo {
     /// Loads the image file at `path` for `camera`. Errors name the file; a size that differs
     /// from the camera's is [`Error::Parse`] naming the file and both sizes.
     pub fn load(camera: Camera, path: &Path) -> Result<Photo> {
-        let image = PlanarImage::load(path)?;
+        let image = PhotoImage::load(path)?;
         if image.width != camera.width || image.height != camera.height {
             return Err(Error::parse(
                 path,
@@ -292,7 +371,7 @@ mod tests {
 
     #[test]
     fn bilinear_uses_pixel_centres() {
-        let mut im = PlanarImage::new(2, 1);
+        let mut im = PhotoImage::new(2, 1);
         im.set(0, 0, [0.0, 0.0, 0.0]);
         im.set(1, 0, [1.0, 1.0, 1.0]);
         assert_eq!(im.sample([0.5, 0.5]).unwrap()[0], 0.0);

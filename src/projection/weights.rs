@@ -16,10 +16,10 @@ use std::path::Path;
 
 use nalgebra::Vector3;
 
-pub use super::distance_map::distance_transform;
 use super::ProjectionParams;
+pub use super::distance_map::distance_transform;
 use super::distance_map::{DistanceMap, cell_size};
-use super::photo::Photo;
+use super::photo::{Photo, mask_keeps};
 use super::visibility::DepthBuffer;
 use crate::error::Result;
 
@@ -101,7 +101,12 @@ fn bounding_box<T: Copy>(values: &[T], width: usize, margin: usize, inside: impl
     }
     let height = values.len() / width.max(1);
     (c0 <= c1).then(|| {
-        [c0.saturating_sub(margin), r0.saturating_sub(margin), (c1 + 1 + margin).min(width), (r1 + 1 + margin).min(height)]
+        [
+            c0.saturating_sub(margin),
+            r0.saturating_sub(margin),
+            (c1 + 1 + margin).min(width),
+            (r1 + 1 + margin).min(height),
+        ]
     })
 }
 
@@ -115,16 +120,16 @@ pub fn edge_distance(buffer: &DepthBuffer, ratio: f64, scale: usize) -> Distance
     DistanceMap::from_seeds(w, h, window, scale, f32::INFINITY, |c, r| is_depth_edge(buffer, c, r, ratio))
 }
 
-/// Distance of each pixel to the nearest pixel outside the mask (value < 0.5, or not a number)
-/// on cells of `scale` pixels, over the mask's bounding box grown by one cell: that ring is all
+/// Distance of each pixel to the nearest pixel outside the 8-bit mask (see [`mask_keeps`]) on
+/// cells of `scale` pixels, over the mask's bounding box grown by one cell: that ring is all
 /// outside, and any outside pixel beyond it is farther from every inside pixel than its clamp
 /// onto the ring, so the values equal the whole image's. 0 outside that window.
-pub fn mask_distance(mask: &[f32], w: usize, h: usize, scale: usize) -> DistanceMap {
-    let window = bounding_box(mask, w, scale.max(1), |v: f32| v >= 0.5).unwrap_or([0, 0, 0, 0]);
-    DistanceMap::from_seeds(w, h, window, scale, 0.0, |c, r| !(mask[r * w + c] >= 0.5))
+pub fn mask_distance(mask: &[u8], w: usize, h: usize, scale: usize) -> DistanceMap {
+    let window = bounding_box(mask, w, scale.max(1), mask_keeps).unwrap_or([0, 0, 0, 0]);
+    DistanceMap::from_seeds(w, h, window, scale, 0.0, |c, r| !mask_keeps(mask[r * w + c]))
 }
 
-/// Which pixels a mask keeps (value ≥ 0.5), one bit each.
+/// Which pixels an 8-bit mask keeps ([`mask_keeps`]), one bit each.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MaskBits {
     width: usize,
@@ -133,10 +138,10 @@ pub struct MaskBits {
 }
 
 impl MaskBits {
-    pub fn new(mask: &[f32], width: usize, height: usize) -> MaskBits {
+    pub fn new(mask: &[u8], width: usize, height: usize) -> MaskBits {
         let mut bits = vec![0u64; (width * height).div_ceil(64)];
         for (i, &v) in mask.iter().enumerate().take(width * height) {
-            if v >= 0.5 {
+            if mask_keeps(v) {
                 bits[i / 64] |= 1 << (i % 64);
             }
         }
@@ -248,7 +253,7 @@ pub fn weight_mask_image(photo: &Photo, maps: &PhotoMaps, params: &ProjectionPar
             };
         }
         if let (true, Some(m)) = (params.use_mask, photo.image.mask.as_ref())
-            && !(m[(row * w + col) as usize] >= 0.5)
+            && !mask_keeps(m[(row * w + col) as usize])
         {
             q = 0.0;
         }
@@ -298,7 +303,7 @@ mod tests {
         let coarse = sample_all(&edge_distance(&buf, 0.02, 3), w as usize, h as usize);
         for (i, (&c, &f)) in coarse.iter().zip(&full).enumerate() {
             if buf.depth[i].is_finite() {
-                assert!((c - f).abs() <= 3.0 * 1.25, "{i}: {c} vs {f}");
+                assert!((c - f).abs() <= 3.0, "{i}: {c} vs {f}");
             }
         }
     }
@@ -306,18 +311,18 @@ mod tests {
     #[test]
     fn cropped_mask_distance_equals_the_whole_image_transform() {
         let (w, h) = (40usize, 30usize);
-        let mask: Vec<f32> = (0..w * h)
+        let mask: Vec<u8> = (0..w * h)
             .map(|i| {
                 let (c, r) = ((i % w) as f64, (i / w) as f64);
-                if (c - 18.0).hypot(r - 14.0) < 9.0 || (c > 30.0 && r < 6.0) { 1.0 } else { 0.0 }
+                if (c - 18.0).hypot(r - 14.0) < 9.0 || (c > 30.0 && r < 6.0) { 200 } else { (i % 128) as u8 }
             })
             .collect();
-        let full = distance_transform(&mask.iter().map(|&v| !(v >= 0.5)).collect::<Vec<_>>(), w, h);
+        let full = distance_transform(&mask.iter().map(|&v| v < 128).collect::<Vec<_>>(), w, h);
         assert_eq!(sample_all(&mask_distance(&mask, w, h, 1), w, h), full);
-        assert!(sample_all(&mask_distance(&[0.0; 12], 4, 3, 1), 4, 3).iter().all(|&d| d == 0.0));
+        assert!(sample_all(&mask_distance(&[0; 12], 4, 3, 1), 4, 3).iter().all(|&d| d == 0.0));
         let bits = MaskBits::new(&mask, w, h);
         for (i, &v) in mask.iter().enumerate() {
-            assert_eq!(bits.inside([(i % w) as f64 + 0.5, (i / w) as f64 + 0.5]), v >= 0.5, "{i}");
+            assert_eq!(bits.inside([(i % w) as f64 + 0.5, (i / w) as f64 + 0.5]), v >= 128, "{i}");
         }
         assert!(!bits.inside([-0.5, 3.0]) && !bits.inside([f64::NAN, 3.0]));
     }

@@ -116,7 +116,8 @@ pub fn convert_masks(photos: &[PhotoFile], images_dir: &Path, masks_dir: &Path, 
                 format!("mask {} is {w}x{h} but photo {} is {}x{}", src.display(), p.name, p.width, p.height),
             ));
         }
-        let pixels: Vec<u8> = values.iter().map(|&v| if v >= 0.5 { 255 } else { 0 }).collect();
+        let pixels: Vec<u8> =
+            values.iter().map(|&v| if crate::projection::photo::mask_keeps(v) { 255 } else { 0 }).collect();
         let img = image::GrayImage::from_raw(w, h, pixels).expect("mask buffer has w*h values");
         let dst: PathBuf = out_dir.join(format!("{}.png", p.name));
         img.save_with_format(&dst, image::ImageFormat::Png)

@@ -15,7 +15,7 @@ use super::Rng;
 use crate::camera::{Camera, Distortion, Intrinsics, Pose};
 use crate::projection::mesh::vertex_normals;
 use crate::projection::visibility::DepthBuffer;
-use crate::projection::{Photo, PlanarImage};
+use crate::projection::{Photo, PhotoImage};
 
 /// What to generate.
 #[derive(Debug, Clone, PartialEq)]
@@ -256,7 +256,7 @@ pub fn render(
     gain: f32,
     noise: f64,
     rng: &mut Rng,
-) -> PlanarImage {
+) -> PhotoImage {
     let s = supersample.max(1);
     let mut big = camera.clone();
     big.width *= s;
@@ -270,8 +270,8 @@ pub fn render(
     };
     let depth = DepthBuffer::rasterise_mesh(&big, points, faces);
     let (w, h) = (camera.width, camera.height);
-    let mut img = PlanarImage::new(w, h);
-    let mut mask = vec![0.0f32; (w * h) as usize];
+    let mut img = PhotoImage::new(w, h);
+    let mut mask = vec![0u8; (w * h) as usize];
     let inv = 1.0 / (s * s) as f32;
     for row in 0..h {
         for col in 0..w {
@@ -294,7 +294,7 @@ pub fn render(
             }
             let px = sum.map(|v| (v * gain + (noise * rng.normal()) as f32).clamp(0.0, 1.0));
             img.set(col, row, px);
-            mask[(row * w + col) as usize] = if 2 * hits >= s * s { 1.0 } else { 0.0 };
+            mask[(row * w + col) as usize] = if 2 * hits >= s * s { 255 } else { 0 };
         }
     }
     img.mask = Some(mask);
