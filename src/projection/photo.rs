@@ -268,8 +268,9 @@ impl BilinearTaps {
         }
         let cx = (x - 0.5).clamp(0.0, (width - 1) as f64);
         let cy = (y - 0.5).clamp(0.0, (height - 1) as f64);
-        let c0 = (cx.floor() as usize).min(width.saturating_sub(2));
-        let r0 = (cy.floor() as usize).min(height.saturating_sub(2));
+        // cx, cy ≥ 0: truncation is the floor, without a libm call.
+        let c0 = (cx as usize).min(width.saturating_sub(2));
+        let r0 = (cy as usize).min(height.saturating_sub(2));
         let c1 = (c0 + 1).min(width - 1);
         let r1 = (r0 + 1).min(height - 1);
         let fx = (cx - c0 as f64) as f32;

@@ -146,44 +146,67 @@ impl DepthBuffer {
 
     /// Rasterises one triangle given as projected (u, v, z).
     fn triangle(&mut self, a: [f64; 3], b: [f64; 3], c: [f64; 3]) {
-        let area = edge(a, b, c);
-        if !(area.abs() > 1e-12) {
-            return;
-        }
         let (w, h) = (self.width as f64, self.height as f64);
         let minx = a[0].min(b[0]).min(c[0]);
         let maxx = a[0].max(b[0]).max(c[0]);
         let miny = a[1].min(b[1]).min(c[1]);
         let maxy = a[1].max(b[1]).max(c[1]);
-        if maxx < 0.0 || maxy < 0.0 || minx > w || miny > h {
+        if !(maxx >= 0.0 && maxy >= 0.0 && minx <= w && miny <= h) {
             return;
         }
-        let c0 = (minx - 0.5).ceil().max(0.0);
-        let c1 = (maxx - 0.5).floor().min(w - 1.0);
-        let r0 = (miny - 0.5).ceil().max(0.0);
-        let r1 = (maxy - 0.5).floor().min(h - 1.0);
+        // The pixel centres (col + 0.5, row + 0.5) inside the bounding box; most triangles of a
+        // dense scan cover a few pixels, so this is checked before anything else is computed.
+        let c0 = ceil_to_i64(minx - 0.5).max(0);
+        let c1 = floor_to_i64(maxx - 0.5).min(self.width as i64 - 1);
+        let r0 = ceil_to_i64(miny - 0.5).max(0);
+        let r1 = floor_to_i64(maxy - 0.5).min(self.height as i64 - 1);
         if c0 > c1 || r0 > r1 {
+            return;
+        }
+        let area = edge(a, b, c);
+        if !(area.abs() > 1e-12) {
             return;
         }
         let inv = 1.0 / area;
         let (iza, izb, izc) = (1.0 / a[2], 1.0 / b[2], 1.0 / c[2]);
-        for row in r0 as u32..=r1 as u32 {
+        let width = self.width as usize;
+        for row in r0 as usize..=r1 as usize {
             let py = row as f64 + 0.5;
-            for col in c0 as u32..=c1 as u32 {
+            let line = &mut self.depth[row * width..(row + 1) * width];
+            for col in c0 as usize..=c1 as usize {
                 let p = [col as f64 + 0.5, py, 0.0];
                 let wa = edge(b, c, p) * inv;
                 let wb = edge(c, a, p) * inv;
                 let wc = 1.0 - wa - wb;
                 if wa >= 0.0 && wb >= 0.0 && wc >= -1e-12 {
-                    let z = (1.0 / (wa * iza + wb * izb + wc * izc)) as f32;
-                    let d = &mut self.depth[row as usize * self.width as usize + col as usize];
-                    if z < *d {
-                        *d = z;
+                    // 1/z is linear in the image; the division waits until the depth test
+                    // passes (z < d ⇔ (1/z) · d > 1 for positive depths, d = ∞ included).
+                    let iz = wa * iza + wb * izb + wc * izc;
+                    let d = &mut line[col];
+                    if iz * (*d as f64) > 1.0 {
+                        let z = (1.0 / iz) as f32;
+                        if z < *d {
+                            *d = z;
+                        }
                     }
                 }
             }
         }
     }
+}
+
+/// ⌊x⌋ as an integer without a libm call (x finite or saturating; NaN gives 0).
+#[inline]
+fn floor_to_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) > x { t - 1 } else { t }
+}
+
+/// ⌈x⌉ as an integer without a libm call (as [`floor_to_i64`]).
+#[inline]
+fn ceil_to_i64(x: f64) -> i64 {
+    let t = x as i64;
+    if (t as f64) < x { t + 1 } else { t }
 }
 
 #[inline]
