@@ -46,17 +46,18 @@ pub struct DistanceMap {
 }
 
 impl DistanceMap {
-    /// The field of the seeds `seed(col, row)` (image pixels) in the window `[x0, y0, x1, y1)`
-    /// (grown outward to whole cells and clamped to the `width` × `height` image). Every seed
-    /// must lie in the window; then the values equal those of the whole image's transform. A
-    /// window without a seed holds `f32::INFINITY`.
-    pub fn from_seeds(
+    /// The field of the seeds in the window `[x0, y0, x1, y1)` of a `width` × `height` image
+    /// (grown outward to whole cells and clamped to the image): `seed_row(row, x0, flags)` sets
+    /// `flags[k]` when pixel (x0 + k, row) is a seed (`flags` comes cleared and spans the window's
+    /// columns). Every seed must lie in the window; then the values equal those of the whole
+    /// image's transform. A window without a seed holds `f32::INFINITY`.
+    pub fn from_seed_rows(
         width: usize,
         height: usize,
         window: [usize; 4],
         scale: usize,
         outside: f32,
-        seed: impl Fn(usize, usize) -> bool,
+        seed_row: impl Fn(usize, usize, &mut [bool]),
     ) -> DistanceMap {
         let s = scale.max(1);
         let x0 = window[0].min(width) / s * s;
@@ -65,13 +66,13 @@ impl DistanceMap {
         let y1 = window[3].min(height).max(y0);
         let (cols, rows) = ((x1 - x0).div_ceil(s), (y1 - y0).div_ceil(s));
         let mut seeds = vec![false; cols * rows];
-        for (cr, line) in seeds.chunks_exact_mut(cols.max(1)).enumerate().take(rows) {
-            let fy0 = y0 + cr * s;
-            let fy1 = (fy0 + s).min(y1);
-            for (cc, cell) in line.iter_mut().enumerate() {
-                let fx0 = x0 + cc * s;
-                let fx1 = (fx0 + s).min(x1);
-                *cell = (fy0..fy1).any(|row| (fx0..fx1).any(|col| seed(col, row)));
+        let mut flags = vec![false; x1 - x0];
+        for row in y0..y1 {
+            flags.fill(false);
+            seed_row(row, x0, &mut flags);
+            let cells = &mut seeds[(row - y0) / s * cols..][..cols];
+            for (cell, chunk) in cells.iter_mut().zip(flags.chunks(s)) {
+                *cell |= chunk.iter().any(|&f| f);
             }
         }
         let mut values = distance_transform(&seeds, cols, rows);
@@ -81,6 +82,22 @@ impl DistanceMap {
             }
         }
         DistanceMap { scale: s, x0, y0, cols, rows, values, outside }
+    }
+
+    /// [`DistanceMap::from_seed_rows`] with one call of `seed(col, row)` per pixel.
+    pub fn from_seeds(
+        width: usize,
+        height: usize,
+        window: [usize; 4],
+        scale: usize,
+        outside: f32,
+        seed: impl Fn(usize, usize) -> bool,
+    ) -> DistanceMap {
+        Self::from_seed_rows(width, height, window, scale, outside, |row, x0, flags| {
+            for (k, f) in flags.iter_mut().enumerate() {
+                *f = seed(x0 + k, row);
+            }
+        })
     }
 
     /// The distance at internal pixel coordinates (pixel (col, row) centred at (col + 0.5,

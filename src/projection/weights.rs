@@ -62,28 +62,37 @@ pub fn border_weight(pixel: [f64; 2], width: u32, height: u32, ramp_px: f64) -> 
     ramp(d.max(0.0), ramp_px)
 }
 
-/// True when covered pixel (col, row) is a depth edge: it has a background 4-neighbour or a
-/// relative depth jump |Δz| / min(z) > `ratio` to one. Both sides of an internal jump are edges.
-#[inline]
-fn is_depth_edge(buffer: &DepthBuffer, col: usize, row: usize, ratio: f64) -> bool {
+/// Depth edges among pixels (x0 + k, row), k < flags.len(): a covered pixel is an edge when it
+/// has a background 4-neighbour or a relative depth jump |Δz| / min(z) > `ratio` to one (both
+/// sides of an internal jump are edges). One pass over three rows.
+fn depth_edge_row(buffer: &DepthBuffer, row: usize, x0: usize, ratio: f64, flags: &mut [bool]) {
     let (w, h) = (buffer.width as usize, buffer.height as usize);
     let d = &buffer.depth;
-    let i = row * w + col;
-    let z = d[i];
-    if !z.is_finite() {
-        return false;
+    let line = &d[row * w..(row + 1) * w];
+    let above = (row > 0).then(|| &d[(row - 1) * w..row * w]);
+    let below = (row + 1 < h).then(|| &d[(row + 1) * w..(row + 2) * w]);
+    let jump = |z: f32, o: f32| !o.is_finite() || ((z - o).abs() as f64) > ratio * z.min(o) as f64;
+    for (k, f) in flags.iter_mut().enumerate() {
+        let col = x0 + k;
+        let z = line[col];
+        if !z.is_finite() {
+            continue;
+        }
+        *f = (col > 0 && jump(z, line[col - 1]))
+            || (col + 1 < w && jump(z, line[col + 1]))
+            || above.is_some_and(|a| jump(z, a[col]))
+            || below.is_some_and(|b| jump(z, b[col]));
     }
-    let jump = |j: usize| {
-        let o = d[j];
-        !o.is_finite() || ((z - o).abs() as f64) > ratio * z.min(o) as f64
-    };
-    (col > 0 && jump(i - 1)) || (col + 1 < w && jump(i + 1)) || (row > 0 && jump(i - w)) || (row + 1 < h && jump(i + w))
 }
 
-/// Depth-edge pixels of the whole image (see [`is_depth_edge`]).
+/// Depth-edge pixels of the whole image (see [`depth_edge_row`]).
 pub fn depth_edges(buffer: &DepthBuffer, ratio: f64) -> Vec<bool> {
     let (w, h) = (buffer.width as usize, buffer.height as usize);
-    (0..w * h).map(|i| is_depth_edge(buffer, i % w, i / w, ratio)).collect()
+    let mut out = vec![false; w * h];
+    for (row, flags) in out.chunks_exact_mut(w.max(1)).enumerate().take(h) {
+        depth_edge_row(buffer, row, 0, ratio, flags);
+    }
+    out
 }
 
 /// The bounding box `[x0, y0, x1, y1)` of the pixels where `inside(col, row)` over rows of
@@ -110,14 +119,16 @@ fn bounding_box<T: Copy>(values: &[T], width: usize, margin: usize, inside: impl
     })
 }
 
-/// Distance to the nearest depth edge ([`is_depth_edge`]) on cells of `scale` pixels (see
+/// Distance to the nearest depth edge ([`depth_edge_row`]) on cells of `scale` pixels (see
 /// [`DistanceMap`]), over the covered pixels' bounding box grown by two cells (bilinear taps
 /// reach one cell beyond the one that holds a sample); every edge pixel is covered, so the
 /// values there equal the whole image's. `f32::INFINITY` outside that window.
 pub fn edge_distance(buffer: &DepthBuffer, ratio: f64, scale: usize) -> DistanceMap {
     let (w, h) = (buffer.width as usize, buffer.height as usize);
     let window = bounding_box(&buffer.depth, w, 2 * scale.max(1), |d: f32| d.is_finite()).unwrap_or([0, 0, 0, 0]);
-    DistanceMap::from_seeds(w, h, window, scale, f32::INFINITY, |c, r| is_depth_edge(buffer, c, r, ratio))
+    DistanceMap::from_seed_rows(w, h, window, scale, f32::INFINITY, |row, x0, flags| {
+        depth_edge_row(buffer, row, x0, ratio, flags)
+    })
 }
 
 /// Distance of each pixel to the nearest pixel outside the 8-bit mask (see [`mask_keeps`]) on
@@ -126,7 +137,11 @@ pub fn edge_distance(buffer: &DepthBuffer, ratio: f64, scale: usize) -> Distance
 /// onto the ring, so the values equal the whole image's. 0 outside that window.
 pub fn mask_distance(mask: &[u8], w: usize, h: usize, scale: usize) -> DistanceMap {
     let window = bounding_box(mask, w, scale.max(1), mask_keeps).unwrap_or([0, 0, 0, 0]);
-    DistanceMap::from_seeds(w, h, window, scale, 0.0, |c, r| !mask_keeps(mask[r * w + c]))
+    DistanceMap::from_seed_rows(w, h, window, scale, 0.0, |row, x0, flags| {
+        for (f, &v) in flags.iter_mut().zip(&mask[row * w + x0..]) {
+            *f = !mask_keeps(v);
+        }
+    })
 }
 
 /// Which pixels an 8-bit mask keeps ([`mask_keeps`]), one bit each.
@@ -139,12 +154,11 @@ pub struct MaskBits {
 
 impl MaskBits {
     pub fn new(mask: &[u8], width: usize, height: usize) -> MaskBits {
-        let mut bits = vec![0u64; (width * height).div_ceil(64)];
-        for (i, &v) in mask.iter().enumerate().take(width * height) {
-            if mask_keeps(v) {
-                bits[i / 64] |= 1 << (i % 64);
-            }
-        }
+        let n = (width * height).min(mask.len());
+        let bits = mask[..n]
+            .chunks(64)
+            .map(|chunk| chunk.iter().enumerate().fold(0u64, |acc, (k, &v)| acc | (u64::from(mask_keeps(v)) << k)))
+            .collect();
         MaskBits { width, height, bits }
     }
 
