@@ -8,7 +8,8 @@
 //! PF_SCALE_DIR=/tmp/pf_scale /usr/bin/time -v target/release/deps/projection_scale-* --ignored colorize
 //! ```
 //!
-//! `PF_SCALE_PHOTOS`, `PF_SCALE_GRID`, `PF_SCALE_WIDTH` and `PF_SCALE_HEIGHT` shrink the scene.
+//! `PF_SCALE_PHOTOS`, `PF_SCALE_GRID`, `PF_SCALE_WIDTH` and `PF_SCALE_HEIGHT` shrink the scene;
+//! `PF_SCALE_SHUFFLE=1` makes `colorize` rasterise the faces in a random order.
 //!
 //! Local error correction at the same scale (issue 5): `generate_textured` renders the
 //! Voronoi-textured vase of `synthetic::textured` (same 1390 × 1390 grid) from 35 true cameras,
@@ -130,9 +131,18 @@ fn generate() {
 fn colorize() {
     let dir = dir();
     let t0 = Instant::now();
-    let scan = read_ply(&dir.join("scan.ply")).unwrap();
+    let mut scan = read_ply(&dir.join("scan.ply")).unwrap();
     let (cameras, _) = read_camera_set(&dir.join("sparse")).unwrap();
     let t_read = t0.elapsed().as_secs_f64();
+    // PF_SCALE_SHUFFLE=1: faces in a seeded random order, as a scan whose face order does not
+    // follow the surface would have (the rasteriser's memory access then has no locality).
+    if std::env::var_os("PF_SCALE_SHUFFLE").is_some() {
+        let mut rng = photofuse::synthetic::Rng::new(11);
+        for i in (1..scan.faces.len()).rev() {
+            let j = (rng.uniform() * (i + 1) as f64) as usize;
+            scan.faces.swap(i, j.min(i));
+        }
+    }
     let inputs = ColorizeInputs {
         scan,
         cameras,

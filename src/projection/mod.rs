@@ -131,6 +131,9 @@ struct Model<'a> {
     /// Oriented splats for clouds when there is one normal per point.
     normals: Option<&'a [[f32; 3]]>,
     faces: Option<&'a [[u32; 3]]>,
+    /// Meshes whose faces are out of spatial order: the copy that is rasterised instead (same
+    /// depth buffers, cache-friendly order).
+    raster: Option<mesh::SpatialMesh>,
     spacing: Option<Vec<f64>>,
     tolerance: f64,
 }
@@ -161,16 +164,19 @@ impl<'a> Model<'a> {
             None => Some(visibility::local_spacing(points, params.splat_neighbors)?),
         };
         let normals = (normals.len() == points.len()).then_some(normals);
-        Ok(Model { points, normals, faces, spacing, tolerance: params.depth_tolerance * diag })
+        let raster =
+            faces.filter(|f| mesh::SpatialMesh::is_worthwhile(points, f)).map(|f| mesh::SpatialMesh::new(points, f));
+        Ok(Model { points, normals, faces, raster, spacing, tolerance: params.depth_tolerance * diag })
     }
 
     fn depth(&self, photo: &Photo, params: &ProjectionParams) -> DepthBuffer {
-        match (self.faces, &self.spacing) {
-            (Some(f), _) => DepthBuffer::rasterise_mesh(&photo.camera, self.points, f),
-            (None, Some(s)) => {
+        match (&self.raster, self.faces, &self.spacing) {
+            (Some(m), _, _) => DepthBuffer::rasterise_mesh(&photo.camera, &m.points, &m.faces),
+            (None, Some(f), _) => DepthBuffer::rasterise_mesh(&photo.camera, self.points, f),
+            (None, None, Some(s)) => {
                 DepthBuffer::splat_points(&photo.camera, self.points, self.normals, s, params.splat_radius_factor)
             }
-            (None, None) => unreachable!("a cloud always has spacings"),
+            (None, None, None) => unreachable!("a cloud always has spacings"),
         }
     }
 }
