@@ -362,7 +362,7 @@ fn bad_photo_folders_are_named() {
     std::fs::create_dir_all(&empty).unwrap();
     std::fs::write(empty.join("notes.txt"), "not a photo").unwrap();
     let (ok, err) = photofuse_with_colmap(s(&exe), &["sfm", "--images", s(&empty), "--out", s(&work)]);
-    assert!(!ok && err.contains("holds no photos") && err.contains(s(&empty)), "{err}");
+    assert!(!ok && err.contains("no photos") && err.contains(s(&empty)), "{err}");
 
     let mixed = d.path().join("mixed");
     photos(&mixed, 4, 1);

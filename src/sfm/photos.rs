@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::io::cameras::image_size;
 
-/// File extensions (lower case) taken as photos.
-pub const PHOTO_EXTENSIONS: [&str; 5] = ["jpg", "jpeg", "png", "tif", "tiff"];
+pub use crate::preprocess::PHOTO_EXTENSIONS;
 
 /// One photo of the set: its file name (relative to the folder, as COLMAP names it) and size.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -22,46 +21,24 @@ pub struct PhotoFile {
 /// the file headers. An error when the folder cannot be read, holds no photo, or a photo's
 /// header cannot be read (naming the file). Names must be UTF-8 (COLMAP stores them as text).
 pub fn list_photos(dir: &Path) -> Result<Vec<PhotoFile>> {
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut names = Vec::new();
-    for entry in entries {
-        let entry = entry.map_err(|e| Error::io(dir, e))?;
-        let path = entry.path();
-        if !path.is_file() || !is_photo_name(&path) {
-            continue;
-        }
-        let name = entry.file_name().into_string().map_err(|n| {
-            Error::invalid_param("images", format!("photo file name {n:?} in {} is not UTF-8", dir.display()))
-        })?;
-        if name.chars().any(char::is_whitespace) {
-            // COLMAP's text model ends a name at the first space.
-            return Err(Error::invalid_param(
-                "images",
-                format!("photo `{name}` in {} has whitespace in its name; rename it", dir.display()),
-            ));
-        }
-        names.push(name);
-    }
-    if names.is_empty() {
-        return Err(Error::invalid_param(
-            "images",
-            format!("{} holds no photos (looked for .{} files)", dir.display(), PHOTO_EXTENSIONS.join(", .")),
-        ));
-    }
-    names.sort();
-    names
+    // The same photos as every other stage takes from a folder (hidden files skipped).
+    crate::preprocess::list_photos(dir)?
         .into_iter()
-        .map(|name| {
-            let (width, height) = image_size(&dir.join(&name))?;
+        .map(|path| {
+            let name = path.file_name().unwrap_or_default().to_os_string().into_string().map_err(|n| {
+                Error::invalid_param("images", format!("photo file name {n:?} in {} is not UTF-8", dir.display()))
+            })?;
+            if name.chars().any(char::is_whitespace) {
+                // COLMAP's text model ends a name at the first space.
+                return Err(Error::invalid_param(
+                    "images",
+                    format!("photo `{name}` in {} has whitespace in its name; rename it", dir.display()),
+                ));
+            }
+            let (width, height) = image_size(&path)?;
             Ok(PhotoFile { name, width, height })
         })
         .collect()
-}
-
-fn is_photo_name(path: &Path) -> bool {
-    path.extension()
-        .map(|e| e.to_string_lossy().to_ascii_lowercase())
-        .is_some_and(|e| PHOTO_EXTENSIONS.contains(&e.as_str()))
 }
 
 /// With one shared camera every photo must have the same size: an error naming the photos
@@ -152,7 +129,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         std::fs::write(d.path().join("readme.md"), "x").unwrap();
         let e = list_photos(d.path()).unwrap_err().to_string();
-        assert!(e.contains("holds no photos") && e.contains(&d.path().display().to_string()), "{e}");
+        assert!(e.contains("no photos") && e.contains(&d.path().display().to_string()), "{e}");
         let e = list_photos(&d.path().join("missing")).unwrap_err().to_string();
         assert!(e.contains("missing"), "{e}");
     }
