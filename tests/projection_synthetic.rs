@@ -414,6 +414,61 @@ fn mask_zeroes_weight_outside_and_ramps_inside() {
     assert_eq!(maps.image_weight([39.5, 10.5], false), 1.0);
 }
 
+/// A 20-megapixel-class frame (6000 × 4000): the weight maps go to cells (4 px for the depth-edge
+/// ramp of 144 px, 2 px for the 72 px mask ramp), and every weight stays within the documented
+/// bound (one cell, i.e. ≤ 1/32 of the ramp per factor) of the weights from exact full-resolution
+/// distances.
+#[test]
+fn weights_of_a_large_photo_stay_within_a_cell_of_the_exact_ones() {
+    let (w, h) = (6000u32, 4000u32);
+    let (wu, hu) = (w as usize, h as usize);
+    // A disc at depth 2 with a nearer band at depth 1.5 (an internal depth edge), and a mask that
+    // cuts its right part off.
+    let mut buf = DepthBuffer::new(w, h);
+    for r in 0..hu {
+        for c in 0..wu {
+            let (x, y) = (c as f64 + 0.5, r as f64 + 0.5);
+            if (x - 2900.0).hypot(y - 2000.0) < 1500.0 {
+                buf.depth[r * wu + c] = if (y - 0.3 * x - 600.0).abs() < 90.0 { 1.5 } else { 2.0 };
+            }
+        }
+    }
+    let mask: Vec<u8> = (0..wu * hu).map(|i| if (i % wu) < 3700 { 255 } else { 0 }).collect();
+    let cam = Camera::new("big", w, h, Intrinsics::centred(5000.0, w, h), Distortion::None, Pose::default()).unwrap();
+    let mut img = PhotoImage::new(1, 1);
+    img.width = w;
+    img.height = h;
+    img.pixels = photofuse::projection::photo::Pixels::U8(vec![0; 3 * wu * hu]);
+    img.mask = Some(mask.clone());
+    let photo = Photo::new(cam, img).unwrap();
+    let params = ProjectionParams { use_border: false, ..Default::default() };
+    let exact_edges = distance_transform(&depth_edges(&buf, params.depth_edge_ratio), wu, hu);
+    let exact_mask = distance_transform(&mask.iter().map(|&m| m < 128).collect::<Vec<_>>(), wu, hu);
+    let maps = PhotoMaps::new(&photo, buf.clone(), &params);
+    assert_eq!(maps.edge_distance.as_ref().unwrap().scale, 4);
+    assert_eq!(maps.mask_distance.as_ref().unwrap().scale, 2);
+    let (re, rm) = (maps.edge_ramp_px, maps.mask_ramp_px);
+    let mut rng = Rng::new(17);
+    let (mut worst, mut checked, mut in_ramp) = (0.0f64, 0, 0);
+    while checked < 20_000 {
+        let (c, r) = ((rng.uniform() * wu as f64) as usize, (rng.uniform() * hu as f64) as usize);
+        let (c, r) = (c.min(wu - 1), r.min(hu - 1));
+        if !buf.depth[r * wu + c].is_finite() {
+            continue;
+        }
+        checked += 1;
+        let i = r * wu + c;
+        let exact = if mask[i] < 128 { 0.0 } else { ramp(exact_edges[i] as f64, re) * ramp(exact_mask[i] as f64, rm) };
+        let got = maps.image_weight([c as f64 + 0.5, r as f64 + 0.5], false);
+        in_ramp += (exact > 0.0 && exact < 1.0) as usize;
+        worst = worst.max((got - exact).abs());
+    }
+    eprintln!("worst weight error {worst:.4} over {checked} pixels ({in_ramp} on a ramp)");
+    assert!(in_ramp > 1000, "{in_ramp} samples on a ramp");
+    // Each factor is off by at most one cell over its ramp: 4/144 and 2/72 (a product of two).
+    assert!(worst <= 4.0 / re + 2.0 / rm + 1e-6, "worst weight error {worst:.4}");
+}
+
 #[test]
 fn weight_mask_image_covers_the_model() {
     let v = vase();
