@@ -9,7 +9,8 @@
 //! ```
 //!
 //! `PF_SCALE_PHOTOS`, `PF_SCALE_GRID`, `PF_SCALE_WIDTH` and `PF_SCALE_HEIGHT` shrink the scene;
-//! `PF_SCALE_SHUFFLE=1` makes `colorize` rasterise the faces in a random order.
+//! `PF_SCALE_SHUFFLE=1` makes `colorize` rasterise the faces in a random order, `PF_SCALE_CLOSE=1`
+//! caps the vase (a closed mesh).
 //!
 //! Local error correction at the same scale (issue 5): `generate_textured` renders the
 //! Voronoi-textured vase of `synthetic::textured` (same 1390 × 1390 grid) from 35 true cameras,
@@ -142,6 +143,22 @@ fn colorize() {
             let j = (rng.uniform() * (i + 1) as f64) as usize;
             scan.faces.swap(i, j.min(i));
         }
+    }
+    // PF_SCALE_CLOSE=1: caps on both ends make the vase a closed, outward-oriented mesh, whose
+    // back faces the projection skips for cameras outside it.
+    if std::env::var_os("PF_SCALE_CLOSE").is_some() {
+        let grid = (scan.cloud.points.len() as f64).sqrt().round() as usize;
+        assert_eq!(grid * grid, scan.cloud.points.len(), "the `generate` grid");
+        let (bottom, top) = (scan.cloud.points.len() as u32, scan.cloud.points.len() as u32 + 1);
+        let z_top = scan.cloud.points[grid * grid - 1][2];
+        scan.cloud.points.push([0.0, 0.0, 0.0]);
+        scan.cloud.points.push([0.0, 0.0, z_top]);
+        let ring = |i: usize, j: usize| (j * grid + i % grid) as u32;
+        for i in 0..grid {
+            scan.faces.push([bottom, ring(i + 1, 0), ring(i, 0)]);
+            scan.faces.push([top, ring(i, grid - 1), ring(i + 1, grid - 1)]);
+        }
+        assert!(photofuse::projection::mesh::is_closed_outward(&scan.cloud.points, &scan.faces));
     }
     let inputs = ColorizeInputs {
         scan,

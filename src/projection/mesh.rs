@@ -110,6 +110,55 @@ impl SpatialMesh {
     }
 }
 
+/// Whether the mesh is closed and oriented outward: every directed edge a → b has its reverse
+/// b → a as often (a closed, consistently wound surface; two faces sewn back to back also pass),
+/// and the enclosed signed volume is positive (counter-clockwise seen from outside). A ray
+/// through such a surface crosses it an even number of times, entering through a face turned
+/// towards it, so seen from a camera outside the mesh's bounds the faces turned away are never
+/// what hides a point: the depth buffer may skip them
+/// ([`super::visibility::DepthBuffer::rasterise_front_faces`]). The edge check compares the sums
+/// of a 64-bit hash over a → b and over b → a (one pass, no table; a false match has odds of
+/// about 2⁻⁶⁴); wrapping sums do not depend on the thread count.
+pub fn is_closed_outward(points: &[[f64; 3]], faces: &[[u32; 3]]) -> bool {
+    use rayon::prelude::*;
+    if faces.is_empty() {
+        return false;
+    }
+    let (forward, backward) = faces
+        .par_iter()
+        .with_min_len(4096)
+        .map(|f| {
+            let mut sums = (0u64, 0u64);
+            for k in 0..3 {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                sums.0 = sums.0.wrapping_add(edge_hash(a, b));
+                sums.1 = sums.1.wrapping_add(edge_hash(b, a));
+            }
+            sums
+        })
+        .reduce(|| (0, 0), |x, y| (x.0.wrapping_add(y.0), x.1.wrapping_add(y.1)));
+    if forward != backward {
+        return false;
+    }
+    // In face order, so the sum (and its sign) does not depend on the thread count.
+    let volume: f64 = faces
+        .iter()
+        .map(|f| {
+            let [a, b, c] = f.map(|i| Vector3::from(points[i as usize]));
+            a.dot(&b.cross(&c))
+        })
+        .sum();
+    volume > 0.0
+}
+
+/// A well-mixed 64-bit hash of the directed edge a → b (SplitMix64's finaliser).
+fn edge_hash(a: u32, b: u32) -> u64 {
+    let mut x = (u64::from(a) << 32 | u64::from(b)).wrapping_add(0x9e37_79b9_7f4a_7c15);
+    x = (x ^ (x >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    x = (x ^ (x >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    x ^ (x >> 31)
+}
+
 /// The low 21 bits of `v` spread to every third bit (bit i to bit 3i), for Morton codes.
 fn spread_bits(v: u64) -> u64 {
     let mut x = v & 0x1f_ffff;
@@ -126,6 +175,101 @@ mod tests {
     use super::*;
     use crate::camera::{Camera, Distortion, Intrinsics, Pose};
     use crate::projection::visibility::DepthBuffer;
+
+    /// A UV sphere of radius 1 at `centre` (poles as single vertices), faces counter-clockwise
+    /// seen from outside, with a bump so that it is not symmetric.
+    fn sphere(n_lat: usize, n_lon: usize, centre: [f64; 3]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let mut points = vec![[centre[0], centre[1], centre[2] + 1.0]];
+        for i in 1..n_lat {
+            let t = std::f64::consts::PI * i as f64 / n_lat as f64;
+            for j in 0..n_lon {
+                let p = 2.0 * std::f64::consts::PI * j as f64 / n_lon as f64;
+                let r = 1.0 + 0.3 * (-((t - 1.2).powi(2) + (p - 2.0).powi(2)) / 0.05).exp();
+                points.push([
+                    centre[0] + r * t.sin() * p.cos(),
+                    centre[1] + r * t.sin() * p.sin(),
+                    centre[2] + r * t.cos(),
+                ]);
+            }
+        }
+        points.push([centre[0], centre[1], centre[2] - 1.0]);
+        let ring = |i: usize, j: usize| (1 + (i - 1) * n_lon + j % n_lon) as u32;
+        let south = (points.len() - 1) as u32;
+        let mut faces = Vec::new();
+        for j in 0..n_lon {
+            faces.push([0, ring(1, j), ring(1, j + 1)]);
+            faces.push([south, ring(n_lat - 1, j + 1), ring(n_lat - 1, j)]);
+        }
+        for i in 1..n_lat - 1 {
+            for j in 0..n_lon {
+                faces.push([ring(i, j), ring(i + 1, j), ring(i + 1, j + 1)]);
+                faces.push([ring(i, j), ring(i + 1, j + 1), ring(i, j + 1)]);
+            }
+        }
+        (points, faces)
+    }
+
+    #[test]
+    fn edge_hashes_differ_by_direction() {
+        assert_ne!(edge_hash(1, 2), edge_hash(2, 1));
+        assert_ne!(edge_hash(0, 1), edge_hash(1, 0));
+    }
+
+    #[test]
+    fn closed_outward_meshes_are_recognised() {
+        let (points, faces) = sphere(24, 32, [0.0; 3]);
+        assert!(is_closed_outward(&points, &faces));
+        let flipped: Vec<[u32; 3]> = faces.iter().map(|f| [f[0], f[2], f[1]]).collect();
+        assert!(!is_closed_outward(&points, &flipped), "inward normals");
+        assert!(!is_closed_outward(&points, &faces[1..]), "a hole");
+        let mut one_flipped = faces.clone();
+        one_flipped[7] = [faces[7][0], faces[7][2], faces[7][1]];
+        assert!(!is_closed_outward(&points, &one_flipped), "inconsistent winding");
+        // A face sewn back to back with its reverse on the surface keeps it closed (either copy
+        // faces any camera), a face added on its own does not.
+        let mut doubled = faces.clone();
+        doubled.push(faces[3]);
+        doubled.push([faces[3][0], faces[3][2], faces[3][1]]);
+        assert!(is_closed_outward(&points, &doubled));
+        let mut extra = faces.clone();
+        extra.push([4, 9, 5]);
+        assert!(!is_closed_outward(&points, &extra), "a dangling face");
+        assert!(!is_closed_outward(&points, &[]));
+        // Two spheres, one inside out: the volume decides only with consistent winding.
+        let (p2, f2) = sphere(12, 16, [5.0, 0.0, 0.0]);
+        let mut both = points.clone();
+        both.extend(p2);
+        let offset = points.len() as u32;
+        let mut both_faces = faces.clone();
+        both_faces.extend(f2.iter().map(|f| f.map(|v| v + offset)));
+        assert!(is_closed_outward(&both, &both_faces));
+    }
+
+    #[test]
+    fn front_faces_of_a_closed_mesh_give_the_same_depth_buffer() {
+        let (points, faces) = sphere(60, 80, [0.2, -0.1, 0.0]);
+        assert!(is_closed_outward(&points, &faces));
+        let mut culled_any = false;
+        for (k, centre) in [[0.0, 0.0, 5.0], [4.0, 1.0, -2.0], [-3.0, -3.5, 1.0], [0.5, 6.0, 0.3]].iter().enumerate() {
+            let cam = Camera::new(
+                format!("c{k}"),
+                200,
+                150,
+                Intrinsics::centred(160.0, 200, 150),
+                Distortion::None,
+                Pose::look_at(*centre, [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+            )
+            .unwrap();
+            let all = DepthBuffer::rasterise_mesh(&cam, &points, &faces);
+            let front = DepthBuffer::rasterise_front_faces(&cam, &points, &faces);
+            assert!(all.covered() > 1500, "camera {k}: {}", all.covered());
+            assert_eq!(all, front, "camera {k}");
+            // And the back faces alone would have drawn something: the cull did skip faces.
+            let flipped: Vec<[u32; 3]> = faces.iter().map(|f| [f[0], f[2], f[1]]).collect();
+            culled_any |= DepthBuffer::rasterise_front_faces(&cam, &points, &flipped).covered() > 1000;
+        }
+        assert!(culled_any);
+    }
 
     #[test]
     fn bits_spread_to_every_third() {

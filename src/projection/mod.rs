@@ -134,6 +134,10 @@ struct Model<'a> {
     /// Meshes whose faces are out of spatial order: the copy that is rasterised instead (same
     /// depth buffers, cache-friendly order).
     raster: Option<mesh::SpatialMesh>,
+    /// Meshes that are closed and outward-oriented: cameras outside `bounds` (hence outside the
+    /// solid) rasterise only the faces turned towards them (the same depth buffers).
+    closed: bool,
+    bounds: crate::cloud::Bounds,
     spacing: Option<Vec<f64>>,
     tolerance: f64,
 }
@@ -152,7 +156,8 @@ impl<'a> Model<'a> {
         if let Some(f) = faces {
             mesh::check_faces(f, points.len())?;
         }
-        let diag = crate::cloud::bounds_of(points).expect("non-empty").diagonal();
+        let bounds = crate::cloud::bounds_of(points).expect("non-empty");
+        let diag = bounds.diagonal();
         if !(diag > 0.0) {
             return Err(Error::DegenerateCloud {
                 what: "projection points".into(),
@@ -166,13 +171,18 @@ impl<'a> Model<'a> {
         let normals = (normals.len() == points.len()).then_some(normals);
         let raster =
             faces.filter(|f| mesh::SpatialMesh::is_worthwhile(points, f)).map(|f| mesh::SpatialMesh::new(points, f));
-        Ok(Model { points, normals, faces, raster, spacing, tolerance: params.depth_tolerance * diag })
+        let closed = faces.is_some_and(|f| mesh::is_closed_outward(points, f));
+        Ok(Model { points, normals, faces, raster, closed, bounds, spacing, tolerance: params.depth_tolerance * diag })
     }
 
     fn depth(&self, photo: &Photo, params: &ProjectionParams) -> DepthBuffer {
+        let centre = photo.camera.centre();
+        let outside = (0..3).any(|k| !(centre[k] >= self.bounds.min[k] && centre[k] <= self.bounds.max[k]));
+        let raster =
+            if self.closed && outside { DepthBuffer::rasterise_front_faces } else { DepthBuffer::rasterise_mesh };
         match (&self.raster, self.faces, &self.spacing) {
-            (Some(m), _, _) => DepthBuffer::rasterise_mesh(&photo.camera, &m.points, &m.faces),
-            (None, Some(f), _) => DepthBuffer::rasterise_mesh(&photo.camera, self.points, f),
+            (Some(m), _, _) => raster(&photo.camera, &m.points, &m.faces),
+            (None, Some(f), _) => raster(&photo.camera, self.points, f),
             (None, None, Some(s)) => {
                 DepthBuffer::splat_points(&photo.camera, self.points, self.normals, s, params.splat_radius_factor)
             }
@@ -644,6 +654,46 @@ mod tests {
                 assert_eq!(b, reference, "{threads} threads, streaming");
             }
         }
+    }
+
+    #[test]
+    fn closed_meshes_cull_back_faces_only_from_outside() {
+        // A cube of side 2, faces counter-clockwise seen from outside.
+        let points: Vec<[f64; 3]> = (0..8)
+            .map(|i| {
+                [
+                    if i & 1 == 1 { 1.0 } else { -1.0 },
+                    if i & 2 == 2 { 1.0 } else { -1.0 },
+                    if i & 4 == 4 { 1.0 } else { -1.0 },
+                ]
+            })
+            .collect();
+        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let faces: Vec<[u32; 3]> = quads.iter().flat_map(|q| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]]).collect();
+        assert!(mesh::is_closed_outward(&points, &faces));
+        let params = ProjectionParams { use_angle: false, ..Default::default() };
+        let photo = |centre: [f64; 3], target: [f64; 3]| {
+            let cam = Camera::new(
+                "c",
+                64,
+                48,
+                Intrinsics::centred(30.0, 64, 48),
+                Distortion::None,
+                Pose::look_at(centre, target, [0.0, 0.0, 1.0]),
+            )
+            .unwrap();
+            Photo::new(cam, PhotoImage::new(64, 48)).unwrap()
+        };
+        // Inside the cube every face is turned away; without the bounds check nothing would be
+        // drawn and the walls would look transparent.
+        let inside = photo([0.2, 0.1, 0.0], [1.0, 0.1, 0.0]);
+        let maps = photo_maps(&points, &[], Some(&faces), std::slice::from_ref(&inside), &params).unwrap();
+        assert_eq!(maps[0].depth.covered(), 64 * 48);
+        assert_eq!(maps[0].depth, DepthBuffer::rasterise_mesh(&inside.camera, &points, &faces));
+        let outside = photo([4.0, 3.0, 2.0], [0.0, 0.0, 0.0]);
+        let maps = photo_maps(&points, &[], Some(&faces), std::slice::from_ref(&outside), &params).unwrap();
+        assert!(maps[0].depth.covered() > 200);
+        assert_eq!(maps[0].depth, DepthBuffer::rasterise_mesh(&outside.camera, &points, &faces));
     }
 
     #[test]

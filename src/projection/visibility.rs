@@ -54,12 +54,30 @@ impl DepthBuffer {
 
     /// Rasterises a triangle mesh as seen by `camera`.
     pub fn rasterise_mesh(camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) -> DepthBuffer {
+        Self::rasterise(camera, points, faces, false)
+    }
+
+    /// Rasterises only the faces turned towards `camera` (counter-clockwise in the image as seen
+    /// from the camera, i.e. outward normals towards it). The same depth buffer as
+    /// [`DepthBuffer::rasterise_mesh`] for a closed, outward-oriented mesh
+    /// ([`super::mesh::is_closed_outward`]) seen from outside it, at about half the work; wrong
+    /// otherwise (an open mesh's back faces can hide what lies behind them).
+    pub fn rasterise_front_faces(camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) -> DepthBuffer {
+        Self::rasterise(camera, points, faces, true)
+    }
+
+    fn rasterise(camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]], front_only: bool) -> DepthBuffer {
         let proj = project_all(camera, points);
         let mut buf = DepthBuffer::new(camera.width, camera.height);
         for f in faces {
             let (Some(a), Some(b), Some(c)) = (proj[f[0] as usize], proj[f[1] as usize], proj[f[2] as usize]) else {
                 continue;
             };
+            // With y down in the image, a face whose outward normal points at the camera has a
+            // negative signed area.
+            if front_only && edge(a, b, c) > 0.0 {
+                continue;
+            }
             buf.triangle(a, b, c);
         }
         buf
