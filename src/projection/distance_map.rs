@@ -84,22 +84,6 @@ impl DistanceMap {
         DistanceMap { scale: s, x0, y0, cols, rows, values, outside }
     }
 
-    /// [`DistanceMap::from_seed_rows`] with one call of `seed(col, row)` per pixel.
-    pub fn from_seeds(
-        width: usize,
-        height: usize,
-        window: [usize; 4],
-        scale: usize,
-        outside: f32,
-        seed: impl Fn(usize, usize) -> bool,
-    ) -> DistanceMap {
-        Self::from_seed_rows(width, height, window, scale, outside, |row, x0, flags| {
-            for (k, f) in flags.iter_mut().enumerate() {
-                *f = seed(x0 + k, row);
-            }
-        })
-    }
-
     /// The distance at internal pixel coordinates (pixel (col, row) centred at (col + 0.5,
     /// row + 0.5)): bilinear between cell centres, the nearest cell where a tap is infinite (no
     /// seed), [`DistanceMap::outside`] outside the window.
@@ -214,6 +198,22 @@ fn edt_1d(f: &[f64], d: &mut [f64], v: &mut [usize], z: &mut [f64]) {
 mod tests {
     use super::*;
 
+    /// [`DistanceMap::from_seed_rows`] with one call of `seed(col, row)` per pixel.
+    fn from_seeds(
+        width: usize,
+        height: usize,
+        window: [usize; 4],
+        scale: usize,
+        outside: f32,
+        seed: impl Fn(usize, usize) -> bool,
+    ) -> DistanceMap {
+        DistanceMap::from_seed_rows(width, height, window, scale, outside, |row, x0, flags| {
+            for (k, f) in flags.iter_mut().enumerate() {
+                *f = seed(x0 + k, row);
+            }
+        })
+    }
+
     #[test]
     fn edt_matches_brute_force() {
         let (w, h) = (23, 17);
@@ -257,7 +257,7 @@ mod tests {
     fn a_full_resolution_window_is_the_exact_transform() {
         let (w, h, seeds) = scene();
         let exact = distance_transform(&seeds, w, h);
-        let map = DistanceMap::from_seeds(w, h, [0, 0, w, h], 1, f32::INFINITY, |c, r| seeds[r * w + c]);
+        let map = from_seeds(w, h, [0, 0, w, h], 1, f32::INFINITY, |c, r| seeds[r * w + c]);
         for r in 0..h {
             for c in 0..w {
                 let d = map.sample([c as f64 + 0.5, r as f64 + 0.5]);
@@ -271,7 +271,7 @@ mod tests {
         let (w, h, seeds) = scene();
         let exact = distance_transform(&seeds, w, h);
         for s in [2usize, 3, 4, 8, 16] {
-            let map = DistanceMap::from_seeds(w, h, [0, 0, w, h], s, f32::INFINITY, |c, r| seeds[r * w + c]);
+            let map = from_seeds(w, h, [0, 0, w, h], s, f32::INFINITY, |c, r| seeds[r * w + c]);
             assert_eq!((map.cols, map.rows), (w.div_ceil(s), h.div_ceil(s)));
             let (mut worst, mut sum) = (0.0f64, 0.0f64);
             for r in 0..h {
@@ -294,7 +294,7 @@ mod tests {
         let seed = |c: usize, r: usize| (20..60).contains(&c) && (r == 15 || r == 40);
         let whole: Vec<bool> = (0..w * h).map(|i| seed(i % w, i / w)).collect();
         let exact = distance_transform(&whole, w, h);
-        let map = DistanceMap::from_seeds(w, h, [17, 12, 64, 45], 1, -1.0, seed);
+        let map = from_seeds(w, h, [17, 12, 64, 45], 1, -1.0, seed);
         assert_eq!((map.x0, map.y0, map.cols, map.rows), (17, 12, 47, 33));
         for r in 12..45 {
             for c in 17..64 {
@@ -302,9 +302,9 @@ mod tests {
             }
         }
         assert_eq!(map.sample([5.5, 5.5]), -1.0);
-        let coarse = DistanceMap::from_seeds(w, h, [17, 13, 64, 45], 4, -1.0, seed);
+        let coarse = from_seeds(w, h, [17, 13, 64, 45], 4, -1.0, seed);
         assert_eq!((coarse.x0, coarse.y0), (16, 12), "the window grows outward to whole cells");
-        let empty = DistanceMap::from_seeds(w, h, [0, 0, 10, 10], 2, 0.0, seed);
+        let empty = from_seeds(w, h, [0, 0, 10, 10], 2, 0.0, seed);
         assert!(empty.sample([3.0, 3.0]).is_infinite());
     }
 }

@@ -294,20 +294,8 @@ pub fn project_colors_streaming_timed(
 /// The bounding box `[x0, y0, x1, y1)` of the pixels `depth` covers, grown by `margin` and
 /// clamped to the image (empty when nothing is covered).
 fn coverage_window(depth: &DepthBuffer, margin: u32) -> [u32; 4] {
-    let (w, h) = (depth.width, depth.height);
-    let (mut x0, mut y0, mut x1, mut y1) = (u32::MAX, u32::MAX, 0, 0);
-    for (r, row) in depth.depth.chunks_exact(w.max(1) as usize).enumerate() {
-        if let (Some(a), Some(b)) = (row.iter().position(|d| d.is_finite()), row.iter().rposition(|d| d.is_finite())) {
-            x0 = x0.min(a as u32);
-            x1 = x1.max(b as u32 + 1);
-            y0 = y0.min(r as u32);
-            y1 = y1.max(r as u32 + 1);
-        }
-    }
-    if x0 > x1 {
-        return [0, 0, 0, 0];
-    }
-    [x0.saturating_sub(margin), y0.saturating_sub(margin), (x1 + margin).min(w), (y1 + margin).min(h)]
+    weights::bounding_box(&depth.depth, depth.width as usize, margin as usize, |d: f32| d.is_finite())
+        .map_or([0, 0, 0, 0], |b| b.map(|v| v as u32))
 }
 
 fn check_inputs(points: &[[f64; 3]], normals: &[[f32; 3]], params: &ProjectionParams) -> Result<()> {

@@ -48,6 +48,13 @@ pub fn mask_byte(v: f32) -> u8 {
     if v.is_nan() { 0 } else { (v.clamp(0.0, 1.0) * 255.0).round() as u8 }
 }
 
+/// A 16-bit value as the nearest 8-bit one (32768 and up → 128 and up, so a mask keeps the same
+/// pixels).
+#[inline]
+fn byte_of_u16(v: u16) -> u8 {
+    ((u32::from(v) * 255 + 32767) / 65535) as u8
+}
+
 /// Whether an 8-bit mask value keeps its pixel (≥ 128, i.e. ≥ 0.5 of full scale).
 #[inline]
 pub fn mask_keeps(v: u8) -> bool {
@@ -141,7 +148,7 @@ impl PhotoImage {
         let q = |v: f32| (v.clamp(0.0, 1.0) * 255.0).round() as u8;
         let raw = match &self.pixels {
             Pixels::U8(p) => p.clone(),
-            Pixels::U16(p) => p.iter().map(|&v| ((v as u32 * 255 + 32767) / 65535) as u8).collect(),
+            Pixels::U16(p) => p.iter().map(|&v| byte_of_u16(v)).collect(),
             Pixels::F32(p) => p.iter().map(|&v| q(v)).collect(),
         };
         image::RgbImage::from_raw(self.width, self.height, raw).expect("checked size")
@@ -219,7 +226,7 @@ impl PhotoImage {
             img if bits == 16 => {
                 let buf = img.to_rgba16();
                 let rgb = buf.pixels().flat_map(|p| [p[0], p[1], p[2]]).collect();
-                let alpha = buf.pixels().map(|p| ((p[3] as u32 * 255 + 32767) / 65535) as u8).collect();
+                let alpha = buf.pixels().map(|p| byte_of_u16(p[3])).collect();
                 (Pixels::U16(rgb), take_alpha(alpha))
             }
             img => {

@@ -97,7 +97,12 @@ pub fn depth_edges(buffer: &DepthBuffer, ratio: f64) -> Vec<bool> {
 
 /// The bounding box `[x0, y0, x1, y1)` of the pixels where `inside(col, row)` over rows of
 /// `width` values, grown by `margin` and clamped to the image; `None` when there is none.
-fn bounding_box<T: Copy>(values: &[T], width: usize, margin: usize, inside: impl Fn(T) -> bool) -> Option<[usize; 4]> {
+pub(crate) fn bounding_box<T: Copy>(
+    values: &[T],
+    width: usize,
+    margin: usize,
+    inside: impl Fn(T) -> bool,
+) -> Option<[usize; 4]> {
     let (mut c0, mut c1, mut r0, mut r1) = (usize::MAX, 0, usize::MAX, 0);
     for (row, line) in values.chunks_exact(width.max(1)).enumerate() {
         if let Some(first) = line.iter().position(|&v| inside(v)) {
