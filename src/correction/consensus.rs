@@ -1,29 +1,40 @@
 //! The default correction: every photo's displacement field fitted jointly to block matches
-//! between photos and to the silhouettes, then colours re-blended at the corrected pixels.
+//! between photos and to the silhouettes, checked on matches it did not fit, then colours
+//! re-blended at the corrected pixels.
 //!
-//! 1. Anchors: an even sample (by point index) of the points seen by two or more photos.
+//! 1. Anchors: an even sample (by point index) of the points seen by two or more photos; every
+//!    fifth anchor (and every fifth silhouette sample) is held out of the fit to check it.
 //! 2. Per anchor, the reference is its best photo; a block around its (currently corrected)
 //!    projection is searched in each other photo's window, resampled along the local map
 //!    between the two photos (the Jacobians of both projections on the point's tangent plane),
 //!    so blocks compare the same patch of surface even under foreshortening. Flat blocks,
-//!    ambiguous minima (best cost not well below the runner-up) and minima on the window's
-//!    border are dropped.
-//! 3. Every kept match says how two photos' fields differ at that point; silhouettes say where a
-//!    photo's field stands absolutely. One Huber-weighted least-squares fit over all photos
-//!    ([`super::photo_field::fit_fields`]) turns these into fields: a photo's error is then
-//!    estimated from all its matches against all others, so the result follows the consensus of
-//!    the photos and the scan's outline, not the best photo of each point.
+//!    ambiguous minima (best cost not well below the runner-up), minima on the window's border
+//!    and displacements beyond the search limit are dropped (the last two are counted as
+//!    saturated: the error may exceed what was searched).
+//! 3. Every kept match says how two photos' fields differ at that point; silhouettes (occluding
+//!    contours only) say where a photo's field stands absolutely; a weak gauge holds the
+//!    weighted mean of the fields of each anchor's photos at zero, so a motion that neither
+//!    matches nor silhouettes observe (a texture sliding round a body of revolution) stays
+//!    where the cameras put it. One Huber-weighted least-squares fit over all photos
+//!    ([`super::photo_field::fit_fields`]) turns these into fields.
 //! 4. Coarse to fine: the first pass searches ±3 pixels at the coarsest pyramid level (covering
-//!    the whole search range), the next passes search small windows at full resolution around
-//!    the fitted fields, with sub-pixel refinement.
+//!    the search range), the next at full resolution around the fitted fields, sub-pixel.
+//! 5. Check: on the held-out matches and silhouettes, each photo's field must explain them
+//!    better than no field does; a photo whose field does not help is left as the cameras put
+//!    it, the others are refitted with it fixed, and what was rejected is reported.
+//! 6. Colours change only by what the fields move: the blend plus, per point, the difference
+//!    between its best photos sampled at the corrected and at the original pixels (weighted as
+//!    in the blend), so a point whose photos all keep their place keeps the blended colour.
 
 use std::time::Instant;
 
 use rayon::prelude::*;
 
 use super::matching::{BlockSpec, MatchScratch};
-use super::photo_field::{FieldEquation, PhotoField, fit_fields};
-use super::{Correction, CorrectionInput, CorrectionParams, CorrectionTimings, ResolvedSizes, blend_shifted};
+use super::photo_field::{FIELD_PARAMS, FieldEquation, GaugeRow, PhotoField, fit_fields};
+use super::{
+    Correction, CorrectionInput, CorrectionParams, CorrectionTimings, PhotoCorrection, ResolvedSizes, delta_blend,
+};
 
 /// A match is kept only when its cost is below this fraction of the runner-up minimum's.
 const DISTINCT_RATIO: f32 = 0.5;
@@ -31,6 +42,15 @@ const DISTINCT_RATIO: f32 = 0.5;
 const HUBER_PX: f64 = 1.0;
 /// Ridge of the fit, relative to the mean diagonal of the normal matrix.
 const RIDGE: f64 = 1e-6;
+/// One anchor (and one silhouette sample) in this many is held out of the fit, to check it.
+const HOLD_OUT: usize = 5;
+/// Weight of a gauge row against a match or silhouette row (1): enough to settle what nothing
+/// else observes, too little to move what they do.
+const GAUGE_WEIGHT: f64 = 0.02;
+/// Held-out residuals are capped here (pixels) before averaging: a wrong match costs no more.
+const CHECK_CAP_PX: f64 = 3.0;
+/// Fewer held-out equations than this cannot vouch for a photo's field.
+const MIN_CHECKS: usize = 12;
 
 pub(crate) fn correct_consensus(
     input: &CorrectionInput<'_>,
@@ -39,68 +59,235 @@ pub(crate) fn correct_consensus(
 ) -> Correction {
     let n = input.points.len();
     let n_photos = input.photos.len();
-    let mut fields: Vec<PhotoField> = input.cameras.iter().map(|c| PhotoField::zero(c.width, c.height)).collect();
+    let zero: Vec<PhotoField> = input.cameras.iter().map(|c| PhotoField::zero(c.width, c.height)).collect();
+    let mut fields = zero.clone();
     let anchors = pick_anchors(input, params.max_anchors);
-    let silhouette_eqs: Vec<FieldEquation> = if params.silhouettes {
-        input
-            .silhouettes
-            .iter()
-            .enumerate()
-            .flat_map(|(k, list)| {
-                let f = fields[k];
-                list.iter().map(move |s| {
-                    let p = [s.pixel[0] as f64, s.pixel[1] as f64];
-                    FieldEquation::silhouette(
-                        k as u32,
-                        &f.basis(p),
-                        [s.normal[0] as f64, s.normal[1] as f64],
-                        s.offset as f64,
-                    )
-                })
-            })
-            .collect()
-    } else {
-        Vec::new()
-    };
-    // Passes: (level, radius in level pixels).
+    let held_out: Vec<bool> = (0..anchors.len()).map(|j| j % HOLD_OUT == HOLD_OUT - 1).collect();
+    let (mut silhouette_fit, mut silhouette_check) = (Vec::new(), Vec::new());
+    if params.silhouettes {
+        for (k, s) in input.silhouettes.iter().enumerate() {
+            for (j, sample) in s.samples.iter().enumerate() {
+                let p = [sample.pixel[0] as f64, sample.pixel[1] as f64];
+                let normal = [sample.normal[0] as f64, sample.normal[1] as f64];
+                let eq = FieldEquation::silhouette(k as u32, &zero[k].basis(p), normal, sample.offset as f64);
+                if j % HOLD_OUT == HOLD_OUT - 1 { silhouette_check.push(eq) } else { silhouette_fit.push(eq) }
+            }
+        }
+    }
+    let gauge = gauge_rows(input, &anchors, &held_out, &zero);
+    // Passes: (level, radius in level pixels). The first covers the search limit, no more.
     let top = sizes.top_level;
-    let mut passes =
-        vec![(top, CorrectionParams::TOP_RADIUS.max(if top == 0 { sizes.search_px.ceil() as usize } else { 0 }))];
+    let top_radius = if top == 0 {
+        sizes.search_px.ceil() as usize
+    } else {
+        ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, CorrectionParams::TOP_RADIUS)
+    };
     // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover it.
-    passes.push((0, 3));
-    let mut kept = 0;
+    let passes = [(top, top_radius), (0, 3)];
     let mut timings = CorrectionTimings::default();
-    for &(level, radius) in &passes {
+    let mut last = AnchorMatches::default();
+    let mut saturated = vec![0usize; n_photos];
+    let mut attempted = vec![0usize; n_photos];
+    for (pass, &(level, radius)) in passes.iter().enumerate() {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
         let t0 = Instant::now();
-        let mut eqs = match_anchors(input, &anchors, &fields, level, spec, params.flat_std);
+        last = match_anchors(input, &anchors, &fields, level, spec, params.flat_std, sizes.search_px);
         let t1 = Instant::now();
-        kept = eqs.len() / 2;
-        eqs.extend_from_slice(&silhouette_eqs);
-        let (fitted, _) = fit_fields(n_photos, &eqs, HUBER_PX * (1 << level) as f64, 5, RIDGE);
+        if pass == 0 {
+            for (k, (s, a)) in last.saturated.iter().zip(&last.attempted).enumerate() {
+                saturated[k] = *s;
+                attempted[k] = *a;
+            }
+        }
+        let mut eqs = last.fit_equations(&held_out);
+        eqs.extend_from_slice(&silhouette_fit);
+        let (fitted, _) = fit_fields(n_photos, &eqs, &gauge, &[], HUBER_PX * (1 << level) as f64, 5, RIDGE);
         for (f, p) in fields.iter_mut().zip(fitted) {
             f.params = p;
         }
         timings.matching += (t1 - t0).as_secs_f64();
         timings.fitting += t1.elapsed().as_secs_f64();
     }
+    // The check, on what the fit did not see.
+    let t_check = Instant::now();
+    let mut checks = last.held_out_equations(&held_out);
+    checks.extend_from_slice(&silhouette_check);
+    let fitted: Vec<PhotoField> = fields.clone();
+    let verdicts = check_fields(n_photos, &fitted, &checks);
+    let rejected: Vec<bool> = verdicts.iter().map(|v| !v.accepted).collect();
+    if rejected.iter().any(|&r| r) && !rejected.iter().all(|&r| r) {
+        // Refit the others with the rejected photos held where the cameras put them.
+        let mut eqs = last.fit_equations(&held_out);
+        eqs.extend_from_slice(&silhouette_fit);
+        let (refit, _) = fit_fields(n_photos, &eqs, &gauge, &rejected, HUBER_PX, 5, RIDGE);
+        for (f, p) in fields.iter_mut().zip(refit) {
+            f.params = p;
+        }
+    }
+    for (f, &r) in fields.iter_mut().zip(&rejected) {
+        if r {
+            f.params = [0.0; FIELD_PARAMS];
+        }
+    }
+    timings.fitting += t_check.elapsed().as_secs_f64();
     let t_blend = Instant::now();
     let results: Vec<([f32; 3], f32)> = (0..n)
         .into_par_iter()
         .with_min_len(1024)
-        .map(|i| blend_shifted(input, i, |_, o| fields[o.photo as usize].eval([o.pixel[0] as f64, o.pixel[1] as f64])))
+        .map(|i| delta_blend(input, i, |o| fields[o.photo as usize].eval([o.pixel[0] as f64, o.pixel[1] as f64])))
         .collect();
     let (colors, displacement_px) = results.into_iter().unzip();
     timings.blending = t_blend.elapsed().as_secs_f64();
+    let photos = (0..n_photos)
+        .map(|k| PhotoCorrection {
+            field: fields[k],
+            fitted: fitted[k],
+            accepted: verdicts[k].accepted,
+            checks: verdicts[k].checks,
+            check_px: verdicts[k].cost,
+            matches: last.per_photo[k],
+            saturated: saturated[k],
+            attempted: attempted[k],
+            silhouette_used: input.silhouettes.get(k).map_or(0, |s| s.samples.len()),
+            silhouette_open_border: input.silhouettes.get(k).map_or(0, |s| s.open_border),
+            silhouette_inconsistent: input.silhouettes.get(k).map_or(0, |s| s.inconsistent),
+        })
+        .collect();
     Correction {
         colors,
         displacement_px,
         fields,
-        matches: kept,
-        silhouette_samples: silhouette_eqs.len(),
+        matches: last.kept(),
+        silhouette_samples: silhouette_fit.len() + silhouette_check.len(),
         sizes,
         timings,
+        photos,
     }
+}
+
+/// A photo's verdict from the held-out check.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Verdict {
+    accepted: bool,
+    checks: usize,
+    /// Mean capped held-out residual (pixels) with its field and without it.
+    cost: [f64; 2],
+}
+
+/// Keeps a photo's field only where it explains the held-out equations better than no field:
+/// photo by photo (in order, twice), the mean capped residual of the equations that involve it,
+/// with the current fields and with its own set to zero; a field that does not lower it by at
+/// least 5 % and 0.02 px is set to zero. Fewer than [`MIN_CHECKS`] equations reject it.
+fn check_fields(n_photos: usize, fitted: &[PhotoField], checks: &[FieldEquation]) -> Vec<Verdict> {
+    let mut by_photo: Vec<Vec<usize>> = vec![Vec::new(); n_photos];
+    for (e, eq) in checks.iter().enumerate() {
+        for &p in &eq.photos {
+            if p != u32::MAX {
+                by_photo[p as usize].push(e);
+            }
+        }
+    }
+    let mut current: Vec<[f64; FIELD_PARAMS]> = fitted.iter().map(|f| f.params).collect();
+    let mut verdicts = vec![Verdict { accepted: true, checks: 0, cost: [0.0; 2] }; n_photos];
+    let cost = |params: &[[f64; FIELD_PARAMS]], list: &[usize]| {
+        list.iter().map(|&e| checks[e].residual(params).abs().min(CHECK_CAP_PX)).sum::<f64>() / list.len().max(1) as f64
+    };
+    for _round in 0..2 {
+        for k in 0..n_photos {
+            if !verdicts[k].accepted {
+                continue;
+            }
+            let list = &by_photo[k];
+            let with = cost(&current, list);
+            let kept = current[k];
+            current[k] = [0.0; FIELD_PARAMS];
+            let without = cost(&current, list);
+            let helps = list.len() >= MIN_CHECKS && with < 0.95 * without - 0.02;
+            if helps {
+                current[k] = kept;
+            }
+            verdicts[k] = Verdict { accepted: helps, checks: list.len(), cost: [with, without] };
+        }
+    }
+    verdicts
+}
+
+/// Each anchor's geometry: its reference observation, the tangent basis of the surface there,
+/// the reference's projection Jacobian on it and the finite-difference step.
+struct AnchorFrame {
+    tangent: ([f64; 3], [f64; 3]),
+    j_ref: [[f64; 2]; 2],
+    eps: f64,
+}
+
+fn anchor_frame(input: &CorrectionInput<'_>, i: usize) -> Option<AnchorFrame> {
+    let r = *input.observations.of(i).first()?;
+    let rcam = &input.cameras[r.photo as usize];
+    let p = input.points[i];
+    let normal = match input.normals.get(i) {
+        Some(n) => [n[0] as f64, n[1] as f64, n[2] as f64],
+        None => {
+            let c = rcam.centre();
+            [c[0] - p[0], c[1] - p[1], c[2] - p[2]]
+        }
+    };
+    let tangent = tangent_basis(normal)?;
+    let c = rcam.centre();
+    let dist = ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2)).sqrt();
+    let eps = dist / rcam.intrinsics.fx.abs().max(1e-9);
+    let j_ref = jacobian(rcam, p, tangent, eps)?;
+    Some(AnchorFrame { tangent, j_ref, eps })
+}
+
+/// The gauge: per fitted anchor, two rows (x and y in its reference photo's pixels) saying
+/// that the weighted mean of its photos' fields, each mapped into the reference's frame, is
+/// zero.
+fn gauge_rows(input: &CorrectionInput<'_>, anchors: &[u32], held_out: &[bool], zero: &[PhotoField]) -> Vec<GaugeRow> {
+    let rows: Vec<Option<[GaugeRow; 2]>> = anchors
+        .par_iter()
+        .zip(held_out)
+        .with_min_len(64)
+        .map(|(&i, &held)| {
+            if held {
+                return None;
+            }
+            let i = i as usize;
+            let frame = anchor_frame(input, i)?;
+            let obs = input.observations.of(i);
+            let mut terms: [Vec<(u32, [f64; FIELD_PARAMS])>; 2] = [Vec::new(), Vec::new()];
+            let mut wsum = 0.0;
+            for (j, o) in obs.iter().enumerate() {
+                let k = o.photo as usize;
+                let basis = zero[k].basis([o.pixel[0] as f64, o.pixel[1] as f64]);
+                // Photo k's pixel offsets in the reference's frame: (J_k J_ref⁻¹)⁻¹.
+                let back = if j == 0 {
+                    [[1.0, 0.0], [0.0, 1.0]]
+                } else {
+                    let Some(j_k) = jacobian(&input.cameras[k], input.points[i], frame.tangent, frame.eps) else {
+                        continue;
+                    };
+                    let Some(a) = local_map(frame.j_ref, j_k) else { continue };
+                    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                    [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]]
+                };
+                let w = o.weight as f64;
+                wsum += w;
+                for (row, t) in terms.iter_mut().enumerate() {
+                    let c: [f64; FIELD_PARAMS] =
+                        std::array::from_fn(|p| w * (back[row][0] * basis[0][p] + back[row][1] * basis[1][p]));
+                    t.push((k as u32, c));
+                }
+            }
+            if terms[0].len() < 2 || !(wsum > 0.0) {
+                return None;
+            }
+            Some(terms.map(|t| GaugeRow {
+                terms: t.into_iter().map(|(k, c)| (k, c.map(|v| v / wsum))).collect(),
+                weight: GAUGE_WEIGHT,
+            }))
+        })
+        .collect();
+    rows.into_iter().flatten().flatten().collect()
 }
 
 /// Every ⌈m / max⌉-th of the m points seen by two or more photos.
@@ -149,8 +336,57 @@ fn local_map(j_ref: [[f64; 2]; 2], j_k: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> 
     (0.25..=4.0).contains(&area).then_some(a)
 }
 
+/// One pass of matches: per anchor and other photo, the fit's two equations when the match was
+/// kept; per photo, the matches tried, those that hit the search limit, and those kept.
+#[derive(Debug, Clone, Default)]
+struct AnchorMatches {
+    others: usize,
+    slots: Vec<Option<[FieldEquation; 2]>>,
+    attempted: Vec<usize>,
+    saturated: Vec<usize>,
+    per_photo: Vec<usize>,
+}
+
+impl AnchorMatches {
+    fn equations(&self, held_out: &[bool], want_held: bool) -> Vec<FieldEquation> {
+        self.slots
+            .chunks(self.others.max(1))
+            .zip(held_out)
+            .filter(|(_, h)| **h == want_held)
+            .flat_map(|(c, _)| c.iter().flatten().flatten().copied())
+            .collect()
+    }
+
+    /// The equations of the anchors the fit uses, in anchor order.
+    fn fit_equations(&self, held_out: &[bool]) -> Vec<FieldEquation> {
+        self.equations(held_out, false)
+    }
+
+    /// The equations of the held-out anchors.
+    fn held_out_equations(&self, held_out: &[bool]) -> Vec<FieldEquation> {
+        self.equations(held_out, true)
+    }
+
+    fn kept(&self) -> usize {
+        self.slots.iter().filter(|s| s.is_some()).count()
+    }
+}
+
+/// What one anchor's search in one other photo gave.
+#[derive(Clone, Copy)]
+enum Outcome {
+    /// Not tried (no window, flat block, grazing view).
+    Skipped,
+    /// Tried; not distinct enough.
+    Ambiguous,
+    /// Tried; the minimum lies at or beyond the search limit.
+    Saturated,
+    Kept([FieldEquation; 2]),
+}
+
 /// Matches every anchor's reference block in its other photos at pyramid `level`, around the
-/// current fields, and returns the fit's equations (two per kept match), in anchor order.
+/// current fields; matches whose displacement exceeds `limit_px` (level-0 pixels) are dropped as
+/// saturated.
 fn match_anchors(
     input: &CorrectionInput<'_>,
     anchors: &[u32],
@@ -158,33 +394,23 @@ fn match_anchors(
     level: usize,
     spec: BlockSpec,
     flat_std: f32,
-) -> Vec<FieldEquation> {
+    limit_px: f64,
+) -> AnchorMatches {
     let scale = (1u32 << level) as f64;
     // One slot per anchor and other photo, filled in parallel, read in order: nothing is
     // allocated per anchor and the order does not depend on the threads.
     let others = input.observations.per_point().saturating_sub(1).max(1);
-    let mut slots: Vec<Option<[FieldEquation; 2]>> = vec![None; anchors.len() * others];
-    slots.par_chunks_mut(others).zip(anchors.par_iter()).with_min_len(64).for_each_init(
+    let mut outcomes: Vec<(u16, Outcome)> = vec![(0, Outcome::Skipped); anchors.len() * others];
+    outcomes.par_chunks_mut(others).zip(anchors.par_iter()).with_min_len(64).for_each_init(
         || MatchScratch::new(spec),
         |scratch, (out, &i)| {
             let i = i as usize;
             let obs = input.observations.of(i);
             let r = obs[0];
-            let (rp, rcam) = (r.photo as usize, &input.cameras[r.photo as usize]);
+            let rp = r.photo as usize;
             let Some(ref_img) = input.photos[rp].level(level) else { return };
+            let Some(frame) = anchor_frame(input, i) else { return };
             let p = input.points[i];
-            let normal = match input.normals.get(i) {
-                Some(n) => [n[0] as f64, n[1] as f64, n[2] as f64],
-                None => {
-                    let c = rcam.centre();
-                    [c[0] - p[0], c[1] - p[1], c[2] - p[2]]
-                }
-            };
-            let Some(tangent) = tangent_basis(normal) else { return };
-            let c = rcam.centre();
-            let dist = ((c[0] - p[0]).powi(2) + (c[1] - p[1]).powi(2) + (c[2] - p[2]).powi(2)).sqrt();
-            let eps = dist / rcam.intrinsics.fx.abs().max(1e-9);
-            let Some(j_ref) = jacobian(rcam, p, tangent, eps) else { return };
             let u_r = [r.pixel[0] as f64, r.pixel[1] as f64];
             let e_r = fields[rp].eval(u_r);
             let centre_r = [(u_r[0] + e_r[0]) / scale, (u_r[1] + e_r[1]) / scale];
@@ -195,18 +421,16 @@ fn match_anchors(
             let basis_r = fields[rp].basis(u_r);
             for (slot, o) in out.iter_mut().zip(&obs[1..]) {
                 let k = o.photo as usize;
+                slot.0 = o.photo;
                 let Some(img) = input.photos[k].level(level) else { continue };
-                let Some(j_k) = jacobian(&input.cameras[k], p, tangent, eps) else { continue };
-                let Some(a) = local_map(j_ref, j_k) else { continue };
+                let Some(j_k) = jacobian(&input.cameras[k], p, frame.tangent, frame.eps) else { continue };
+                let Some(a) = local_map(frame.j_ref, j_k) else { continue };
                 let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
                 let e_k = fields[k].eval(u_k);
                 if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
                     continue;
                 }
                 let m = scratch.search(true, false);
-                if m.on_border || !(m.cost < DISTINCT_RATIO * m.second) {
-                    continue;
-                }
                 // Photo k sees the reference's block at u_k + e_k + A m (level 0 pixels).
                 let am = [
                     (a[0][0] * m.offset[0] + a[0][1] * m.offset[1]) * scale,
@@ -216,9 +440,42 @@ fn match_anchors(
                     e_k[0] + am[0] - (a[0][0] * e_r[0] + a[0][1] * e_r[1]),
                     e_k[1] + am[1] - (a[1][0] * e_r[0] + a[1][1] * e_r[1]),
                 ];
-                *slot = Some(FieldEquation::pair(k as u32, &fields[k].basis(u_k), rp as u32, &basis_r, a, target));
+                slot.1 = if m.on_border || !(target[0].hypot(target[1]) <= limit_px) {
+                    Outcome::Saturated
+                } else if !(m.cost < DISTINCT_RATIO * m.second) {
+                    Outcome::Ambiguous
+                } else {
+                    Outcome::Kept(FieldEquation::pair(k as u32, &fields[k].basis(u_k), rp as u32, &basis_r, a, target))
+                };
             }
         },
     );
-    slots.into_iter().flatten().flatten().collect()
+    let n_photos = input.photos.len();
+    let mut result = AnchorMatches {
+        others,
+        slots: Vec::with_capacity(outcomes.len()),
+        attempted: vec![0; n_photos],
+        saturated: vec![0; n_photos],
+        per_photo: vec![0; n_photos],
+    };
+    for (k, outcome) in outcomes {
+        let k = k as usize;
+        match outcome {
+            Outcome::Skipped => {}
+            Outcome::Ambiguous => result.attempted[k] += 1,
+            Outcome::Saturated => {
+                result.attempted[k] += 1;
+                result.saturated[k] += 1;
+            }
+            Outcome::Kept(_) => {
+                result.attempted[k] += 1;
+                result.per_photo[k] += 1;
+            }
+        }
+        result.slots.push(match outcome {
+            Outcome::Kept(eqs) => Some(eqs),
+            _ => None,
+        });
+    }
+    result
 }

@@ -32,7 +32,7 @@ use crate::error::{Error, Result};
 pub use image_store::{StoredImage, StoredPhoto};
 pub use observations::{Observation, Observations};
 pub use photo_field::PhotoField;
-pub use silhouette::SilhouetteSample;
+pub use silhouette::{Silhouette, SilhouetteSample};
 
 /// Which correction runs after blending.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -180,8 +180,12 @@ pub struct CorrectionInput<'a> {
     pub photos: &'a [StoredPhoto],
     pub observations: &'a Observations,
     /// Per photo (empty without a mask).
-    pub silhouettes: &'a [Vec<SilhouetteSample>],
+    pub silhouettes: &'a [Silhouette],
     pub gains: &'a [f32],
+    /// The plain blend's colours and weight sums, one per point: the consensus changes a
+    /// point's colour only by what its photos' fields move.
+    pub blended: &'a [[f32; 3]],
+    pub weight_sum: &'a [f32],
 }
 
 /// The corrected colours and what the correction did.
@@ -195,10 +199,45 @@ pub struct Correction {
     pub fields: Vec<PhotoField>,
     /// Block matches made and kept (consensus: those that fed the fit).
     pub matches: usize,
-    /// Silhouette samples used.
+    /// Silhouette samples used (fitted and held out).
     pub silhouette_samples: usize,
     pub sizes: ResolvedSizes,
     pub timings: CorrectionTimings,
+    /// Consensus: what happened to each photo (empty for the paper's mode).
+    pub photos: Vec<PhotoCorrection>,
+}
+
+/// One photo's part in the consensus correction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PhotoCorrection {
+    /// The field applied: the fitted one, or zero when the check rejected it.
+    pub field: PhotoField,
+    /// The field the joint fit gave before the check.
+    pub fitted: PhotoField,
+    /// The field explained the held-out matches and silhouettes better than no field.
+    pub accepted: bool,
+    /// Held-out equations that involve the photo.
+    pub checks: usize,
+    /// Their mean capped residual (pixels) with the fitted field and without it.
+    pub check_px: [f64; 2],
+    /// Full-resolution matches kept where the photo was searched.
+    pub matches: usize,
+    /// Coarse-pass searches in the photo, and those whose minimum lay at or beyond the search
+    /// limit (the error may exceed what was searched).
+    pub attempted: usize,
+    pub saturated: usize,
+    /// Silhouette samples used, outline pixels left out as the scan's open border, samples
+    /// dropped as disagreeing with the photo's consensus.
+    pub silhouette_used: usize,
+    pub silhouette_open_border: usize,
+    pub silhouette_inconsistent: usize,
+}
+
+impl PhotoCorrection {
+    /// More than a fifth of the coarse searches hit the search limit.
+    pub fn is_saturated(&self) -> bool {
+        self.attempted >= 20 && self.saturated * 5 > self.attempted
+    }
 }
 
 /// Where the correction's time went, wall seconds.
@@ -222,6 +261,9 @@ pub fn correct(input: &CorrectionInput<'_>, params: &CorrectionParams) -> Result
     {
         return Err(Error::invalid_param("correction", "inputs of different lengths"));
     }
+    if input.blended.len() != n || input.weight_sum.len() != n {
+        return Err(Error::invalid_param("correction", "blend of a different length"));
+    }
     if !input.normals.is_empty() && input.normals.len() != n {
         return Err(Error::invalid_param("normals", format!("{} normals for {n} points", input.normals.len())));
     }
@@ -241,6 +283,41 @@ pub fn levels_to_keep(params: &CorrectionParams) -> Vec<usize> {
         CorrectionMode::Consensus => vec![2, 3, 4, 5],
         _ => Vec::new(),
     }
+}
+
+/// Point `i`'s blended colour changed by what the fields move: plus, over its observations
+/// (photo k sampled at its pixel moved by `shift(obs)`), Σ w g (c_moved − c_original) / W, W the
+/// blend's weight sum. Zero shifts give the blended colour exactly. Returns (colour, weighted
+/// mean |shift| applied).
+pub(crate) fn delta_blend(
+    input: &CorrectionInput<'_>,
+    i: usize,
+    shift: impl Fn(&Observation) -> [f64; 2],
+) -> ([f32; 3], f32) {
+    let (mut delta, mut wsum, mut dsum) = ([0.0f64; 3], 0.0f64, 0.0f64);
+    for o in input.observations.of(i) {
+        let d = shift(o);
+        let w = o.weight as f64;
+        wsum += w;
+        if d == [0.0, 0.0] {
+            continue;
+        }
+        let p = o.photo as usize;
+        let img = input.photos[p].level(0).expect("level 0 is always kept");
+        let base = [o.pixel[0] as f64, o.pixel[1] as f64];
+        let (Some(a), Some(b)) = (img.sample(base), img.sample([base[0] + d[0], base[1] + d[1]])) else { continue };
+        let g = input.gains[p] as f64;
+        for ch in 0..3 {
+            delta[ch] += w * g * (b[ch] as f64 - a[ch] as f64);
+        }
+        dsum += w * d[0].hypot(d[1]);
+    }
+    let total = input.weight_sum[i] as f64;
+    if !(total > 0.0) || !(wsum > 0.0) {
+        return (input.blended[i], 0.0);
+    }
+    let c = input.blended[i];
+    (std::array::from_fn(|ch| (c[ch] as f64 + delta[ch] / total) as f32), (dsum / wsum) as f32)
 }
 
 /// The colour of point `i` blended from its observations (the k-th one sampled at its pixel

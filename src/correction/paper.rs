@@ -63,5 +63,5 @@ pub(crate) fn correct_paper(
     let (colors, displacement_px) = results.into_iter().map(|(c, d, _)| (c, d)).unzip();
     // Matching and re-blending are one per-point pass here.
     let timings = CorrectionTimings { matching: t0.elapsed().as_secs_f64(), ..Default::default() };
-    Correction { colors, displacement_px, fields, matches, silhouette_samples: 0, sizes, timings }
+    Correction { colors, displacement_px, fields, matches, silhouette_samples: 0, sizes, timings, photos: Vec::new() }
 }

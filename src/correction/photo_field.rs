@@ -92,7 +92,8 @@ impl FieldEquation {
         FieldEquation { photos: [photo, u32::MAX], coef: [c, [0.0; FIELD_PARAMS]], rhs: offset }
     }
 
-    fn residual(&self, params: &[[f64; FIELD_PARAMS]]) -> f64 {
+    /// The residual under `params` (pixels).
+    pub fn residual(&self, params: &[[f64; FIELD_PARAMS]]) -> f64 {
         let mut s = -self.rhs;
         for k in 0..2 {
             if self.photos[k] != u32::MAX {
@@ -104,14 +105,36 @@ impl FieldEquation {
     }
 }
 
+/// A gauge row: Σ_t coef_t · params_{photo_t} = 0 with a fixed weight. At a surface point seen
+/// by several photos, the weighted mean of their fields (each mapped into one common pixel
+/// frame) is held at zero: photo-consistency cannot see a motion that every photo of a point
+/// shares, so where no silhouette observes it the texture stays where the cameras put it on
+/// average instead of sliding.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaugeRow {
+    pub terms: Vec<(u32, [f64; FIELD_PARAMS])>,
+    pub weight: f64,
+}
+
+impl GaugeRow {
+    /// The residual under `params` (pixels).
+    pub fn residual(&self, params: &[[f64; FIELD_PARAMS]]) -> f64 {
+        self.terms.iter().map(|(k, c)| c.iter().zip(&params[*k as usize]).map(|(a, b)| a * b).sum::<f64>()).sum()
+    }
+}
+
 /// Fits the parameters of `n_photos` fields to `equations` by iteratively reweighted least
-/// squares (Huber, threshold `huber_px`), starting from equal weights, with a ridge of
-/// `ridge` times the mean diagonal of the normal matrix. Equations are summed in order, so the
-/// result is deterministic. Returns the parameters and the number of equations whose final
-/// residual is within the Huber threshold.
+/// squares (Huber, threshold `huber_px`), starting from equal weights, with the `gauge` rows at
+/// their fixed weights and a ridge of `ridge` times the mean diagonal of the normal matrix.
+/// Photos marked in `fixed` (empty: none) keep a zero field; equations still tie the others
+/// to them.
+/// Equations are summed in order, so the result is deterministic. Returns the parameters and
+/// the number of equations whose final residual is within the Huber threshold.
 pub fn fit_fields(
     n_photos: usize,
     equations: &[FieldEquation],
+    gauge: &[GaugeRow],
+    fixed: &[bool],
     huber_px: f64,
     rounds: usize,
     ridge: f64,
@@ -122,12 +145,26 @@ pub fn fit_fields(
     if equations.is_empty() || dim == 0 {
         return (params, 0);
     }
+    let free = |photo: u32| photo != u32::MAX && !fixed.get(photo as usize).copied().unwrap_or(false);
+    let mut gauge_ata = DMatrix::<f64>::zeros(dim, dim);
+    for row in gauge {
+        for (a, ca) in row.terms.iter().filter(|t| free(t.0)) {
+            for (b, cb) in row.terms.iter().filter(|t| free(t.0)) {
+                let (oa, ob) = (*a as usize * FIELD_PARAMS, *b as usize * FIELD_PARAMS);
+                for i in 0..FIELD_PARAMS {
+                    for j in 0..FIELD_PARAMS {
+                        gauge_ata[(oa + i, ob + j)] += row.weight * ca[i] * cb[j];
+                    }
+                }
+            }
+        }
+    }
     for round in 0..rounds.max(1) {
-        let mut ata = DMatrix::<f64>::zeros(dim, dim);
+        let mut ata = gauge_ata.clone();
         let mut atb = DVector::<f64>::zeros(dim);
         for (eq, &w) in equations.iter().zip(&weights) {
             for a in 0..2 {
-                if eq.photos[a] == u32::MAX {
+                if !free(eq.photos[a]) {
                     continue;
                 }
                 let oa = eq.photos[a] as usize * FIELD_PARAMS;
@@ -138,7 +175,7 @@ pub fn fit_fields(
                     }
                     atb[oa + i] += ci * eq.rhs;
                     for b in 0..2 {
-                        if eq.photos[b] == u32::MAX {
+                        if !free(eq.photos[b]) {
                             continue;
                         }
                         let ob = eq.photos[b] as usize * FIELD_PARAMS;
@@ -213,7 +250,7 @@ mod tests {
                 eqs.push(FieldEquation::silhouette(k as u32, &fields[k].basis(u), nrm, nrm[0] * e[0] + nrm[1] * e[1]));
             }
         }
-        let (params, inliers) = fit_fields(n, &eqs, 1.0, 6, 1e-9);
+        let (params, inliers) = fit_fields(n, &eqs, &[], &[], 1.0, 6, 1e-9);
         assert!(inliers > eqs.len() * 8 / 10);
         for (k, f) in fields.iter().enumerate() {
             let got = PhotoField { params: params[k], ..*f };

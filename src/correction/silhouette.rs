@@ -3,7 +3,18 @@
 //! common scale of the camera rig, a small slip of the whole registration), but the outline
 //! can: along the outline's outward normal n, the camera error e at an outline pixel satisfies
 //! n · e = the signed distance from the projected outline to the mask's edge.
+//!
+//! Only occluding contours count. A scan is almost never closed (the underside stood on a
+//! turntable, the mouth of a vase, holes) while a photo's mask covers the whole object, so the
+//! projected border of an open mesh lies inside the mask by whatever the scan is missing: those
+//! outline pixels (within a few pixels of a projected boundary edge of the mesh) are not samples.
+//! Of the rest, samples that disagree with the robust consensus of their photo (a smooth field
+//! fitted to them alone) are dropped too.
 
+use nalgebra::{SMatrix, SVector};
+
+use super::photo_field::{FIELD_PARAMS, PhotoField};
+use crate::camera::Camera;
 use crate::projection::DepthBuffer;
 
 /// One outline pixel of the projected scan.
@@ -18,24 +29,83 @@ pub struct SilhouetteSample {
     pub offset: f32,
 }
 
+/// A photo's silhouette samples and what was left out.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Silhouette {
+    pub samples: Vec<SilhouetteSample>,
+    /// Outline pixels left out as the projected border of the open scan (not a contour).
+    pub open_border: usize,
+    /// Samples dropped as disagreeing with the photo's robust consensus.
+    pub inconsistent: usize,
+}
+
+/// Pixels within `radius` of the projection of a mesh boundary edge (`edges` of `points`) in
+/// `camera`'s `width` × `height` image: where the scan's outline is its own border, not a
+/// contour of the object. Edges behind the camera are skipped.
+pub fn open_border_band(camera: &Camera, points: &[[f64; 3]], edges: &[[u32; 2]], radius: f64) -> Vec<bool> {
+    let (w, h) = (camera.width as usize, camera.height as usize);
+    let mut band = vec![false; w * h];
+    let r = radius.max(0.0).ceil() as isize;
+    let mut mark = |x: f64, y: f64| {
+        let (c, rr) = (x.floor() as isize, y.floor() as isize);
+        for dr in -r..=r {
+            for dc in -r..=r {
+                let (cc, rw) = (c + dc, rr + dr);
+                if cc >= 0 && rw >= 0 && (cc as usize) < w && (rw as usize) < h {
+                    band[rw as usize * w + cc as usize] = true;
+                }
+            }
+        }
+    };
+    for e in edges {
+        let (Some(a), Some(b)) = (camera.project(points[e[0] as usize]), camera.project(points[e[1] as usize])) else {
+            continue;
+        };
+        let len = (b[0] - a[0]).hypot(b[1] - a[1]);
+        if !len.is_finite() || len > (w + h) as f64 {
+            continue;
+        }
+        // Steps of at most half a pixel, so the band has no gaps.
+        let steps = (2.0 * len).ceil().max(1.0) as usize;
+        for k in 0..=steps {
+            let t = k as f64 / steps as f64;
+            mark(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]));
+        }
+    }
+    band
+}
+
 /// Samples of the projected outline of `depth` (covered pixels next to background) against
-/// the 8-bit `mask` (white = object, same size; its 0.5 level is 127.5), looking up to `max_px` pixels along the normal
-/// and skipping pixels within `max_px` of the image border; at most `max_samples`, spread
-/// evenly along the outline.
-pub fn silhouette_samples(depth: &DepthBuffer, mask: &[u8], max_px: f64, max_samples: usize) -> Vec<SilhouetteSample> {
+/// the 8-bit `mask` (white = object, same size; its 0.5 level is 127.5), looking up to `max_px`
+/// pixels along the normal and skipping pixels within `max_px` of the image border and pixels
+/// where `open_border` (the scan's own border, from [`open_border_band`]) is set; at most
+/// `max_samples`, spread evenly along the outline; then only those that agree with their
+/// photo's robust consensus ([`consistent_samples`]).
+pub fn silhouette_samples(
+    depth: &DepthBuffer,
+    mask: &[u8],
+    max_px: f64,
+    max_samples: usize,
+    open_border: Option<&[bool]>,
+) -> Silhouette {
     let (w, h) = (depth.width as usize, depth.height as usize);
-    if mask.len() != w * h || w < 8 || h < 8 {
-        return Vec::new();
+    if mask.len() != w * h || w < 8 || h < 8 || open_border.is_some_and(|b| b.len() != w * h) {
+        return Silhouette::default();
     }
     let covered = |c: isize, r: isize| {
         c >= 0 && r >= 0 && (c as usize) < w && (r as usize) < h && depth.depth[r as usize * w + c as usize].is_finite()
     };
     let margin = max_px.ceil() as isize + 4;
     let mut outline = Vec::new();
+    let mut open = 0;
     for r in margin..h as isize - margin {
         for c in margin..w as isize - margin {
             if covered(c, r) && (!covered(c - 1, r) || !covered(c + 1, r) || !covered(c, r - 1) || !covered(c, r + 1)) {
-                outline.push((c, r));
+                if open_border.is_some_and(|b| b[r as usize * w + c as usize]) {
+                    open += 1;
+                } else {
+                    outline.push((c, r));
+                }
             }
         }
     }
@@ -94,7 +164,58 @@ pub fn silhouette_samples(depth: &DepthBuffer, mask: &[u8], max_px: f64, max_sam
             offset: offset as f32,
         });
     }
-    out
+    let found = out.len();
+    let samples = consistent_samples(out, &PhotoField::zero(depth.width, depth.height));
+    Silhouette { inconsistent: found - samples.len(), samples, open_border: open }
+}
+
+/// The samples that agree with their photo's consensus: a smooth field (the correction's own
+/// model, `field`'s normalisation) fitted to the samples alone by iteratively reweighted least
+/// squares (Tukey weights, cut-off 4.7 robust σ); samples whose residual exceeds
+/// max(3 σ, 0.75 px) are dropped, σ = 1.4826 × the median absolute residual. Fewer than 3 samples
+/// per parameter are too few to judge: they are all dropped.
+pub fn consistent_samples(samples: Vec<SilhouetteSample>, field: &PhotoField) -> Vec<SilhouetteSample> {
+    if samples.len() < 3 * FIELD_PARAMS {
+        return Vec::new();
+    }
+    let rows: Vec<(SVector<f64, FIELD_PARAMS>, f64)> = samples
+        .iter()
+        .map(|s| {
+            let b = field.basis([s.pixel[0] as f64, s.pixel[1] as f64]);
+            let (nx, ny) = (s.normal[0] as f64, s.normal[1] as f64);
+            (SVector::from_fn(|p, _| nx * b[0][p] + ny * b[1][p]), s.offset as f64)
+        })
+        .collect();
+    let mut weights = vec![1.0f64; rows.len()];
+    let mut residuals = vec![0.0f64; rows.len()];
+    let mut sigma = f64::INFINITY;
+    for _ in 0..6 {
+        let mut ata = SMatrix::<f64, FIELD_PARAMS, FIELD_PARAMS>::zeros();
+        let mut atb = SVector::<f64, FIELD_PARAMS>::zeros();
+        for ((a, b), &w) in rows.iter().zip(&weights) {
+            ata += a * a.transpose() * w;
+            atb += a * (w * b);
+        }
+        let ridge = 1e-6 * ata.trace() / FIELD_PARAMS as f64 + 1e-12;
+        for i in 0..FIELD_PARAMS {
+            ata[(i, i)] += ridge;
+        }
+        let Some(chol) = ata.cholesky() else { return Vec::new() };
+        let x = chol.solve(&atb);
+        for ((a, b), r) in rows.iter().zip(residuals.iter_mut()) {
+            *r = a.dot(&x) - b;
+        }
+        let mut abs: Vec<f64> = residuals.iter().map(|r| r.abs()).collect();
+        abs.sort_unstable_by(f64::total_cmp);
+        sigma = (1.4826 * abs[abs.len() / 2]).max(0.05);
+        let cut = 4.7 * sigma;
+        for (w, r) in weights.iter_mut().zip(&residuals) {
+            let u = r / cut;
+            *w = if u.abs() < 1.0 { (1.0 - u * u).powi(2) } else { 0.0 };
+        }
+    }
+    let limit = (3.0 * sigma).max(0.75);
+    samples.into_iter().zip(&residuals).filter(|(_, r)| r.abs() <= limit).map(|(s, _)| s).collect()
 }
 
 #[cfg(test)]
@@ -133,7 +254,7 @@ mod tests {
         // The mask is the same disc moved by (1.5, −0.7) px.
         let mask: Vec<u8> =
             disc(w, h, [81.5, 59.3], 40.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
-        let samples = silhouette_samples(&depth, &mask, 5.0, 10_000);
+        let samples = silhouette_samples(&depth, &mask, 5.0, 10_000, None).samples;
         assert!(samples.len() > 150, "{}", samples.len());
         // Least squares for the shift e from n · e = offset.
         let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);

@@ -37,6 +37,8 @@ pub struct CorrectionSummary {
     /// The colours before correction (the plain blend), for reports.
     pub blended: Vec<[f32; 3]>,
     pub timings: crate::correction::CorrectionTimings,
+    /// Consensus: each photo's part (field applied, held-out check, saturation, silhouettes).
+    pub photos: Vec<crate::correction::PhotoCorrection>,
 }
 
 /// Something the caller should hear about; the projection still succeeded.

@@ -151,6 +151,37 @@ pub fn is_closed_outward(points: &[[f64; 3]], faces: &[[u32; 3]]) -> bool {
     volume > 0.0
 }
 
+/// The mesh's boundary edges (used by one face only, either direction): the border of an open
+/// scan, its holes and the rims of missing parts, where the scan's projected outline is not an
+/// occluding contour of the object. Sorted, so the list does not depend on the thread count.
+pub fn boundary_edges(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
+    use rayon::prelude::*;
+    let mut keys: Vec<u64> = faces
+        .par_iter()
+        .with_min_len(4096)
+        .flat_map_iter(|f| {
+            (0..3).map(move |k| {
+                let (a, b) = (f[k], f[(k + 1) % 3]);
+                u64::from(a.min(b)) << 32 | u64::from(a.max(b))
+            })
+        })
+        .collect();
+    keys.par_sort_unstable();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < keys.len() {
+        let mut j = i + 1;
+        while j < keys.len() && keys[j] == keys[i] {
+            j += 1;
+        }
+        if j - i == 1 {
+            out.push([(keys[i] >> 32) as u32, keys[i] as u32]);
+        }
+        i = j;
+    }
+    out
+}
+
 /// A well-mixed 64-bit hash of the directed edge a → b (SplitMix64's finaliser).
 fn edge_hash(a: u32, b: u32) -> u64 {
     let mut x = (u64::from(a) << 32 | u64::from(b)).wrapping_add(0x9e37_79b9_7f4a_7c15);

@@ -291,6 +291,9 @@ pub fn project_colors_streaming_timed(
     project_impl(&model, normals, n_photos, &get, params)
 }
 
+/// Outline pixels this close (pixels) to the projection of the scan's border are not contours.
+const OPEN_BORDER_PX: f64 = 4.0;
+
 /// The bounding box `[x0, y0, x1, y1)` of the pixels `depth` covers, grown by `margin` and
 /// clamped to the image (empty when nothing is covered).
 fn coverage_window(depth: &DepthBuffer, margin: u32) -> [u32; 4] {
@@ -344,6 +347,12 @@ fn project_impl<'p>(
     let mut cameras = Vec::new();
     let mut silhouettes = Vec::new();
     let keep_levels = correction::levels_to_keep(&params.correction);
+    // Silhouettes need a mesh: its boundary edges say where the projected outline is the open
+    // scan's border rather than a contour (a cloud has no such border: no silhouettes).
+    let open_edges = match (correcting && params.correction.silhouettes, model.faces) {
+        (true, Some(f)) => Some(mesh::boundary_edges(f)),
+        _ => None,
+    };
     // Prepare as many photos at once as there are threads; then add them one by one, in order,
     // and drop them before the next group is loaded.
     let chunk = rayon::current_num_threads().max(1);
@@ -466,14 +475,20 @@ fn project_impl<'p>(
                 .map(|(photo, m)| {
                     let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
                     let sizes = params.correction.sizes(diag);
-                    let outline = match (&photo.image.mask, params.correction.silhouettes) {
-                        (Some(mask), true) => correction::silhouette::silhouette_samples(
-                            &m.depth,
-                            mask,
-                            params.correction.search_px.max(12.0).max(0.003 * diag) + 2.0,
-                            4000,
-                        ),
-                        _ => Vec::new(),
+                    let outline = match (&photo.image.mask, &open_edges) {
+                        (Some(mask), Some(edges)) => {
+                            let band = (!edges.is_empty()).then(|| {
+                                correction::silhouette::open_border_band(&photo.camera, points, edges, OPEN_BORDER_PX)
+                            });
+                            correction::silhouette::silhouette_samples(
+                                &m.depth,
+                                mask,
+                                sizes.search_px + 2.0,
+                                4000,
+                                band.as_deref(),
+                            )
+                        }
+                        _ => Default::default(),
                     };
                     // Only the part the model covers (and the correction's reach around it).
                     let reach = sizes
@@ -539,9 +554,11 @@ fn project_impl<'p>(
             observations: &observations,
             silhouettes: &silhouettes,
             gains: &field.photo_gains,
+            blended: &field.colors,
+            weight_sum: &field.weight_sum,
         };
         let c = correction::correct(&input, &params.correction)?;
-        let blended = std::mem::take(&mut field.colors);
+        let blended = std::mem::replace(&mut field.colors, Vec::new());
         field.colors = blended
             .iter()
             .zip(&c.colors)
@@ -557,6 +574,7 @@ fn project_impl<'p>(
             sizes: c.sizes,
             blended,
             timings: c.timings,
+            photos: c.photos,
         });
         timings.correction = t_corr.elapsed().as_secs_f64();
     }

@@ -36,6 +36,25 @@ pub struct TexturedSceneSpec {
     pub gain_spread: f64,
     /// Gaussian pixel noise σ (code values 0..1).
     pub noise: f64,
+    /// A colour cast per photo: each channel's gain is further scaled by a factor drawn
+    /// uniformly in [1 − cast, 1 + cast].
+    pub cast_spread: f64,
+    /// Radial bulges of relief (see [`add_relief`]) breaking the rotational symmetry: count and
+    /// amplitude (fraction of the radius); 0 bumps keeps the solid of revolution.
+    pub relief: (usize, f64),
+    /// Photos (and their masks) show the vase closed by flat caps at its foot and mouth, while
+    /// the scan stays an open tube: a scan with no underside and an open mouth, masks of the
+    /// whole object.
+    pub closed_photos: bool,
+    /// Each photo is warped by a smooth displacement field of about this many pixels that no
+    /// camera model holds (lens residuals, rolling shutter): the pixel u shows what the camera
+    /// sees at u + w(u).
+    pub warp_px: f64,
+    /// A band of repetitive ornament (a meander of this period in texture units, black on
+    /// cream) around the body, between heights 1.0 and 1.3; 0 for none.
+    pub meander_period: f64,
+    /// The cameras' lens distortion (known to the projection, as SfM fits it).
+    pub distortion: Distortion,
 }
 
 impl Default for TexturedSceneSpec {
@@ -51,6 +70,12 @@ impl Default for TexturedSceneSpec {
             cell_size: 0.12,
             gain_spread: 0.0,
             noise: 0.005,
+            cast_spread: 0.0,
+            relief: (0, 0.0),
+            closed_photos: false,
+            warp_px: 0.0,
+            meander_period: 0.0,
+            distortion: Distortion::None,
         }
     }
 }
@@ -91,7 +116,21 @@ pub struct VoronoiTexture {
     cell_w: f64,
     cell_h: f64,
     seeds: Vec<([f64; 2], [f32; 3])>,
+    /// Period of the meander band (0: none).
+    meander_period: f64,
 }
+
+/// Heights of the meander band.
+const MEANDER_BAND: [f64; 2] = [1.0, 1.3];
+
+/// The meander's dark strokes, as rectangles [x0, x1, y0, y1] of one period's unit square.
+const MEANDER_STROKES: [[f64; 4]; 5] = [
+    [0.0, 1.0, 0.0, 0.1],
+    [0.0, 1.0, 0.9, 1.0],
+    [0.0, 0.15, 0.1, 0.75],
+    [0.0, 0.6, 0.6, 0.75],
+    [0.45, 0.6, 0.25, 0.75],
+];
 
 impl VoronoiTexture {
     pub fn new(cell_size: f64, rng: &mut Rng) -> Self {
@@ -109,7 +148,36 @@ impl VoronoiTexture {
                 seeds.push(([x, y], colour));
             }
         }
-        VoronoiTexture { cols, rows, cell_w, cell_h, seeds }
+        VoronoiTexture { cols, rows, cell_w, cell_h, seeds, meander_period: 0.0 }
+    }
+
+    /// The same mosaic with a meander band of `period` (texture units) around the body.
+    pub fn with_meander(mut self, period: f64) -> Self {
+        self.meander_period = period.max(0.0);
+        self
+    }
+
+    /// (colour, edge distance) inside the meander band, `None` outside it.
+    fn meander(&self, q: [f64; 2]) -> Option<([f32; 3], f64)> {
+        let period = self.meander_period;
+        if !(period > 0.0) || q[1] < MEANDER_BAND[0] || q[1] >= MEANDER_BAND[1] {
+            return None;
+        }
+        let height = MEANDER_BAND[1] - MEANDER_BAND[0];
+        let x = q[0].rem_euclid(period) / period;
+        let y = (q[1] - MEANDER_BAND[0]) / height;
+        let mut dark = false;
+        let mut edge = f64::INFINITY;
+        for [x0, x1, y0, y1] in MEANDER_STROKES {
+            let inside = x >= x0 && x < x1 && y >= y0 && y < y1;
+            dark |= inside;
+            // Distance to this rectangle's outline, in texture units.
+            let dx = if inside { (x - x0).min(x1 - x) } else { (x0 - x).max(x - x1).max(0.0) } * period;
+            let dy = if inside { (y - y0).min(y1 - y) } else { (y0 - y).max(y - y1).max(0.0) } * height;
+            let d = if inside { dx.min(dy) } else { dx.hypot(dy) };
+            edge = edge.min(d);
+        }
+        Some((if dark { [0.08, 0.06, 0.05] } else { [0.85, 0.75, 0.55] }, edge))
     }
 
     fn coords(&self, p: [f64; 3]) -> [f64; 2] {
@@ -119,6 +187,9 @@ impl VoronoiTexture {
 
     /// (colour, distance to the nearest cell edge) at texture coordinates.
     fn lookup(&self, q: [f64; 2]) -> ([f32; 3], f64) {
+        if let Some(m) = self.meander(q) {
+            return m;
+        }
         let width = self.cols as f64 * self.cell_w;
         let c0 = (q[0] / self.cell_w).floor() as i64;
         let r0 = ((q[1] + 0.2) / self.cell_h).floor() as i64;
@@ -250,10 +321,54 @@ fn ring(n: usize, (width, height): (u32, u32), start_deg: f64, elevations: [f64;
 /// mask (white where at least half the sub-pixels hit the object).
 pub fn render(
     camera: &Camera,
-    (points, faces): (&[[f64; 3]], &[[u32; 3]]),
+    mesh: (&[[f64; 3]], &[[u32; 3]]),
     texture: &VoronoiTexture,
     supersample: u32,
     gain: f32,
+    noise: f64,
+    rng: &mut Rng,
+) -> PhotoImage {
+    render_with(camera, mesh, texture, supersample, &RenderEffects { gain: [gain; 3], warp: None }, noise, rng)
+}
+
+/// What a render adds to the ideal image.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RenderEffects {
+    /// Per-channel exposure gain (a colour cast where the channels differ).
+    pub gain: [f32; 3],
+    /// A smooth displacement of the image no camera model holds.
+    pub warp: Option<SmoothWarp>,
+}
+
+/// w(u) = a (sin(2π (f·q) + φ)) per axis, q = u / (width, height): one or two slow waves across
+/// the frame, seeded.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SmoothWarp {
+    /// Per axis: amplitude (pixels), two frequencies (cycles across the frame) and a phase.
+    pub waves: [[f64; 4]; 2],
+}
+
+impl SmoothWarp {
+    /// A warp of amplitude about `px` pixels per axis.
+    pub fn random(px: f64, rng: &mut Rng) -> Self {
+        let mut wave = || [px * rng.range(0.7, 1.0), rng.range(0.4, 1.2), rng.range(0.4, 1.2), rng.range(0.0, 6.3)];
+        SmoothWarp { waves: [wave(), wave()] }
+    }
+
+    /// The displacement (pixels) at pixel `u` of a `size` image.
+    pub fn at(&self, u: [f64; 2], size: [f64; 2]) -> [f64; 2] {
+        let q = [u[0] / size[0], u[1] / size[1]];
+        self.waves.map(|[a, fx, fy, phase]| a * (std::f64::consts::TAU * (fx * q[0] + fy * q[1]) + phase).sin())
+    }
+}
+
+/// [`render`] with a colour cast and a warp.
+pub fn render_with(
+    camera: &Camera,
+    (points, faces): (&[[f64; 3]], &[[u32; 3]]),
+    texture: &VoronoiTexture,
+    supersample: u32,
+    effects: &RenderEffects,
     noise: f64,
     rng: &mut Rng,
 ) -> PhotoImage {
@@ -270,20 +385,28 @@ pub fn render(
     };
     let depth = DepthBuffer::rasterise_mesh(&big, points, faces);
     let (w, h) = (camera.width, camera.height);
+    let size = [w as f64, h as f64];
     let mut img = PhotoImage::new(w, h);
     let mut mask = vec![0u8; (w * h) as usize];
     let inv = 1.0 / (s * s) as f32;
     for row in 0..h {
         for col in 0..w {
+            // The warp moves the whole pixel: its sub-pixels look at u + w(u).
+            let shift = effects.warp.map_or([0.0; 2], |wp| wp.at([col as f64 + 0.5, row as f64 + 0.5], size));
             let mut sum = [0.0f32; 3];
             let mut hits = 0;
             for dr in 0..s {
                 for dc in 0..s {
-                    let (c2, r2) = (col * s + dc, row * s + dr);
-                    let d = depth.at(c2, r2);
+                    let x = (col * s + dc) as f64 + 0.5 + shift[0] * k;
+                    let y = (row * s + dr) as f64 + 0.5 + shift[1] * k;
+                    let d = if x >= 0.0 && y >= 0.0 && x < big.width as f64 && y < big.height as f64 {
+                        depth.at(x as u32, y as u32)
+                    } else {
+                        f32::INFINITY
+                    };
                     let rgb = if d.is_finite() {
                         hits += 1;
-                        texture.albedo(big.unproject([c2 as f64 + 0.5, r2 as f64 + 0.5], d as f64))
+                        texture.albedo(big.unproject([x, y], d as f64))
                     } else {
                         [0.5; 3]
                     };
@@ -292,7 +415,8 @@ pub fn render(
                     }
                 }
             }
-            let px = sum.map(|v| (v * gain + (noise * rng.normal()) as f32).clamp(0.0, 1.0));
+            let px: [f32; 3] =
+                std::array::from_fn(|c| (sum[c] * effects.gain[c] + (noise * rng.normal()) as f32).clamp(0.0, 1.0));
             img.set(col, row, px);
             mask[(row * w + col) as usize] = if 2 * hits >= s * s { 255 } else { 0 };
         }
@@ -301,27 +425,64 @@ pub fn render(
     img
 }
 
+/// The vase closed by flat caps at its foot and mouth (a fan about each end's centre): what
+/// the photos of a whole object show, around a scan that is an open tube.
+pub fn closed_vase(points: &[[f64; 3]], faces: &[[u32; 3]], n_theta: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let mut p = points.to_vec();
+    let mut f = faces.to_vec();
+    let n_z = points.len() / n_theta.max(1);
+    for (ring, outward_up) in [(0usize, false), (n_z - 1, true)] {
+        let base = ring * n_theta;
+        let centre = p.len() as u32;
+        let z = points[base][2];
+        p.push([0.0, 0.0, z]);
+        for i in 0..n_theta {
+            let (a, b) = ((base + i) as u32, (base + (i + 1) % n_theta) as u32);
+            f.push(if outward_up { [centre, a, b] } else { [centre, b, a] });
+        }
+    }
+    (p, f)
+}
+
 /// Generates the scene: mesh, albedo, cameras and photos (rendered in parallel, each from its
 /// own seeded noise stream, so the result does not depend on the thread count).
 pub fn textured_scene(spec: &TexturedSceneSpec) -> TexturedScene {
     use rayon::prelude::*;
     let mut rng = Rng::new(spec.seed);
-    let texture = VoronoiTexture::new(spec.cell_size, &mut rng);
-    let (points, faces) = vase_mesh(spec.n_theta, spec.n_z);
+    let texture = VoronoiTexture::new(spec.cell_size, &mut rng).with_meander(spec.meander_period);
+    let (mut points, faces) = vase_mesh(spec.n_theta, spec.n_z);
+    if spec.relief.0 > 0 {
+        add_relief(&mut points, spec.relief.0, spec.relief.1, spec.seed.wrapping_add(17));
+    }
     let normals = vertex_normals(&points, &faces);
     let (albedo, edge_distance): (Vec<_>, Vec<_>) =
         points.par_iter().map(|&p| texture.lookup(texture.coords(p))).unzip();
-    let cameras = ring_cameras(spec.photos, spec.width, spec.height);
+    let mut cameras = ring_cameras(spec.photos, spec.width, spec.height);
+    for c in &mut cameras {
+        c.distortion = spec.distortion;
+    }
     let gains: Vec<f32> =
         (0..spec.photos).map(|_| rng.range(1.0 - spec.gain_spread, 1.0 + spec.gain_spread) as f32).collect();
     let seeds: Vec<u64> = (0..spec.photos).map(|k| spec.seed.wrapping_mul(1_000_003).wrapping_add(k as u64)).collect();
+    let shown =
+        if spec.closed_photos { closed_vase(&points, &faces, spec.n_theta) } else { (points.clone(), faces.clone()) };
     let photos = cameras
         .par_iter()
         .zip(&gains)
         .zip(&seeds)
         .map(|((camera, &gain), &seed)| {
             let mut r = Rng::new(seed);
-            let img = render(camera, (&points, &faces), &texture, spec.supersample, gain, spec.noise, &mut r);
+            let cast = spec.cast_spread;
+            // Extra draws only for the effects asked for: the noise of plain scenes stays as it was.
+            let gain = if cast > 0.0 {
+                std::array::from_fn(|_| gain * r.range(1.0 - cast, 1.0 + cast) as f32)
+            } else {
+                [gain; 3]
+            };
+            let warp = (spec.warp_px > 0.0).then(|| SmoothWarp::random(spec.warp_px, &mut r));
+            let effects = RenderEffects { gain, warp };
+            let img =
+                render_with(camera, (&shown.0, &shown.1), &texture, spec.supersample, &effects, spec.noise, &mut r);
             Photo::new(camera.clone(), img).expect("rendered photo matches its camera")
         })
         .collect();
