@@ -139,19 +139,108 @@ fn colour_casts_and_radial_distortion() {
 }
 
 #[test]
+fn views_warped_by_a_smooth_field_no_camera_holds() {
+    for seed in [6, 7] {
+        let scene = textured_scene(&TexturedSceneSpec { warp_px: 3.0, ..spec(seed) });
+        let blend = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+        let corr = colour(&scene, &scene.photos, CorrectionMode::Consensus);
+        let p = psnr(&scene, &corr);
+        println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB");
+        assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
+    }
+}
+
+#[test]
 #[ignore]
 fn scratch_no_masks_common_mode() {
-    let scene = textured_scene(&TexturedSceneSpec { closed_photos: true, ..spec(1) });
-    for (rig, rot) in [(0.004, 0.25), (0.0, 0.25), (0.0, 0.15)] {
-        let e = CameraErrors { rig_scale: rig, rotation_deg: rot, ..errors(11) };
+    let scene = textured_scene(&TexturedSceneSpec { closed_photos: true, ..spec(2) });
+    for rig in [0.004, 0.0] {
+        let e = CameraErrors { rig_scale: rig, ..errors(12) };
         let truth: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
         let cams = disturb_cameras(&truth, &e);
-        let (mean, max) = misregistration_px(&truth, &cams, &scene.points);
-        let d: Vec<Photo> = scene.photos.iter().zip(cams).map(|(p, c)| Photo { camera: c, ..p.clone() }).collect();
-        let [exact, blur, corr, _] = figures(&scene, &without_masks(&scene.photos), &without_masks(&d));
-        let mcorr = psnr(&scene, &colour(&scene, &d, CorrectionMode::Consensus));
-        println!(
-            "rig {rig} rot {rot}: misreg {mean:.1}/{max:.1} px: exact {exact:.2} blur {blur:.2} corr {corr:.2} (masks {mcorr:.2})"
-        );
+        let d: Vec<Photo> =
+            scene.photos.iter().zip(cams.clone()).map(|(p, c)| Photo { camera: c, ..p.clone() }).collect();
+        for masks in [false, true] {
+            let dd = if masks { d.clone() } else { without_masks(&d) };
+            let f = colour(&scene, &dd, CorrectionMode::Consensus);
+            let summary = f.correction.as_ref().unwrap();
+            let (mut abs, mut n) = (0.0, 0);
+            for (k, pc) in summary.photos.iter().enumerate() {
+                let (mut sum, mut sabs, mut m) = ([0.0; 2], 0.0, 0);
+                for p in scene.points.iter().step_by(97) {
+                    let (Some(t), Some(u)) = (truth[k].project(*p), cams[k].project(*p)) else { continue };
+                    if u[0] < 0.0 || u[1] < 0.0 || u[0] > 640.0 || u[1] > 480.0 {
+                        continue;
+                    }
+                    let ev = pc.field.eval(u);
+                    let r = [t[0] - u[0] - ev[0], t[1] - u[1] - ev[1]];
+                    sum[0] += r[0];
+                    sum[1] += r[1];
+                    sabs += r[0].hypot(r[1]);
+                    m += 1;
+                }
+                abs += sabs;
+                n += m;
+                println!(
+                    "  photo {k}: accepted {} checks {} cost {:.2}/{:.2} mean residual ({:.2}, {:.2}) |r| {:.2} sat {}/{} sil {}/{}/{}",
+                    pc.accepted,
+                    pc.checks,
+                    pc.check_px[0],
+                    pc.check_px[1],
+                    sum[0] / m as f64,
+                    sum[1] / m as f64,
+                    sabs / m as f64,
+                    pc.saturated,
+                    pc.attempted,
+                    pc.silhouette_used,
+                    pc.silhouette_open_border,
+                    pc.silhouette_inconsistent
+                );
+            }
+            println!("rig {rig} masks {masks}: PSNR {:.2}, mean |residual| {:.2} px", psnr(&scene, &f), abs / n as f64);
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn scratch_warp() {
+    let scene = textured_scene(&TexturedSceneSpec { warp_px: 3.0, ..spec(6) });
+    for masks in [true, false] {
+        let photos = if masks { scene.photos.clone() } else { without_masks(&scene.photos) };
+        let f = colour(&scene, &photos, CorrectionMode::Consensus);
+        let summary = f.correction.as_ref().unwrap();
+        let (mut tot, mut n) = (0.0, 0);
+        for (k, pc) in summary.photos.iter().enumerate() {
+            let cam = &scene.photos[k].camera;
+            let w = scene.warps[k].unwrap();
+            let (mut sum, mut sabs, mut m) = ([0.0; 2], 0.0, 0);
+            for p in scene.points.iter().step_by(97) {
+                let Some(u) = cam.project(*p) else { continue };
+                if u[0] < 0.0 || u[1] < 0.0 || u[0] > 640.0 || u[1] > 480.0 {
+                    continue;
+                }
+                let t = w.at(u, [640.0, 480.0]);
+                let (a, b) = (pc.field.eval(u), pc.local.eval(u));
+                let r = [-t[0] - a[0] - b[0], -t[1] - a[1] - b[1]];
+                sum[0] += r[0];
+                sum[1] += r[1];
+                sabs += r[0].hypot(r[1]);
+                m += 1;
+            }
+            tot += sabs;
+            n += m;
+            println!(
+                "photo {k}: param {} local {} {:.2}/{:.2}: residual mean ({:.2}, {:.2}) |r| {:.2}",
+                pc.accepted,
+                pc.local_accepted,
+                pc.local_check_px[0],
+                pc.local_check_px[1],
+                sum[0] / m as f64,
+                sum[1] / m as f64,
+                sabs / m as f64
+            );
+        }
+        println!("masks {masks}: PSNR {:.2}, |residual| {:.2}", psnr(&scene, &f), tot / n as f64);
     }
 }

@@ -30,6 +30,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::local_field::{LocalField, ResidualSample};
 use super::matching::{BlockSpec, MatchScratch};
 use super::photo_field::{FIELD_PARAMS, FieldEquation, GaugeRow, PhotoField, fit_fields};
 use super::{
@@ -51,6 +52,8 @@ const GAUGE_WEIGHT: f64 = 0.02;
 const CHECK_CAP_PX: f64 = 3.0;
 /// Fewer held-out equations than this cannot vouch for a photo's field.
 const MIN_CHECKS: usize = 12;
+/// Rounds of the local residual (each a full-resolution matching pass).
+const LOCAL_ROUNDS: usize = 2;
 
 pub(crate) fn correct_consensus(
     input: &CorrectionInput<'_>,
@@ -91,7 +94,8 @@ pub(crate) fn correct_consensus(
     for (pass, &(level, radius)) in passes.iter().enumerate() {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
         let t0 = Instant::now();
-        last = match_anchors(input, &anchors, &fields, level, spec, params.flat_std, sizes.search_px);
+        let current = |k: usize, u: [f64; 2]| fields[k].eval(u);
+        last = match_anchors(input, &anchors, &current, level, spec, params.flat_std, sizes.search_px);
         let t1 = Instant::now();
         if pass == 0 {
             for (k, (s, a)) in last.saturated.iter().zip(&last.attempted).enumerate() {
@@ -99,7 +103,7 @@ pub(crate) fn correct_consensus(
                 attempted[k] = *a;
             }
         }
-        let mut eqs = last.fit_equations(&held_out);
+        let mut eqs = last.fit_equations(&held_out, &zero);
         eqs.extend_from_slice(&silhouette_fit);
         let (fitted, _) = fit_fields(n_photos, &eqs, &gauge, &[], HUBER_PX * (1 << level) as f64, 5, RIDGE);
         for (f, p) in fields.iter_mut().zip(fitted) {
@@ -110,14 +114,14 @@ pub(crate) fn correct_consensus(
     }
     // The check, on what the fit did not see.
     let t_check = Instant::now();
-    let mut checks = last.held_out_equations(&held_out);
+    let mut checks = last.held_out_equations(&held_out, &zero);
     checks.extend_from_slice(&silhouette_check);
     let fitted: Vec<PhotoField> = fields.clone();
     let verdicts = check_fields(n_photos, &fitted, &checks);
     let rejected: Vec<bool> = verdicts.iter().map(|v| !v.accepted).collect();
     if rejected.iter().any(|&r| r) && !rejected.iter().all(|&r| r) {
         // Refit the others with the rejected photos held where the cameras put them.
-        let mut eqs = last.fit_equations(&held_out);
+        let mut eqs = last.fit_equations(&held_out, &zero);
         eqs.extend_from_slice(&silhouette_fit);
         let (refit, _) = fit_fields(n_photos, &eqs, &gauge, &rejected, HUBER_PX, 5, RIDGE);
         for (f, p) in fields.iter_mut().zip(refit) {
@@ -130,11 +134,76 @@ pub(crate) fn correct_consensus(
         }
     }
     timings.fitting += t_check.elapsed().as_secs_f64();
+    // The local residual: full-resolution passes around the current displacements, each
+    // anchor's consensus, and per photo a smooth grid fitted to what its matches leave (each
+    // round refits the whole grid: what it had plus what is left), kept only where the held-out
+    // anchors confirm it.
+    let t_local = Instant::now();
+    let spec = BlockSpec { half_block: sizes.half_block, radius: 3 };
+    let block = (2 * sizes.half_block + 1) as f64;
+    let mut locals: Vec<LocalField> = vec![LocalField::zero(); n_photos];
+    let mut verdicts_local = vec![LocalVerdict::default(); n_photos];
+    for round in 0..LOCAL_ROUNDS {
+        let total = |k: usize, u: [f64; 2]| {
+            let (a, b) = (fields[k].eval(u), locals[k].eval(u));
+            [a[0] + b[0], a[1] + b[1]]
+        };
+        let pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
+        let (mut fit_samples, check_samples) = consensus_residuals(&pass, &held_out, &total, n_photos);
+        let last_round = round + 1 == LOCAL_ROUNDS;
+        let fitted: Vec<(LocalField, LocalVerdict)> = fit_samples
+            .par_iter_mut()
+            .zip(&check_samples)
+            .zip(&locals)
+            .map(|((samples, checks), old)| {
+                for s in samples.iter_mut() {
+                    let v = old.eval(s.pixel);
+                    s.residual = [s.residual[0] + v[0], s.residual[1] + v[1]];
+                }
+                let Some(field) = LocalField::fit(samples, block) else {
+                    return (LocalField::zero(), LocalVerdict::default());
+                };
+                // Held-out residuals are relative to `old`: with the new grid they become
+                // r + old − new, without any grid r + old.
+                let cost = |g: &dyn Fn([f64; 2]) -> [f64; 2]| {
+                    checks
+                        .iter()
+                        .map(|s| {
+                            let (o, v) = (old.eval(s.pixel), g(s.pixel));
+                            (s.residual[0] + o[0] - v[0]).hypot(s.residual[1] + o[1] - v[1]).min(CHECK_CAP_PX)
+                        })
+                        .sum::<f64>()
+                        / checks.len().max(1) as f64
+                };
+                let (with, without) = (cost(&|u| field.eval(u)), cost(&|_| [0.0; 2]));
+                let accepted = checks.len() >= MIN_CHECKS && with < 0.95 * without - 0.02;
+                let verdict = LocalVerdict {
+                    nodes: field.nx * field.ny,
+                    spacing_px: field.spacing,
+                    accepted,
+                    check_px: [with, without],
+                };
+                // Until the last round the grid is kept to refine; then only if it helps.
+                (if accepted || !last_round { field } else { LocalField::zero() }, verdict)
+            })
+            .collect();
+        for (k, (field, verdict)) in fitted.into_iter().enumerate() {
+            locals[k] = field;
+            verdicts_local[k] = verdict;
+        }
+    }
+    timings.matching += t_local.elapsed().as_secs_f64();
     let t_blend = Instant::now();
     let results: Vec<([f32; 3], f32)> = (0..n)
         .into_par_iter()
         .with_min_len(1024)
-        .map(|i| delta_blend(input, i, |o| fields[o.photo as usize].eval([o.pixel[0] as f64, o.pixel[1] as f64])))
+        .map(|i| {
+            delta_blend(input, i, |o| {
+                let (k, u) = (o.photo as usize, [o.pixel[0] as f64, o.pixel[1] as f64]);
+                let (a, b) = (fields[k].eval(u), locals[k].eval(u));
+                [a[0] + b[0], a[1] + b[1]]
+            })
+        })
         .collect();
     let (colors, displacement_px) = results.into_iter().unzip();
     timings.blending = t_blend.elapsed().as_secs_f64();
@@ -151,6 +220,11 @@ pub(crate) fn correct_consensus(
             silhouette_used: input.silhouettes.get(k).map_or(0, |s| s.samples.len()),
             silhouette_open_border: input.silhouettes.get(k).map_or(0, |s| s.open_border),
             silhouette_inconsistent: input.silhouettes.get(k).map_or(0, |s| s.inconsistent),
+            local_nodes: verdicts_local[k].nodes,
+            local: locals[k].clone(),
+            local_spacing_px: verdicts_local[k].spacing_px,
+            local_accepted: verdicts_local[k].accepted,
+            local_check_px: verdicts_local[k].check_px,
         })
         .collect();
     Correction {
@@ -163,6 +237,67 @@ pub(crate) fn correct_consensus(
         timings,
         photos,
     }
+}
+
+/// A photo's local field and its check.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct LocalVerdict {
+    nodes: usize,
+    spacing_px: f64,
+    accepted: bool,
+    check_px: [f64; 2],
+}
+
+/// Per photo, the residual samples (fitted anchors, held-out anchors) of a pass: at each anchor
+/// with matches, the consensus position is the weighted mean of its photos' positions (in the
+/// reference's frame, the reference at zero), and each photo's residual is how far the
+/// consensus lies from it, in its own pixels: with x_k − A_k x_ref = δ_k (what the match leaves)
+/// and the weighted mean of the x held at zero, x_ref = −c and x_k = δ_k − A_k c, c the weighted
+/// mean of A_k⁻¹ δ_k.
+fn consensus_residuals(
+    pass: &AnchorMatches,
+    held_out: &[bool],
+    shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2],
+    n_photos: usize,
+) -> (Vec<Vec<ResidualSample>>, Vec<Vec<ResidualSample>>) {
+    let mut out = (vec![Vec::new(); n_photos], vec![Vec::new(); n_photos]);
+    for (chunk, &held) in pass.anchors().zip(held_out) {
+        let matched: Vec<(&MatchRecord, [f64; 2], [[f64; 2]; 2])> = chunk
+            .iter()
+            .flatten()
+            .filter_map(|m| {
+                let a = m.map;
+                let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+                (det.abs() > 1e-12)
+                    .then(|| (m, m.left(shift), [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]]))
+            })
+            .collect();
+        let Some(first) = matched.first() else { continue };
+        let (mut c, mut wsum) = ([0.0f64; 2], first.0.ref_weight as f64);
+        for (m, d, inv) in &matched {
+            let w = m.weight as f64;
+            c[0] += w * (inv[0][0] * d[0] + inv[0][1] * d[1]);
+            c[1] += w * (inv[1][0] * d[0] + inv[1][1] * d[1]);
+            wsum += w;
+        }
+        let c = [c[0] / wsum, c[1] / wsum];
+        let dest = if held { &mut out.1 } else { &mut out.0 };
+        dest[first.0.reference as usize].push(ResidualSample {
+            pixel: first.0.ref_pixel,
+            residual: [-c[0], -c[1]],
+            weight: 1.0,
+        });
+        for (m, d, _) in &matched {
+            let a = m.map;
+            let ac = [a[0][0] * c[0] + a[0][1] * c[1], a[1][0] * c[0] + a[1][1] * c[1]];
+            dest[m.photo as usize].push(ResidualSample {
+                pixel: m.pixel,
+                residual: [d[0] - ac[0], d[1] - ac[1]],
+                weight: 1.0,
+            });
+        }
+    }
+    out
 }
 
 /// A photo's verdict from the held-out check.
@@ -336,35 +471,80 @@ fn local_map(j_ref: [[f64; 2]; 2], j_k: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> 
     (0.25..=4.0).contains(&area).then_some(a)
 }
 
-/// One pass of matches: per anchor and other photo, the fit's two equations when the match was
-/// kept; per photo, the matches tried, those that hit the search limit, and those kept.
+/// A kept match: photo `photo` sees the reference's block around `ref_pixel` (both as the
+/// cameras project the anchor) at `pixel` + `target`, relative to the reference's own field
+/// mapped by `map` (the reference's pixel offsets into the photo's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct MatchRecord {
+    photo: u32,
+    reference: u32,
+    pixel: [f64; 2],
+    ref_pixel: [f64; 2],
+    map: [[f64; 2]; 2],
+    target: [f64; 2],
+    weight: f32,
+    ref_weight: f32,
+}
+
+impl MatchRecord {
+    /// The fit's two rows: e_photo(pixel) − map e_ref(ref_pixel) = target.
+    fn equations(&self, zero: &[PhotoField]) -> [FieldEquation; 2] {
+        let (k, r) = (self.photo as usize, self.reference as usize);
+        FieldEquation::pair(
+            self.photo,
+            &zero[k].basis(self.pixel),
+            self.reference,
+            &zero[r].basis(self.ref_pixel),
+            self.map,
+            self.target,
+        )
+    }
+
+    /// What the match says is left after the displacements `shift(photo, pixel)`: the photo's displacement relative to the
+    /// reference's, in the photo's pixels.
+    fn left(&self, shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2]) -> [f64; 2] {
+        let e_k = shift(self.photo as usize, self.pixel);
+        let e_r = shift(self.reference as usize, self.ref_pixel);
+        let a = self.map;
+        [
+            self.target[0] - e_k[0] + a[0][0] * e_r[0] + a[0][1] * e_r[1],
+            self.target[1] - e_k[1] + a[1][0] * e_r[0] + a[1][1] * e_r[1],
+        ]
+    }
+}
+
+/// One pass of matches: per anchor and other photo, the match when it was kept; per photo, the
+/// matches tried, those that hit the search limit, and those kept.
 #[derive(Debug, Clone, Default)]
 struct AnchorMatches {
     others: usize,
-    slots: Vec<Option<[FieldEquation; 2]>>,
+    slots: Vec<Option<MatchRecord>>,
     attempted: Vec<usize>,
     saturated: Vec<usize>,
     per_photo: Vec<usize>,
 }
 
 impl AnchorMatches {
-    fn equations(&self, held_out: &[bool], want_held: bool) -> Vec<FieldEquation> {
-        self.slots
-            .chunks(self.others.max(1))
+    fn anchors(&self) -> std::slice::Chunks<'_, Option<MatchRecord>> {
+        self.slots.chunks(self.others.max(1))
+    }
+
+    fn equations(&self, held_out: &[bool], want_held: bool, zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.anchors()
             .zip(held_out)
             .filter(|(_, h)| **h == want_held)
-            .flat_map(|(c, _)| c.iter().flatten().flatten().copied())
+            .flat_map(|(c, _)| c.iter().flatten().flat_map(|m| m.equations(zero)))
             .collect()
     }
 
     /// The equations of the anchors the fit uses, in anchor order.
-    fn fit_equations(&self, held_out: &[bool]) -> Vec<FieldEquation> {
-        self.equations(held_out, false)
+    fn fit_equations(&self, held_out: &[bool], zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.equations(held_out, false, zero)
     }
 
     /// The equations of the held-out anchors.
-    fn held_out_equations(&self, held_out: &[bool]) -> Vec<FieldEquation> {
-        self.equations(held_out, true)
+    fn held_out_equations(&self, held_out: &[bool], zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.equations(held_out, true, zero)
     }
 
     fn kept(&self) -> usize {
@@ -381,7 +561,7 @@ enum Outcome {
     Ambiguous,
     /// Tried; the minimum lies at or beyond the search limit.
     Saturated,
-    Kept([FieldEquation; 2]),
+    Kept(MatchRecord),
 }
 
 /// Matches every anchor's reference block in its other photos at pyramid `level`, around the
@@ -390,7 +570,7 @@ enum Outcome {
 fn match_anchors(
     input: &CorrectionInput<'_>,
     anchors: &[u32],
-    fields: &[PhotoField],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
     level: usize,
     spec: BlockSpec,
     flat_std: f32,
@@ -412,13 +592,12 @@ fn match_anchors(
             let Some(frame) = anchor_frame(input, i) else { return };
             let p = input.points[i];
             let u_r = [r.pixel[0] as f64, r.pixel[1] as f64];
-            let e_r = fields[rp].eval(u_r);
+            let e_r = shift(rp, u_r);
             let centre_r = [(u_r[0] + e_r[0]) / scale, (u_r[1] + e_r[1]) / scale];
             match scratch.load_reference(ref_img, centre_r) {
                 Some(tex) if tex >= flat_std => {}
                 _ => return,
             }
-            let basis_r = fields[rp].basis(u_r);
             for (slot, o) in out.iter_mut().zip(&obs[1..]) {
                 let k = o.photo as usize;
                 slot.0 = o.photo;
@@ -426,7 +605,7 @@ fn match_anchors(
                 let Some(j_k) = jacobian(&input.cameras[k], p, frame.tangent, frame.eps) else { continue };
                 let Some(a) = local_map(frame.j_ref, j_k) else { continue };
                 let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
-                let e_k = fields[k].eval(u_k);
+                let e_k = shift(k, u_k);
                 if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
                     continue;
                 }
@@ -445,7 +624,16 @@ fn match_anchors(
                 } else if !(m.cost < DISTINCT_RATIO * m.second) {
                     Outcome::Ambiguous
                 } else {
-                    Outcome::Kept(FieldEquation::pair(k as u32, &fields[k].basis(u_k), rp as u32, &basis_r, a, target))
+                    Outcome::Kept(MatchRecord {
+                        photo: k as u32,
+                        reference: rp as u32,
+                        pixel: u_k,
+                        ref_pixel: u_r,
+                        map: a,
+                        target,
+                        weight: o.weight,
+                        ref_weight: r.weight,
+                    })
                 };
             }
         },
@@ -473,7 +661,7 @@ fn match_anchors(
             }
         }
         result.slots.push(match outcome {
-            Outcome::Kept(eqs) => Some(eqs),
+            Outcome::Kept(m) => Some(m),
             _ => None,
         });
     }

@@ -19,6 +19,7 @@
 
 pub mod consensus;
 pub mod image_store;
+pub mod local_field;
 pub mod matching;
 pub mod observations;
 pub mod paper;
@@ -208,7 +209,7 @@ pub struct Correction {
 }
 
 /// One photo's part in the consensus correction.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct PhotoCorrection {
     /// The field applied: the fitted one, or zero when the check rejected it.
     pub field: PhotoField,
@@ -231,6 +232,15 @@ pub struct PhotoCorrection {
     pub silhouette_used: usize,
     pub silhouette_open_border: usize,
     pub silhouette_inconsistent: usize,
+    /// The local residual field: grid nodes and spacing (0 when too few matches), whether the
+    /// held-out anchors confirmed it, and their mean capped residual with it and without it.
+    pub local_nodes: usize,
+    /// The local field applied (zero when rejected); the photo's displacement at a pixel u is
+    /// `field.eval(u) + local.eval(u)`.
+    pub local: local_field::LocalField,
+    pub local_spacing_px: f64,
+    pub local_accepted: bool,
+    pub local_check_px: [f64; 2],
 }
 
 impl PhotoCorrection {

@@ -94,6 +94,8 @@ pub struct TexturedScene {
     pub texture: VoronoiTexture,
     pub photos: Vec<Photo>,
     pub gains: Vec<f32>,
+    /// Per photo, the warp it was rendered with (`warp_px` > 0).
+    pub warps: Vec<Option<SmoothWarp>>,
 }
 
 /// Height of the vase.
@@ -466,7 +468,7 @@ pub fn textured_scene(spec: &TexturedSceneSpec) -> TexturedScene {
     let seeds: Vec<u64> = (0..spec.photos).map(|k| spec.seed.wrapping_mul(1_000_003).wrapping_add(k as u64)).collect();
     let shown =
         if spec.closed_photos { closed_vase(&points, &faces, spec.n_theta) } else { (points.clone(), faces.clone()) };
-    let photos = cameras
+    let (photos, warps) = cameras
         .par_iter()
         .zip(&gains)
         .zip(&seeds)
@@ -483,10 +485,10 @@ pub fn textured_scene(spec: &TexturedSceneSpec) -> TexturedScene {
             let effects = RenderEffects { gain, warp };
             let img =
                 render_with(camera, (&shown.0, &shown.1), &texture, spec.supersample, &effects, spec.noise, &mut r);
-            Photo::new(camera.clone(), img).expect("rendered photo matches its camera")
+            (Photo::new(camera.clone(), img).expect("rendered photo matches its camera"), warp)
         })
-        .collect();
-    TexturedScene { points, faces, normals, albedo, edge_distance, texture, photos, gains }
+        .unzip();
+    TexturedScene { points, faces, normals, albedo, edge_distance, texture, photos, gains, warps }
 }
 
 /// How to disturb cameras the way SfM plus SICP leave them.
