@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use super::local_field::{LocalField, ResidualSample};
 use super::matching::{BlockSpec, MatchScratch};
 use super::photo_field::{FIELD_PARAMS, FieldEquation, GaugeRow, PhotoField, fit_fields};
+use super::sparse_lsq::SparseRows;
 use super::{
     Correction, CorrectionInput, CorrectionParams, CorrectionTimings, PhotoCorrection, ResolvedSizes, delta_blend,
 };
@@ -134,64 +135,78 @@ pub(crate) fn correct_consensus(
         }
     }
     timings.fitting += t_check.elapsed().as_secs_f64();
-    // The local residual: full-resolution passes around the current displacements, each
-    // anchor's consensus, and per photo a smooth grid fitted to what its matches leave (each
-    // round refits the whole grid: what it had plus what is left), kept only where the held-out
-    // anchors confirm it.
+    // The local residual: full-resolution passes around the current displacements; per photo
+    // a smooth grid, all fitted jointly (matches, silhouettes, smoothness and the gauge, as for
+    // the parametric fields); kept only where the held-out matches confirm it.
     let t_local = Instant::now();
     let spec = BlockSpec { half_block: sizes.half_block, radius: 3 };
     let block = (2 * sizes.half_block + 1) as f64;
     let mut locals: Vec<LocalField> = vec![LocalField::zero(); n_photos];
-    let mut verdicts_local = vec![LocalVerdict::default(); n_photos];
-    for round in 0..LOCAL_ROUNDS {
+    let mut pass = AnchorMatches::default();
+    for _round in 0..LOCAL_ROUNDS {
         let total = |k: usize, u: [f64; 2]| {
             let (a, b) = (fields[k].eval(u), locals[k].eval(u));
             [a[0] + b[0], a[1] + b[1]]
         };
-        let pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
-        let (mut fit_samples, check_samples) = consensus_residuals(&pass, &held_out, &total, n_photos);
-        let last_round = round + 1 == LOCAL_ROUNDS;
-        let fitted: Vec<(LocalField, LocalVerdict)> = fit_samples
-            .par_iter_mut()
-            .zip(&check_samples)
-            .zip(&locals)
-            .map(|((samples, checks), old)| {
-                for s in samples.iter_mut() {
-                    let v = old.eval(s.pixel);
-                    s.residual = [s.residual[0] + v[0], s.residual[1] + v[1]];
-                }
-                let Some(field) = LocalField::fit(samples, block) else {
-                    return (LocalField::zero(), LocalVerdict::default());
-                };
-                // Held-out residuals are relative to `old`: with the new grid they become
-                // r + old − new, without any grid r + old.
-                let cost = |g: &dyn Fn([f64; 2]) -> [f64; 2]| {
-                    checks
-                        .iter()
-                        .map(|s| {
-                            let (o, v) = (old.eval(s.pixel), g(s.pixel));
-                            (s.residual[0] + o[0] - v[0]).hypot(s.residual[1] + o[1] - v[1]).min(CHECK_CAP_PX)
-                        })
-                        .sum::<f64>()
-                        / checks.len().max(1) as f64
-                };
-                let (with, without) = (cost(&|u| field.eval(u)), cost(&|_| [0.0; 2]));
-                let accepted = checks.len() >= MIN_CHECKS && with < 0.95 * without - 0.02;
-                let verdict = LocalVerdict {
-                    nodes: field.nx * field.ny,
-                    spacing_px: field.spacing,
-                    accepted,
-                    check_px: [with, without],
-                };
-                // Until the last round the grid is kept to refine; then only if it helps.
-                (if accepted || !last_round { field } else { LocalField::zero() }, verdict)
-            })
-            .collect();
-        for (k, (field, verdict)) in fitted.into_iter().enumerate() {
-            locals[k] = field;
-            verdicts_local[k] = verdict;
+        pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
+        locals = fit_locals(&pass, &held_out, &fields, &locals, input.silhouettes, block);
+    }
+    // The check: on the last pass's held-out matches (and held-out silhouettes), photo by
+    // photo, with its local grid and without it.
+    let total_with = |locals: &[LocalField], k: usize, u: [f64; 2]| {
+        let (a, b) = (fields[k].eval(u), locals[k].eval(u));
+        [a[0] + b[0], a[1] + b[1]]
+    };
+    let held: Vec<&MatchRecord> =
+        pass.anchors().zip(&held_out).filter(|(_, h)| **h).flat_map(|(c, _)| c.iter().flatten()).collect();
+    let mut verdicts_local = vec![LocalVerdict::default(); n_photos];
+    let mut applied = locals.clone();
+    for k in 0..n_photos {
+        if locals[k].nx == 0 {
+            continue;
+        }
+        let involved: Vec<&&MatchRecord> =
+            held.iter().filter(|m| m.photo as usize == k || m.reference as usize == k).collect();
+        // Held-out silhouette samples: |n · (field + local)(u) − offset|.
+        let held_sil: Vec<_> = input
+            .silhouettes
+            .get(k)
+            .map(|s| s.samples.iter().skip(HOLD_OUT - 1).step_by(HOLD_OUT).collect())
+            .unwrap_or_default();
+        let sil = |locals: &[LocalField]| -> Vec<f64> {
+            held_sil
+                .iter()
+                .map(|smp| {
+                    let u = [smp.pixel[0] as f64, smp.pixel[1] as f64];
+                    let e = total_with(locals, k, u);
+                    (smp.normal[0] as f64 * e[0] + smp.normal[1] as f64 * e[1] - smp.offset as f64).abs()
+                })
+                .collect()
+        };
+        let cost = |locals: &[LocalField]| {
+            let shift = |j: usize, u: [f64; 2]| total_with(locals, j, u);
+            let mut sum: f64 = involved
+                .iter()
+                .map(|m| {
+                    let l = m.left(&shift);
+                    l[0].hypot(l[1]).min(CHECK_CAP_PX)
+                })
+                .sum();
+            let s = sil(locals);
+            sum += s.iter().map(|v| v.min(CHECK_CAP_PX)).sum::<f64>();
+            (sum / (involved.len() + s.len()).max(1) as f64, involved.len() + s.len())
+        };
+        let (with, count) = cost(&applied);
+        let kept = std::mem::replace(&mut applied[k], LocalField::zero());
+        let (without, _) = cost(&applied);
+        let accepted = count >= MIN_CHECKS && with < 0.95 * without - 0.02;
+        verdicts_local[k] =
+            LocalVerdict { nodes: kept.nx * kept.ny, spacing_px: kept.spacing, accepted, check_px: [with, without] };
+        if accepted {
+            applied[k] = kept;
         }
     }
+    let locals = applied;
     timings.matching += t_local.elapsed().as_secs_f64();
     let t_blend = Instant::now();
     let results: Vec<([f32; 3], f32)> = (0..n)
@@ -248,56 +263,153 @@ struct LocalVerdict {
     check_px: [f64; 2],
 }
 
-/// Per photo, the residual samples (fitted anchors, held-out anchors) of a pass: at each anchor
-/// with matches, the consensus position is the weighted mean of its photos' positions (in the
-/// reference's frame, the reference at zero), and each photo's residual is how far the
-/// consensus lies from it, in its own pixels: with x_k − A_k x_ref = δ_k (what the match leaves)
-/// and the weighted mean of the x held at zero, x_ref = −c and x_k = δ_k − A_k c, c the weighted
-/// mean of A_k⁻¹ δ_k.
-fn consensus_residuals(
+/// Fits every photo's local grid jointly to a pass's fitted matches (what each leaves after the
+/// parametric fields: L_k(u_k) − A L_ref(u_ref) = left), the fitted silhouette samples
+/// (n · L_k(u) = offset − n · field_k(u)), each grid's smoothness and a weak gauge per anchor
+/// (the weighted mean of its matched photos' grids, in the reference's frame, is zero); Huber
+/// weights on matches and silhouettes, three rounds. A photo keeps the grid it had (or gets
+/// one spanning its samples); one with too few samples has none.
+fn fit_locals(
     pass: &AnchorMatches,
     held_out: &[bool],
-    shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2],
-    n_photos: usize,
-) -> (Vec<Vec<ResidualSample>>, Vec<Vec<ResidualSample>>) {
-    let mut out = (vec![Vec::new(); n_photos], vec![Vec::new(); n_photos]);
-    for (chunk, &held) in pass.anchors().zip(held_out) {
-        let matched: Vec<(&MatchRecord, [f64; 2], [[f64; 2]; 2])> = chunk
-            .iter()
-            .flatten()
-            .filter_map(|m| {
+    fields: &[PhotoField],
+    old: &[LocalField],
+    silhouettes: &[super::Silhouette],
+    block: f64,
+) -> Vec<LocalField> {
+    let n_photos = fields.len();
+    let param = |k: usize, u: [f64; 2]| fields[k].eval(u);
+    let fitted: Vec<&[Option<MatchRecord>]> =
+        pass.anchors().zip(held_out).filter(|(_, h)| !**h).map(|(c, _)| c).collect();
+    // The grids: where each photo has samples.
+    let mut pixels: Vec<Vec<ResidualSample>> = vec![Vec::new(); n_photos];
+    let at = |u: [f64; 2]| ResidualSample { pixel: u, residual: [0.0; 2], weight: 1.0, normal: None };
+    for m in fitted.iter().flat_map(|c| c.iter().flatten()) {
+        pixels[m.photo as usize].push(at(m.pixel));
+        pixels[m.reference as usize].push(at(m.ref_pixel));
+    }
+    let fit_silhouettes = |k: usize| {
+        silhouettes
+            .get(k)
+            .into_iter()
+            .flat_map(|s| s.samples.iter().enumerate().filter(|(j, _)| j % HOLD_OUT != HOLD_OUT - 1))
+    };
+    for (k, list) in pixels.iter_mut().enumerate() {
+        list.extend(fit_silhouettes(k).map(|(_, s)| at([s.pixel[0] as f64, s.pixel[1] as f64])));
+    }
+    let mut grids: Vec<LocalField> = (0..n_photos)
+        .map(|k| {
+            if old[k].nx > 0 {
+                old[k].clone()
+            } else {
+                LocalField::grid_for(&pixels[k], block).unwrap_or_else(LocalField::zero)
+            }
+        })
+        .collect();
+    let mut offsets = vec![0usize; n_photos + 1];
+    for k in 0..n_photos {
+        offsets[k + 1] = offsets[k] + 2 * grids[k].nx * grids[k].ny;
+    }
+    let dim = offsets[n_photos];
+    if dim == 0 {
+        return grids;
+    }
+    // A term of photo k's grid at u along direction d: Σ stencil · (d_x x_i + d_y y_i).
+    let term = |k: usize, u: [f64; 2], d: [f64; 2], scale: f64| -> Vec<(usize, f64)> {
+        let Some(st) = grids[k].stencil(u) else { return Vec::new() };
+        st.iter()
+            .flat_map(|&(i, w)| [(offsets[k] + 2 * i, scale * w * d[0]), (offsets[k] + 2 * i + 1, scale * w * d[1])])
+            .collect()
+    };
+    let mut rows = SparseRows::new();
+    let mut robust = Vec::new();
+    for anchor in &fitted {
+        let matched: Vec<&MatchRecord> = anchor.iter().flatten().collect();
+        for m in &matched {
+            let (k, r) = (m.photo as usize, m.reference as usize);
+            if grids[k].nx == 0 || grids[r].nx == 0 {
+                continue;
+            }
+            let left = m.left(&param);
+            let a = m.map;
+            for row in 0..2 {
+                let mut e = term(k, m.pixel, if row == 0 { [1.0, 0.0] } else { [0.0, 1.0] }, 1.0);
+                e.extend(term(r, m.ref_pixel, a[row], -1.0));
+                robust.push(rows.len());
+                rows.push(e, left[row], 1.0);
+            }
+        }
+        // The gauge over the anchor's matched photos and its reference.
+        let Some(first) = matched.first() else { continue };
+        let r = first.reference as usize;
+        if grids[r].nx == 0 {
+            continue;
+        }
+        let wsum: f64 = first.ref_weight as f64 + matched.iter().map(|m| m.weight as f64).sum::<f64>();
+        for row in 0..2 {
+            let unit = if row == 0 { [1.0, 0.0] } else { [0.0, 1.0] };
+            let mut e = term(r, first.ref_pixel, unit, first.ref_weight as f64 / wsum);
+            for m in &matched {
+                let k = m.photo as usize;
                 let a = m.map;
                 let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-                (det.abs() > 1e-12)
-                    .then(|| (m, m.left(shift), [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]]))
-            })
-            .collect();
-        let Some(first) = matched.first() else { continue };
-        let (mut c, mut wsum) = ([0.0f64; 2], first.0.ref_weight as f64);
-        for (m, d, inv) in &matched {
-            let w = m.weight as f64;
-            c[0] += w * (inv[0][0] * d[0] + inv[0][1] * d[1]);
-            c[1] += w * (inv[1][0] * d[0] + inv[1][1] * d[1]);
-            wsum += w;
-        }
-        let c = [c[0] / wsum, c[1] / wsum];
-        let dest = if held { &mut out.1 } else { &mut out.0 };
-        dest[first.0.reference as usize].push(ResidualSample {
-            pixel: first.0.ref_pixel,
-            residual: [-c[0], -c[1]],
-            weight: 1.0,
-        });
-        for (m, d, _) in &matched {
-            let a = m.map;
-            let ac = [a[0][0] * c[0] + a[0][1] * c[1], a[1][0] * c[0] + a[1][1] * c[1]];
-            dest[m.photo as usize].push(ResidualSample {
-                pixel: m.pixel,
-                residual: [d[0] - ac[0], d[1] - ac[1]],
-                weight: 1.0,
-            });
+                if grids[k].nx == 0 || !(det.abs() > 1e-12) {
+                    continue;
+                }
+                // Row `row` of A⁻¹ applied to photo k's grid.
+                let inv = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]];
+                e.extend(term(k, m.pixel, inv[row], m.weight as f64 / wsum));
+            }
+            rows.push(e, 0.0, GAUGE_WEIGHT);
         }
     }
-    out
+    for k in 0..n_photos {
+        if grids[k].nx == 0 {
+            continue;
+        }
+        for (_, s) in fit_silhouettes(k) {
+            let u = [s.pixel[0] as f64, s.pixel[1] as f64];
+            let n = [s.normal[0] as f64, s.normal[1] as f64];
+            let e = param(k, u);
+            robust.push(rows.len());
+            rows.push(term(k, u, n, 1.0), s.offset as f64 - (n[0] * e[0] + n[1] * e[1]), 1.0);
+        }
+        grids[k].smoothness_rows(offsets[k], pixels[k].len(), &mut rows);
+    }
+    let mut x = vec![0.0; dim];
+    for k in 0..n_photos {
+        for (i, v) in grids[k].values.iter().enumerate() {
+            x[offsets[k] + 2 * i] = v[0];
+            x[offsets[k] + 2 * i + 1] = v[1];
+        }
+    }
+    let is_robust = {
+        let mut flags = vec![false; rows.len()];
+        for &i in &robust {
+            flags[i] = true;
+        }
+        flags
+    };
+    let mut base_weights = None;
+    for round in 0..3 {
+        if round > 0 {
+            let base: &Vec<f64> = base_weights.get_or_insert_with(|| rows.weights());
+            let base = base.clone();
+            rows.reweight(
+                &x,
+                |i, r| {
+                    if is_robust[i] && r.abs() > HUBER_PX { base[i] * HUBER_PX / r.abs() } else { base[i] }
+                },
+            );
+        }
+        x = rows.solve(dim, &x, 1e-6, 400, 1e-6);
+    }
+    for k in 0..n_photos {
+        for (i, v) in grids[k].values.iter_mut().enumerate() {
+            *v = [x[offsets[k] + 2 * i], x[offsets[k] + 2 * i + 1]];
+        }
+    }
+    grids
 }
 
 /// A photo's verdict from the held-out check.

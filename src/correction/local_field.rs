@@ -10,14 +10,12 @@
 //! samples per node, so the smoothness is the same whatever the density), plus a small pull to
 //! zero so that nodes no sample reaches stay at zero.
 
-use nalgebra::{DMatrix, DVector};
-
 /// Samples per grid cell the spacing aims at.
 pub const SAMPLES_PER_CELL: f64 = 12.0;
 /// Most nodes per photo (the normal matrix is dense, nodes² entries).
 pub const MAX_NODES: usize = 400;
 /// Smoothness weight per sample per node.
-const SMOOTHNESS: f64 = 0.5;
+const SMOOTHNESS: f64 = 0.15;
 /// Huber threshold of the fit, pixels.
 const HUBER_PX: f64 = 1.0;
 
@@ -32,12 +30,24 @@ pub struct LocalField {
     pub values: Vec<[f64; 2]>,
 }
 
-/// One residual sample: at `pixel`, the photo should move by `residual` more (pixels).
+/// One residual sample: at `pixel`, the photo should move by `residual` (pixels); or, with a
+/// `normal`, only its component along it is known: normal · g = residual[0] (a silhouette).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResidualSample {
     pub pixel: [f64; 2],
     pub residual: [f64; 2],
     pub weight: f64,
+    pub normal: Option<[f64; 2]>,
+}
+
+impl ResidualSample {
+    /// How far `g` (the field's value at the sample) is from what the sample asks, pixels.
+    pub fn misfit(&self, g: [f64; 2]) -> f64 {
+        match self.normal {
+            Some(n) => (n[0] * g[0] + n[1] * g[1] - self.residual[0]).abs(),
+            None => (g[0] - self.residual[0]).hypot(g[1] - self.residual[1]),
+        }
+    }
 }
 
 impl LocalField {
@@ -51,7 +61,7 @@ impl LocalField {
     }
 
     /// The four nodes around `pixel` and their bilinear weights (clamped to the grid).
-    fn stencil(&self, pixel: [f64; 2]) -> Option<[(usize, f64); 4]> {
+    pub fn stencil(&self, pixel: [f64; 2]) -> Option<[(usize, f64); 4]> {
         if self.nx < 2 || self.ny < 2 {
             return None;
         }
@@ -82,6 +92,13 @@ impl LocalField {
     /// Fits a field to `samples` of a photo whose blocks are `block_px` wide; `None` when there
     /// are too few samples to span a grid.
     pub fn fit(samples: &[ResidualSample], block_px: f64) -> Option<LocalField> {
+        let mut field = Self::grid_for(samples, block_px)?;
+        field.refit(samples, 4)?;
+        Some(field)
+    }
+
+    /// The grid a fit to `samples` uses (values zero).
+    pub fn grid_for(samples: &[ResidualSample], block_px: f64) -> Option<LocalField> {
         if samples.len() < 4 * SAMPLES_PER_CELL as usize {
             return None;
         }
@@ -99,67 +116,196 @@ impl LocalField {
             spacing *= 1.1;
         }
         let (nx, ny) = nodes(spacing);
-        if nx < 2 || ny < 2 {
-            return None;
-        }
-        let mut field = LocalField { origin: lo, spacing, nx, ny, values: vec![[0.0; 2]; nx * ny] };
+        (nx >= 2 && ny >= 2).then(|| LocalField { origin: lo, spacing, nx, ny, values: vec![[0.0; 2]; nx * ny] })
+    }
+
+    /// Refits the values on this grid to `samples` (`rounds` of Huber reweighting); `None` when
+    /// the system is singular.
+    pub fn refit(&mut self, samples: &[ResidualSample], rounds: usize) -> Option<()> {
+        let (nx, ny) = (self.nx, self.ny);
         let m = nx * ny;
-        // The smoothness part of the normal matrix: second differences along rows and columns.
+        // Unknowns interleaved (x, y) per node, nodes ordered along the shorter side, so the
+        // normal matrix is banded: bandwidth 2 (2 · short side) + 1.
+        let short = nx.min(ny);
+        let order = |i: usize| if nx <= ny { i } else { (i % nx) * ny + i / nx };
+        let band = 2 * (2 * short) + 1;
+        let dim = 2 * m;
         let lambda = SMOOTHNESS * samples.len() as f64 / m as f64;
-        let mut smooth = DMatrix::<f64>::zeros(m, m);
-        let mut add_diff = |idx: [usize; 3]| {
-            let c = [1.0, -2.0, 1.0];
-            for a in 0..3 {
-                for b in 0..3 {
-                    smooth[(idx[a], idx[b])] += lambda * c[a] * c[b];
+        let mut weights: Vec<f64> = samples.iter().map(|s| s.weight).collect();
+        for round in 0..rounds.max(1) {
+            let mut ata = Banded::new(dim, band);
+            let mut atb = vec![0.0f64; dim];
+            // Smoothness: second differences along rows and columns, per axis.
+            let mut diff = |idx: [usize; 3]| {
+                let c = [1.0, -2.0, 1.0];
+                for axis in 0..2 {
+                    for a in 0..3 {
+                        for b in 0..3 {
+                            ata.add(2 * order(idx[a]) + axis, 2 * order(idx[b]) + axis, lambda * c[a] * c[b]);
+                        }
+                    }
                 }
+            };
+            for y in 0..ny {
+                for x in 0..nx.saturating_sub(2) {
+                    let i = y * nx + x;
+                    diff([i, i + 1, i + 2]);
+                }
+            }
+            for y in 0..ny.saturating_sub(2) {
+                for x in 0..nx {
+                    let i = y * nx + x;
+                    diff([i, i + nx, i + 2 * nx]);
+                }
+            }
+            for (s, &w) in samples.iter().zip(&weights) {
+                let st = self.stencil(s.pixel)?;
+                let rows: [(Option<[f64; 2]>, f64); 2] = match s.normal {
+                    Some(n) => [(Some(n), s.residual[0]), (None, 0.0)],
+                    None => [(Some([1.0, 0.0]), s.residual[0]), (Some([0.0, 1.0]), s.residual[1])],
+                };
+                for (dir, rhs) in rows {
+                    let Some(d) = dir else { continue };
+                    for &(i, wi) in &st {
+                        for (ai, &da) in d.iter().enumerate() {
+                            if da == 0.0 {
+                                continue;
+                            }
+                            let ri = 2 * order(i) + ai;
+                            atb[ri] += w * wi * da * rhs;
+                            for &(j, wj) in &st {
+                                for (bj, &db) in d.iter().enumerate() {
+                                    if db != 0.0 {
+                                        ata.add(ri, 2 * order(j) + bj, w * wi * da * wj * db);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            let ridge = 1e-3 * ata.trace() / dim as f64 + 1e-9;
+            for i in 0..dim {
+                ata.add(i, i, ridge);
+            }
+            let x = ata.solve(&atb)?;
+            for (i, v) in self.values.iter_mut().enumerate() {
+                let o = 2 * order(i);
+                *v = [x[o], x[o + 1]];
+            }
+            if round + 1 < rounds {
+                for (s, w) in samples.iter().zip(weights.iter_mut()) {
+                    let r = s.misfit(self.eval(s.pixel));
+                    *w = s.weight * if r <= HUBER_PX { 1.0 } else { HUBER_PX / r };
+                }
+            }
+        }
+        Some(())
+    }
+}
+
+impl LocalField {
+    /// The smoothness rows of this grid for a joint fit (its unknowns at `offset`, x and y of
+    /// node i at offset + 2i and + 2i + 1): second differences along rows and columns, per axis,
+    /// weighted [`SMOOTHNESS`] × `samples` / nodes.
+    pub fn smoothness_rows(&self, offset: usize, samples: usize, rows: &mut super::sparse_lsq::SparseRows) {
+        let (nx, ny) = (self.nx, self.ny);
+        let m = nx * ny;
+        if m == 0 {
+            return;
+        }
+        let lambda = SMOOTHNESS * samples as f64 / m as f64;
+        let mut push = |idx: [usize; 3]| {
+            for axis in 0..2 {
+                let c = [1.0, -2.0, 1.0];
+                rows.push((0..3).map(|t| (offset + 2 * idx[t] + axis, c[t])), 0.0, lambda);
             }
         };
         for y in 0..ny {
             for x in 0..nx.saturating_sub(2) {
                 let i = y * nx + x;
-                add_diff([i, i + 1, i + 2]);
+                push([i, i + 1, i + 2]);
             }
         }
         for y in 0..ny.saturating_sub(2) {
             for x in 0..nx {
                 let i = y * nx + x;
-                add_diff([i, i + nx, i + 2 * nx]);
+                push([i, i + nx, i + 2 * nx]);
             }
         }
-        let mut weights: Vec<f64> = samples.iter().map(|s| s.weight).collect();
-        for round in 0..4 {
-            let mut ata = smooth.clone();
-            let mut atb = [DVector::<f64>::zeros(m), DVector::<f64>::zeros(m)];
-            for (s, &w) in samples.iter().zip(&weights) {
-                let st = field.stencil(s.pixel)?;
-                for &(i, wi) in &st {
-                    for a in 0..2 {
-                        atb[a][i] += w * wi * s.residual[a];
-                    }
-                    for &(j, wj) in &st {
-                        ata[(i, j)] += w * wi * wj;
-                    }
+    }
+}
+
+/// A symmetric positive definite matrix with `band` sub-diagonals, stored densely by row
+/// within the band, solved by banded Cholesky (n b² work instead of n³).
+struct Banded {
+    n: usize,
+    band: usize,
+    /// Row i holds columns i − band ..= i (lower triangle), `band + 1` entries.
+    lower: Vec<f64>,
+}
+
+impl Banded {
+    fn new(n: usize, band: usize) -> Self {
+        Banded { n, band, lower: vec![0.0; n * (band + 1)] }
+    }
+
+    #[inline]
+    fn at(&mut self, i: usize, j: usize) -> &mut f64 {
+        // (i, j) with j ≤ i and i − j ≤ band.
+        &mut self.lower[i * (self.band + 1) + (self.band + j - i)]
+    }
+
+    /// Adds v at (i, j) (and its mirror): only the lower triangle is kept.
+    #[inline]
+    fn add(&mut self, i: usize, j: usize, v: f64) {
+        if j <= i {
+            debug_assert!(i - j <= self.band);
+            *self.at(i, j) += v;
+        }
+    }
+
+    fn trace(&mut self) -> f64 {
+        (0..self.n).map(|i| *self.at(i, i)).sum()
+    }
+
+    fn solve(mut self, rhs: &[f64]) -> Option<Vec<f64>> {
+        let (n, b) = (self.n, self.band);
+        for j in 0..n {
+            let lo = j.saturating_sub(b);
+            let mut d = *self.at(j, j);
+            for k in lo..j {
+                let l = *self.at(j, k);
+                d -= l * l;
+            }
+            if !(d > 0.0) {
+                return None;
+            }
+            let d = d.sqrt();
+            *self.at(j, j) = d;
+            for i in j + 1..(j + b + 1).min(n) {
+                let lo_i = i.saturating_sub(b).max(lo);
+                let mut v = *self.at(i, j);
+                for k in lo_i..j {
+                    v -= *self.at(i, k) * *self.at(j, k);
                 }
-            }
-            let ridge = 1e-3 * (0..m).map(|i| ata[(i, i)]).sum::<f64>() / m as f64 + 1e-9;
-            for i in 0..m {
-                ata[(i, i)] += ridge;
-            }
-            let chol = ata.cholesky()?;
-            let (vx, vy) = (chol.solve(&atb[0]), chol.solve(&atb[1]));
-            for (i, v) in field.values.iter_mut().enumerate() {
-                *v = [vx[i], vy[i]];
-            }
-            if round < 3 {
-                for (s, w) in samples.iter().zip(weights.iter_mut()) {
-                    let g = field.eval(s.pixel);
-                    let r = (g[0] - s.residual[0]).hypot(g[1] - s.residual[1]);
-                    *w = s.weight * if r <= HUBER_PX { 1.0 } else { HUBER_PX / r };
-                }
+                *self.at(i, j) = v / d;
             }
         }
-        Some(field)
+        let mut y = rhs.to_vec();
+        for i in 0..n {
+            for k in i.saturating_sub(b)..i {
+                y[i] -= *self.at(i, k) * y[k];
+            }
+            y[i] /= *self.at(i, i);
+        }
+        for i in (0..n).rev() {
+            for k in i + 1..(i + b + 1).min(n) {
+                y[i] -= *self.at(k, i) * y[k];
+            }
+            y[i] /= *self.at(i, i);
+        }
+        Some(y)
     }
 }
 
@@ -184,7 +330,7 @@ mod tests {
                 } else {
                     [t[0] + 0.2 * rng.normal(), t[1] + 0.2 * rng.normal()]
                 };
-                ResidualSample { pixel: u, residual: r, weight: 1.0 }
+                ResidualSample { pixel: u, residual: r, weight: 1.0, normal: None }
             })
             .collect();
         let f = LocalField::fit(&samples, 9.0).expect("enough samples");

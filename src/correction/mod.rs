@@ -26,6 +26,7 @@ pub mod paper;
 pub mod photo_field;
 pub mod report;
 pub mod silhouette;
+pub mod sparse_lsq;
 pub mod ycbcr;
 
 use crate::camera::Camera;
