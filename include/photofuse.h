@@ -558,6 +558,18 @@ pf_status pf_camera_set_new_from_file(const char *path, struct pf_camera_set **o
 void pf_camera_set_free(struct pf_camera_set *set);
 
 /**
+ * Copies a camera set (cameras, SfM points, warnings) into a new handle, so that one copy can
+ * be moved with `pf_camera_set_transform` while the other stays as it was. On success `*out`
+ * is a new handle, to be freed with `pf_camera_set_free`; on failure `*out` is NULL (when
+ * `out` is not NULL).
+ *
+ * # Safety
+ * `set` is NULL or a live handle no other call is mutating; `out` is NULL or valid for
+ * writing a pointer.
+ */
+pf_status pf_camera_set_clone(const struct pf_camera_set *set, struct pf_camera_set **out);
+
+/**
  * The number of cameras; 0 for NULL.
  *
  * # Safety
@@ -722,6 +734,40 @@ pf_status pf_photo_set_add_image(struct pf_photo_set *set,
                                  const struct pf_camera_set *cameras,
                                  size_t camera_index,
                                  const struct pf_image_view *image);
+
+/**
+ * Gives photo `photo_index` (in the order added) the mask in the image file at `mask_path`
+ * (NUL-terminated UTF-8; white = object, a pixel counting as object at >= 50 % of full
+ * scale; grey, RGB or an alpha channel, 8 or 16 bit), replacing any mask it had, as
+ * `photofuse colorize --masks` does. The mask's size must equal the photo's, else
+ * PF_STATUS_PARSE naming both sizes; PF_STATUS_IO for a missing or unreadable file;
+ * PF_STATUS_INVALID_ARGUMENT for a bad index. On failure the set is unchanged.
+ *
+ * # Safety
+ * `set` is NULL or a live handle no other call is using; `mask_path` is NULL or a
+ * NUL-terminated string.
+ */
+pf_status pf_photo_set_set_mask_file(struct pf_photo_set *set,
+                                     size_t photo_index,
+                                     const char *mask_path);
+
+/**
+ * Gives photo `photo_index` (in the order added) a mask of one byte per pixel (white = object:
+ * a pixel counts as object at >= 128), row `y` at `data + y * row_stride_bytes`, copied,
+ * replacing any mask it had. `width` x `height` must equal the photo's size, else
+ * PF_STATUS_INVALID_ARGUMENT naming both sizes, as for a stride shorter than `width` or a bad
+ * index. On failure the set is unchanged.
+ *
+ * # Safety
+ * `set` is NULL or a live handle no other call is using; `data` is NULL or valid for reads of
+ * `height` rows of `row_stride_bytes` (the last row: at least `width` bytes).
+ */
+pf_status pf_photo_set_set_mask(struct pf_photo_set *set,
+                                size_t photo_index,
+                                const uint8_t *data,
+                                uint32_t width,
+                                uint32_t height,
+                                size_t row_stride_bytes);
 
 /**
  * Colours `points` (world coordinates; a mesh's vertices with `faces_or_null`, a cloud

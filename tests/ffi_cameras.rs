@@ -400,6 +400,31 @@ fn transform_moves_cameras_and_points_and_write_keeps_it() {
 // The contract
 // ---------------------------------------------------------------------------------------------
 
+/// A clone is independent: moving it leaves the original's cameras as they were; NULLs are named.
+#[test]
+fn clone_is_independent_of_the_original() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("sparse");
+    write_colmap(&model, &colmap_scene(), ColmapFormat::Text).unwrap();
+    let set = load(&model);
+    let mut raw = null_mut();
+    assert_eq!(unsafe { pf_camera_set_clone(set.0, &mut raw) }, pf_status::Ok, "{}", last_message());
+    let copy = Set(raw);
+    assert_eq!(unsafe { pf_camera_set_len(copy.0) }, unsafe { pf_camera_set_len(set.0) });
+    assert_eq!(image_path(&copy, 2), image_path(&set, 2));
+    let abi_s = pf_similarity::from(&known_similarity());
+    assert_eq!(unsafe { pf_camera_set_transform(copy.0, &abi_s) }, pf_status::Ok, "{}", last_message());
+    let (moved, kept) = (get_camera(&copy, 1), get_camera(&load(&model), 1));
+    assert_eq!(get_camera(&set, 1), kept);
+    assert_ne!(moved.translation, kept.translation);
+
+    let mut out = dangling();
+    assert_eq!(unsafe { pf_camera_set_clone(std::ptr::null(), &mut out) }, pf_status::NullArgument);
+    assert!(out.is_null());
+    assert!(last_message().contains("`set`"), "{}", last_message());
+    assert_eq!(unsafe { pf_camera_set_clone(set.0, null_mut()) }, pf_status::NullArgument);
+}
+
 /// A non-NULL pointer that no handle has, to prove failures overwrite `*out` with NULL.
 fn dangling() -> *mut pf_camera_set {
     std::ptr::NonNull::dangling().as_ptr()

@@ -244,6 +244,61 @@ fn plane_from_png_file_and_rgba_mask() {
     }
 }
 
+/// Masks set after the photo was added, from a file and from a padded byte view: the right
+/// half masked out loses its colour; bad indices, sizes and strides are named and change nothing.
+#[test]
+fn masks_from_file_and_view_after_adding() {
+    let dir = tempfile::tempdir().unwrap();
+    let (xyz, faces) = plane(41);
+    let right_masked = |p: &[f32], out: &Output, i: usize| {
+        if p[0] > 0.15 && p[0] < 0.8 && p[1].abs() < 0.8 {
+            assert_eq!(out.n_photos[i], 0, "point {i} {p:?} is masked out");
+        }
+        if p[0] < -0.15 && p[0] > -0.8 && p[1].abs() < 0.8 {
+            assert_eq!(out.n_photos[i], 1, "point {i} {p:?}");
+        }
+    };
+    // From a file (8-bit grey PNG, white = object).
+    let mask_png = dir.path().join("mask.png");
+    image::GrayImage::from_fn(W, H, |x, _| image::Luma([if x < W / 2 { 255 } else { 0 }])).save(&mask_png).unwrap();
+    let photos = photos_from_bgr_view(dir.path(), 3 * W as usize);
+    let c = CString::new(mask_png.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { pf_photo_set_set_mask_file(photos.0, 0, c.as_ptr()) }, pf_status::Ok, "{}", last_message());
+    let out = project(&view(&xyz), &faces, &photos);
+    for (i, p) in xyz.chunks_exact(3).enumerate() {
+        right_masked(p, &out, i);
+    }
+    assert_eq!(unsafe { pf_photo_set_set_mask_file(photos.0, 1, c.as_ptr()) }, pf_status::InvalidArgument);
+    assert!(last_message().contains("`photo_index` 1"), "{}", last_message());
+    let missing = CString::new(dir.path().join("none.png").to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { pf_photo_set_set_mask_file(photos.0, 0, missing.as_ptr()) }, pf_status::Io);
+    assert!(last_message().contains("none.png"), "{}", last_message());
+
+    // From a view with padded rows (the padding is 0, so reading it would shift the mask).
+    let stride = W as usize + 5;
+    let mut bytes = vec![0u8; stride * H as usize];
+    for y in 0..H as usize {
+        for x in 0..W as usize / 2 {
+            bytes[y * stride + x] = 200;
+        }
+    }
+    let photos = photos_from_bgr_view(dir.path(), 3 * W as usize);
+    let set =
+        |w: u32, h: u32, stride: usize| unsafe { pf_photo_set_set_mask(photos.0, 0, bytes.as_ptr(), w, h, stride) };
+    assert_eq!(set(W, H - 1, stride), pf_status::InvalidArgument);
+    assert!(last_message().contains(&format!("{W}x{}", H - 1)), "{}", last_message());
+    assert_eq!(set(W, H, W as usize - 1), pf_status::InvalidArgument);
+    assert!(last_message().contains("row_stride_bytes"), "{}", last_message());
+    // The failed calls left the photo unmasked: every point of the view is seen.
+    let before = project(&view(&xyz), &faces, &photos);
+    check_halves(&xyz, &before);
+    assert_eq!(set(W, H, stride), pf_status::Ok, "{}", last_message());
+    let out = project(&view(&xyz), &faces, &photos);
+    for (i, p) in xyz.chunks_exact(3).enumerate() {
+        right_masked(p, &out, i);
+    }
+}
+
 #[test]
 fn defaults_mirror_the_library() {
     let d = pf_projection_params_default();

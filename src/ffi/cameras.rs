@@ -194,6 +194,33 @@ pub unsafe extern "C" fn pf_camera_set_free(set: *mut pf_camera_set) {
     unsafe { free_handle(set) }
 }
 
+/// Copies a camera set (cameras, SfM points, warnings) into a new handle, so that one copy can
+/// be moved with `pf_camera_set_transform` while the other stays as it was. On success `*out`
+/// is a new handle, to be freed with `pf_camera_set_free`; on failure `*out` is NULL (when
+/// `out` is not NULL).
+///
+/// # Safety
+/// `set` is NULL or a live handle no other call is mutating; `out` is NULL or valid for
+/// writing a pointer.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_camera_set_clone(set: *const pf_camera_set, out: *mut *mut pf_camera_set) -> pf_status {
+    if !out.is_null() {
+        // SAFETY: the caller's contract; NULL until a handle exists.
+        unsafe { out.write(std::ptr::null_mut()) };
+    }
+    boundary(|| {
+        // SAFETY: the caller's contract.
+        let set = unsafe { borrow_handle(set, "set")? };
+        if out.is_null() {
+            return Err(FfiError::Null("out"));
+        }
+        let copy = pf_camera_set { set: set.set.clone(), warnings: set.warnings.clone(), names: set.names.clone() };
+        // SAFETY: checked non-NULL above.
+        unsafe { out.write(into_handle(copy)) };
+        Ok(())
+    })
+}
+
 /// The number of cameras; 0 for NULL.
 ///
 /// # Safety

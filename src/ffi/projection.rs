@@ -391,6 +391,95 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
     })
 }
 
+/// Photo `photo_index` of the set, for the mask setters.
+fn photo_mut(set: &mut pf_photo_set, photo_index: usize) -> Result<&mut Photo, FfiError> {
+    let n = set.photos.len();
+    set.photos.get_mut(photo_index).ok_or_else(|| {
+        FfiError::Invalid(format!("`photo_index` {photo_index} is out of range: the photo set has {n} photos"))
+    })
+}
+
+/// Gives photo `photo_index` (in the order added) the mask in the image file at `mask_path`
+/// (NUL-terminated UTF-8; white = object, a pixel counting as object at >= 50 % of full
+/// scale; grey, RGB or an alpha channel, 8 or 16 bit), replacing any mask it had, as
+/// `photofuse colorize --masks` does. The mask's size must equal the photo's, else
+/// PF_STATUS_PARSE naming both sizes; PF_STATUS_IO for a missing or unreadable file;
+/// PF_STATUS_INVALID_ARGUMENT for a bad index. On failure the set is unchanged.
+///
+/// # Safety
+/// `set` is NULL or a live handle no other call is using; `mask_path` is NULL or a
+/// NUL-terminated string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_set_mask_file(
+    set: *mut pf_photo_set,
+    photo_index: usize,
+    mask_path: *const c_char,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract for each pointer.
+        let set = unsafe { borrow_handle_mut(set, "set")? };
+        let path = unsafe { non_null(mask_path, "mask_path").map(|p| CStr::from_ptr(p)) }?;
+        let path = path.to_str().map_err(|e| {
+            FfiError::Invalid(format!("`mask_path` is not valid UTF-8 (invalid byte at offset {})", e.valid_up_to()))
+        })?;
+        if path.is_empty() {
+            return Err(FfiError::Invalid("`mask_path` is empty".into()));
+        }
+        photo_mut(set, photo_index)?.load_mask(Path::new(path))?;
+        Ok(())
+    })
+}
+
+/// Gives photo `photo_index` (in the order added) a mask of one byte per pixel (white = object:
+/// a pixel counts as object at >= 128), row `y` at `data + y * row_stride_bytes`, copied,
+/// replacing any mask it had. `width` x `height` must equal the photo's size, else
+/// PF_STATUS_INVALID_ARGUMENT naming both sizes, as for a stride shorter than `width` or a bad
+/// index. On failure the set is unchanged.
+///
+/// # Safety
+/// `set` is NULL or a live handle no other call is using; `data` is NULL or valid for reads of
+/// `height` rows of `row_stride_bytes` (the last row: at least `width` bytes).
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_photo_set_set_mask(
+    set: *mut pf_photo_set,
+    photo_index: usize,
+    data: *const u8,
+    width: u32,
+    height: u32,
+    row_stride_bytes: usize,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract.
+        let set = unsafe { borrow_handle_mut(set, "set")? };
+        let photo = photo_mut(set, photo_index)?;
+        if width != photo.image.width || height != photo.image.height {
+            return Err(FfiError::Invalid(format!(
+                "the mask is {width}x{height} but photo {photo_index} (`{}`) is {}x{}",
+                photo.camera.name, photo.image.width, photo.image.height
+            )));
+        }
+        if data.is_null() {
+            return Err(FfiError::Null("data"));
+        }
+        let (w, h) = (width as usize, height as usize);
+        if row_stride_bytes < w {
+            return Err(FfiError::Invalid(format!(
+                "`row_stride_bytes` {row_stride_bytes} is smaller than a row of {w} mask bytes"
+            )));
+        }
+        if row_stride_bytes.checked_mul(h).is_none_or(|n| n > isize::MAX as usize) {
+            return Err(FfiError::Invalid(format!("{h} mask rows of stride {row_stride_bytes} overflow")));
+        }
+        let mut mask = Vec::with_capacity(w * h);
+        for y in 0..h {
+            // SAFETY: row y lies within the caller's buffer by the contract and the checks above.
+            mask.extend_from_slice(unsafe { std::slice::from_raw_parts(data.add(y * row_stride_bytes), w) });
+        }
+        photo.image.mask = Some(mask);
+        Ok(())
+    })
+}
+
 /// Colours `points` (world coordinates; a mesh's vertices with `faces_or_null`, a cloud
 /// without) from the photos of `photos`, with per-photo depth-buffer visibility and weighted
 /// blending. `normals_or_null`: one normal per point (3 scalars each; count must equal
