@@ -1,0 +1,354 @@
+"""Colour projection: :func:`colorize` over ``pf_photo_set`` and ``pf_project_colors``."""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import os
+from dataclasses import dataclass
+from typing import Any, Callable, List, Optional, Sequence, Union
+
+import numpy as np
+
+from ._arrays import as_path, as_points
+from ._cameras import CameraSet
+from ._errors import InvalidArgumentError, PhotofuseIOError, ParseError, check
+from ._lib import (
+    CORRECTION_MODES,
+    PIXEL_BGR8,
+    PIXEL_BGRA8,
+    PIXEL_RGB8,
+    PIXEL_RGB16,
+    PIXEL_RGBA8,
+    lib,
+    pf_image_view,
+    pf_projection_params,
+)
+
+log = logging.getLogger("photofuse")
+
+PhotoLike = Union[str, "os.PathLike[str]", np.ndarray]
+Progress = Callable[[str, int, int], None]
+
+_PARAM_NAMES = [name for name, _ in pf_projection_params._fields_]
+
+
+@dataclass(frozen=True)
+class CorrectionSummary:
+    """What the local correction did: its mode and the mean displacement it applied over the
+    points some photo sees (pixels; 0 without correction), as ``photofuse colorize`` prints."""
+
+    mode: str
+    mean_displacement_px: float
+    max_displacement_px: float
+
+
+@dataclass(frozen=True)
+class Colorization:
+    """The outcome of :func:`colorize`, one row per vertex.
+
+    Attributes:
+        colors: (N, 3) uint8 (or uint16 with ``depth=16``), rounded as ``photofuse colorize``
+            writes them; black where no photo sees the point (``n_photos == 0`` says so).
+        colors_float: (N, 3) float32 in 0..1, as the library computed them.
+        weight_sum: (N,) float32, the sum of the blending weights.
+        n_photos: (N,) uint16, how many photos contributed (0: unseen).
+        displacement_px: (N,) float32, the mean displacement the correction applied.
+        correction: the correction's summary.
+    """
+
+    colors: np.ndarray
+    colors_float: np.ndarray
+    weight_sum: np.ndarray
+    n_photos: np.ndarray
+    displacement_px: np.ndarray
+    correction: CorrectionSummary
+
+    @property
+    def seen(self) -> np.ndarray:
+        """(N,) bool: points at least one photo sees."""
+        return self.n_photos > 0
+
+
+def projection_defaults() -> pf_projection_params:
+    """The library's default projection parameters (``pf_projection_params_default``)."""
+    return lib.pf_projection_params_default()
+
+
+def quantize(colors: np.ndarray, n_photos: np.ndarray, depth: int = 8) -> np.ndarray:
+    """0..1 float32 colours as 8- or 16-bit integers exactly as the library's PLY writer
+    rounds them (clamp, scale in float32, round half away from zero; 0 where unseen)."""
+    full = np.float32(255.0 if depth == 8 else 65535.0)
+    t = np.clip(colors.astype(np.float32, copy=False), np.float32(0), np.float32(1)) * full
+    r = np.floor(t)
+    r += (t - r) >= np.float32(0.5)
+    r[n_photos == 0] = 0
+    return r.astype(np.uint8 if depth == 8 else np.uint16)
+
+
+class _PhotoSet:
+    def __init__(self) -> None:
+        self._handle = ctypes.c_void_p()
+        check(lib.pf_photo_set_new(ctypes.byref(self._handle)))
+
+    def __del__(self) -> None:
+        h = getattr(self, "_handle", None)
+        if h is not None and h.value:
+            lib.pf_photo_set_free(h)
+            self._handle = None
+
+    def __len__(self) -> int:
+        return int(lib.pf_photo_set_len(self._handle))
+
+
+def _image_view(arr: np.ndarray, bgr: bool, name: str) -> "tuple[pf_image_view, np.ndarray]":
+    """A ``pf_image_view`` of an (H, W, 3|4) uint8 or (H, W, 3) uint16 array, and the array it
+    borrows. Rows with packed pixels pass as they are (any row stride); other layouts, BGR
+    uint16 (the ABI has RGB16 only) and grey (H, W) photos are copied once."""
+    if not isinstance(arr, np.ndarray):
+        raise InvalidArgumentError(f"`{name}` must be a path or a numpy array, not {type(arr).__name__}")
+    if arr.dtype not in (np.uint8, np.uint16):
+        raise InvalidArgumentError(f"`{name}` must be uint8 or uint16, not {arr.dtype}")
+    if arr.ndim == 2:
+        arr = np.repeat(arr[:, :, None], 3, axis=2)
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InvalidArgumentError(f"`{name}` must have shape (H, W, 3) or (H, W, 4), not {arr.shape}")
+    if arr.dtype == np.uint16:
+        if arr.shape[2] != 3:
+            raise InvalidArgumentError(f"`{name}`: 16-bit photos must have 3 channels (pass the mask in `masks`)")
+        if bgr:
+            arr = arr[:, :, ::-1]
+        fmt = PIXEL_RGB16
+    else:
+        fmt = {(3, False): PIXEL_RGB8, (3, True): PIXEL_BGR8, (4, False): PIXEL_RGBA8, (4, True): PIXEL_BGRA8}[
+            (arr.shape[2], bool(bgr))
+        ]
+    item = arr.dtype.itemsize
+    c = arr.shape[2]
+    packed = arr.strides[2] == item and arr.strides[1] == c * item and arr.strides[0] >= arr.shape[1] * c * item
+    if not packed or not arr.dtype.isnative:
+        arr = np.ascontiguousarray(arr, dtype=arr.dtype.newbyteorder("="))
+    view = pf_image_view(arr.ctypes.data, arr.shape[1], arr.shape[0], arr.strides[0], fmt)
+    return view, arr
+
+
+def _mask_bytes(mask: np.ndarray, name: str) -> np.ndarray:
+    """A mask array as one byte per pixel (white = object at >= 128): bool, uint8 as it is,
+    uint16 to the nearest byte's rule (>= 32768 is object), float 0..1 scaled."""
+    if not isinstance(mask, np.ndarray):
+        raise InvalidArgumentError(f"`{name}` must be a path, a numpy array or None, not {type(mask).__name__}")
+    if mask.ndim == 3 and mask.shape[2] == 1:
+        mask = mask[:, :, 0]
+    if mask.ndim != 2:
+        raise InvalidArgumentError(f"`{name}` must have shape (H, W), not {mask.shape}")
+    if mask.dtype == np.bool_:
+        mask = mask.astype(np.uint8) * 255
+    elif mask.dtype == np.uint16:
+        mask = (mask >> 8).astype(np.uint8)
+    elif mask.dtype.kind == "f":
+        if not np.isfinite(mask).all():
+            raise InvalidArgumentError(f"`{name}` has non-finite values")
+        mask = np.round(np.clip(mask, 0.0, 1.0) * 255.0).astype(np.uint8)
+    elif mask.dtype != np.uint8:
+        raise InvalidArgumentError(f"`{name}` must be bool, uint8, uint16 or float, not {mask.dtype}")
+    if mask.strides[1] != 1 or mask.strides[0] < mask.shape[1]:
+        mask = np.ascontiguousarray(mask)
+    return mask
+
+
+def _mask_for_photo(masks: Any, i: int, photo_path: Optional[str]) -> Any:
+    """Mask ``i``: from a list, or from a folder by the photo's file stem (as ``--masks``)."""
+    if masks is None:
+        return None
+    if isinstance(masks, (str, os.PathLike)):
+        folder = os.fsdecode(masks)
+        if not os.path.isdir(folder):
+            raise PhotofuseIOError(f"`masks`: {folder} is not a folder")
+        if photo_path is None:
+            raise InvalidArgumentError("`masks` as a folder needs photos given as paths (masks match by file stem)")
+        stem = os.path.splitext(os.path.basename(photo_path))[0]
+        hits = sorted(os.path.join(folder, f) for f in os.listdir(folder) if os.path.splitext(f)[0] == stem)
+        if not hits:
+            raise ParseError(f"{folder}: no mask for photo {photo_path} (expected a file named {stem}.*)")
+        return hits[0]
+    return masks[i]
+
+
+def colorize(
+    vertices: Any,
+    faces: Any = None,
+    normals: Any = None,
+    *,
+    cameras: Union[CameraSet, str, "os.PathLike[str]"],
+    photos: Union[None, str, "os.PathLike[str]", Sequence[PhotoLike]] = None,
+    masks: Union[None, str, "os.PathLike[str]", Sequence[Optional[PhotoLike]]] = None,
+    correction: str = "consensus",
+    bgr: bool = False,
+    transform: Any = None,
+    best: int = 0,
+    block: int = 0,
+    search: float = 0.0,
+    correction_photos: int = 0,
+    depth: int = 8,
+    progress: Optional[Progress] = None,
+    **params: Any,
+) -> Colorization:
+    """Colours a mesh or cloud from photos (``pf_project_colors``): per-photo depth buffers,
+    masked weighted blending, then the local error correction.
+
+    Args:
+        vertices: (N, 3) float32/float64 points in the cameras' world frame (after ``transform``).
+        faces: (F, 3) integer vertex indices for a mesh, None for a cloud.
+        normals: (N, 3) normals, or None: from the faces (area-weighted), else estimated from
+            the 16 nearest neighbours.
+        cameras: a :class:`CameraSet` or a camera file to load.
+        photos: one photo per camera, in camera order: paths (PNG, JPEG, TIFF, 8 or 16 bit; an
+            alpha channel is the mask), or (H, W, 3) uint8/uint16 arrays ((H, W, 4) uint8: alpha
+            is the mask); a folder (each camera's image file name in it, as ``--images``); or
+            None: the images the camera file names, relative to it.
+        masks: None; a folder (matched by the photo's file stem, as ``--masks``); or one entry
+            per photo: a path, an (H, W) bool/uint8/uint16/float array (white = object), or None.
+        correction: ``"consensus"`` (default, as ``photofuse colorize``), ``"paper"`` or ``"off"``.
+        bgr: photo arrays are in OpenCV's B, G, R order.
+        transform: moves the cameras first (a :class:`Registration`, :class:`Similarity` or
+            4 x 4 matrix, ``scan_from_cameras``; as ``--transform``).
+        best: blend only each point's best K photos (0: all; ``--best``).
+        block, search, correction_photos: the correction's block side, search radius and photos
+            per point (0: follow the photos' resolution; ``--block``, ``--search``,
+            ``--correction-photos``).
+        depth: 8 or 16, the bit depth of ``colors``.
+        progress: called as ``progress(stage, done, total)``: ``"photos"`` after each photo is
+            decoded or copied, ``"project"`` before (0, 1) and after (1, 1) the projection,
+            which is one library call without progress of its own. Stages are also logged on
+            the ``"photofuse"`` logger.
+        **params: any other field of ``pf_projection_params`` by name.
+
+    Raises:
+        InvalidArgumentError: wrong shapes, dtypes, counts or values (the message names the
+            argument); NonFiniteInputError for NaN coordinates.
+        PhotofuseIOError, ParseError: a missing or undecodable photo or mask, or one whose size
+            is not its camera's.
+    """
+    if depth not in (8, 16):
+        raise InvalidArgumentError(f"`depth` must be 8 or 16, not {depth!r}")
+    if correction not in CORRECTION_MODES:
+        raise InvalidArgumentError(f"`correction` must be 'consensus', 'paper' or 'off', not {correction!r}")
+    cams = cameras if isinstance(cameras, CameraSet) else CameraSet.load(cameras)
+    if transform is not None:
+        cams = cams.transformed(transform)
+    n_cams = len(cams)
+    point_view, point_keep = as_points(vertices, "vertices")
+    n = point_view.count
+
+    face_arr = None
+    if faces is not None:
+        f = np.asarray(faces)
+        if f.ndim != 2 or f.shape[1] != 3:
+            raise InvalidArgumentError(f"`faces` must have shape (F, 3), not {f.shape}")
+        if f.dtype.kind not in "iu":
+            raise InvalidArgumentError(f"`faces` must hold integers, not {f.dtype}")
+        if f.size and (f.min() < 0 or f.max() >= n):
+            bad = int(np.flatnonzero(((f < 0) | (f >= n)).any(axis=1))[0])
+            raise InvalidArgumentError(f"`faces`: face {bad} {f[bad].tolist()} indexes outside the {n} vertices")
+        face_arr = np.ascontiguousarray(f, dtype=np.uint32)
+    normal_view = None
+    normal_keep = None
+    if normals is not None:
+        normal_view, normal_keep = as_points(normals, "normals")
+        if normal_view.count != n:
+            raise InvalidArgumentError(f"`normals`: {normal_view.count} normals for {n} vertices")
+
+    p = lib.pf_projection_params_default()
+    p.correction_mode = CORRECTION_MODES[correction]
+    p.best_k = int(best)
+    p.correction_block_px = int(block)
+    p.correction_search_px = float(search)
+    p.correction_max_photos = int(correction_photos)
+    for name, value in params.items():
+        if name not in _PARAM_NAMES:
+            raise InvalidArgumentError(f"colorize() got an unknown parameter `{name}`")
+        setattr(p, name, value)
+
+    # Photos, in camera order.
+    if photos is None:
+        photo_list: List[Any] = cams.resolved_image_paths()
+    elif isinstance(photos, (str, os.PathLike)):
+        folder = os.fsdecode(photos)
+        if not os.path.isdir(folder):
+            raise PhotofuseIOError(f"`photos`: {folder} is not a folder")
+        photo_list = [os.path.join(folder, os.path.basename(name)) for name in cams.image_paths]
+    elif isinstance(photos, np.ndarray):
+        raise InvalidArgumentError("`photos` must be a list of photos (one per camera), not one array")
+    else:
+        photo_list = list(photos)
+    if len(photo_list) != n_cams:
+        raise InvalidArgumentError(f"`photos`: {len(photo_list)} photos for {n_cams} cameras")
+    if masks is not None and not isinstance(masks, (str, os.PathLike)):
+        masks = list(masks)
+        if len(masks) != n_cams:
+            raise InvalidArgumentError(f"`masks`: {len(masks)} masks for {n_cams} cameras")
+
+    photo_set = _PhotoSet()
+    for i, photo in enumerate(photo_list):
+        path = None
+        if isinstance(photo, (str, bytes, os.PathLike)):
+            path = os.fsdecode(photo)
+            check(lib.pf_photo_set_add_file(photo_set._handle, cams._handle, i, as_path(photo, f"photos[{i}]")))
+        else:
+            view, keep = _image_view(photo, bgr, f"photos[{i}]")
+            check(lib.pf_photo_set_add_image(photo_set._handle, cams._handle, i, ctypes.byref(view)))
+            del keep
+        mask = _mask_for_photo(masks, i, path)
+        if mask is not None:
+            if isinstance(mask, (str, bytes, os.PathLike)):
+                check(lib.pf_photo_set_set_mask_file(photo_set._handle, i, as_path(mask, f"masks[{i}]")))
+            else:
+                m = _mask_bytes(mask, f"masks[{i}]")
+                check(lib.pf_photo_set_set_mask(photo_set._handle, i, m.ctypes.data, m.shape[1], m.shape[0], m.strides[0]))
+        log.debug("photo %d/%d added", i + 1, n_cams)
+        if progress is not None:
+            progress("photos", i + 1, n_cams)
+
+    rgb = np.empty((n, 3), dtype=np.float32)
+    weight = np.empty(n, dtype=np.float32)
+    n_photos = np.empty(n, dtype=np.uint16)
+    disp = np.empty(n, dtype=np.float32)
+    written = ctypes.c_size_t()
+    if progress is not None:
+        progress("project", 0, 1)
+    log.info("projecting %d photos onto %d points (correction %s)", n_cams, n, correction)
+    check(
+        lib.pf_project_colors(
+            ctypes.byref(point_view),
+            ctypes.byref(normal_view) if normal_view is not None else None,
+            face_arr.ctypes.data if face_arr is not None and face_arr.size else None,
+            0 if face_arr is None else face_arr.shape[0],
+            photo_set._handle,
+            ctypes.byref(p),
+            rgb.ctypes.data if n else None,
+            rgb.size,
+            weight.ctypes.data if n else None,
+            n_photos.ctypes.data if n else None,
+            disp.ctypes.data if n else None,
+            ctypes.byref(written),
+        )
+    )
+    del point_keep, normal_keep
+    if progress is not None:
+        progress("project", 1, 1)
+    seen = n_photos > 0
+    mean = float(disp[seen].astype(np.float64).sum() / seen.sum()) if seen.any() and correction != "off" else 0.0
+    summary = CorrectionSummary(
+        mode=correction,
+        mean_displacement_px=mean,
+        max_displacement_px=float(disp[seen].max()) if seen.any() else 0.0,
+    )
+    log.info("coloured %d of %d points", int(seen.sum()), n)
+    return Colorization(
+        colors=quantize(rgb, n_photos, depth),
+        colors_float=rgb,
+        weight_sum=weight,
+        n_photos=n_photos,
+        displacement_px=disp,
+        correction=summary,
+    )
