@@ -4,7 +4,6 @@ other shapes are copied once)."""
 
 from __future__ import annotations
 
-import ctypes
 import os
 from typing import Any, Tuple
 
@@ -20,11 +19,14 @@ def as_points(value: Any, name: str, *, check_finite: bool = True) -> Tuple[pf_p
     slice of an (N, 6) array) pass as they are; other layouts (Fortran order, a column
     stride) are copied once, since the ABI reads three consecutive scalars per point.
     Integer arrays are refused; non-float arrays raise :class:`InvalidArgumentError`."""
-    arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    try:
+        arr = value if isinstance(value, np.ndarray) else np.asarray(value)
+    except (TypeError, ValueError) as e:
+        raise InvalidArgumentError(f"`{name}` is not an (N, 3) array: {e}") from None
+    if arr.dtype.kind != "f":
+        raise InvalidArgumentError(f"`{name}` must hold float32 or float64 values, not {arr.dtype}")
     if arr.dtype not in (np.float32, np.float64):
-        if arr.dtype.kind in "iu" or arr.dtype.kind == "b" or arr.dtype.kind not in "f":
-            raise InvalidArgumentError(f"`{name}` must hold float32 or float64 values, not {arr.dtype}")
-        arr = arr.astype(np.float64)
+        arr = arr.astype(np.float64)  # float16, long double, or another byte order
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InvalidArgumentError(f"`{name}` must have shape (N, 3), not {arr.shape}")
     if check_finite and arr.size and not np.isfinite(arr).all():
@@ -33,8 +35,6 @@ def as_points(value: Any, name: str, *, check_finite: bool = True) -> Tuple[pf_p
     item = arr.dtype.itemsize
     if arr.shape[0] > 0 and (arr.strides[1] != item or arr.strides[0] < 3 * item):
         arr = np.ascontiguousarray(arr)
-    if arr.dtype.byteorder == ">" or (arr.dtype.byteorder == "=" and not _little()):
-        arr = arr.astype(arr.dtype.newbyteorder("="))
     view = pf_points(
         arr.ctypes.data if arr.shape[0] else None,
         arr.shape[0],
@@ -42,12 +42,6 @@ def as_points(value: Any, name: str, *, check_finite: bool = True) -> Tuple[pf_p
         SCALAR_F32 if arr.dtype == np.float32 else SCALAR_F64,
     )
     return view, arr
-
-
-def _little() -> bool:
-    import sys
-
-    return sys.byteorder == "little"
 
 
 def as_path(value: Any, name: str) -> bytes:
@@ -60,7 +54,3 @@ def as_path(value: Any, name: str) -> bytes:
     if "\0" in s:
         raise InvalidArgumentError(f"`{name}` holds a NUL character")
     return s.encode("utf-8")
-
-
-def out_pointer(arr: np.ndarray) -> ctypes.c_void_p:
-    return ctypes.c_void_p(arr.ctypes.data)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from ctypes import POINTER, c_bool, c_char_p, c_double, c_float, c_size_t, c_uint8, c_uint16, c_uint32, c_void_p
+from ctypes import POINTER, c_bool, c_char_p, c_double, c_size_t, c_uint32, c_void_p
 from typing import Optional
 
 #: The ABI version this package was written against (``PF_ABI_VERSION`` of ``include/photofuse.h``).
@@ -194,8 +194,7 @@ SIGNATURES = {
     "pf_abi_version": (c_uint32, []),
 }
 
-# Unused here but kept importable for callers who build raw buffers.
-__all__ = ["ABI_VERSION", "LibraryVersionError", "load_library", "lib", "library_path", "c_float", "c_uint8", "c_uint16"]
+__all__ = ["ABI_VERSION", "LibraryVersionError", "load_library", "lib", "library_path"]
 
 
 class LibraryVersionError(ImportError):
@@ -203,11 +202,11 @@ class LibraryVersionError(ImportError):
 
 
 def _candidates() -> list:
-    here = os.path.dirname(os.path.abspath(__file__))
-    found = []
     env = os.environ.get("PHOTOFUSE_LIBRARY")
     if env:
         return [env]
+    here = os.path.dirname(os.path.abspath(__file__))
+    found = []
     # The wheel's copy (maturin names it _native/lib_native.so), then a library placed by hand.
     for pattern in (os.path.join("_native", "lib_native.*"), "libphotofuse*.so*", "libphotofuse*.dylib", "photofuse*.dll"):
         found.extend(sorted(glob.glob(os.path.join(here, pattern))))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import struct
 import subprocess
 from pathlib import Path
@@ -45,7 +44,6 @@ def write_ply(path, vertices, faces=None, normals=None):
     v = np.asarray(vertices)
     t = "double" if v.dtype == np.float64 else "float"
     props = [("x", t), ("y", t), ("z", t)]
-    cols = [v.astype(v.dtype)]
     if normals is not None:
         props += [("nx", "float"), ("ny", "float"), ("nz", "float")]
     with open(path, "wb") as f:
