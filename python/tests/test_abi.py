@@ -75,6 +75,8 @@ def other_abi_library(tmp_path_factory):
     """A shared library that says it is photofuse 9.9.9 with ABI version ABI_VERSION + 1."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
+        if os.environ.get("CI"):
+            pytest.fail("no C compiler (cc) to build a library of another ABI version")
         pytest.skip("no C compiler to build a library of another ABI version")
     d = tmp_path_factory.mktemp("abi")
     src = d / "other.c"
@@ -113,6 +115,7 @@ def test_a_library_that_is_not_photofuse(tmp_path):
 
 
 def test_the_loaded_library_is_the_packaged_one():
-    import os
-
     assert os.path.isfile(photofuse.library_path)
+    if not os.environ.get("PHOTOFUSE_LIBRARY"):
+        package = os.path.dirname(os.path.abspath(photofuse.__file__))
+        assert os.path.abspath(photofuse.library_path).startswith(package + os.sep), photofuse.library_path
