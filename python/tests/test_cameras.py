@@ -55,12 +55,16 @@ def test_transformed_moves_a_copy(scene, rng):
         cam.project(pts)
 
 
-@pytest.mark.parametrize("name,fmt", [("out.mlp", "mlp"), ("colmap_txt", "colmap"), ("model_bin", "colmap_bin")])
+@pytest.mark.parametrize(
+    "name,fmt", [("out.mlp", "mlp"), ("colmap_txt", "colmap"), ("model_bin", "colmap_bin"), ("bundle.out", "bundler")]
+)
 def test_save_is_what_the_cli_writes(cli, scene, tmp_path, name, fmt):
+    import shutil
+
     cams = pf.CameraSet.load(scene["model"])
     mine, theirs = tmp_path / "py", tmp_path / "cli"
-    mine.mkdir()
-    theirs.mkdir()
+    for d in (mine, theirs):  # the photos beside the files: Bundler reads image sizes from them
+        shutil.copytree(scene["photos"], d)
     cams.save(mine / name, fmt)
     cli("cameras", "convert", scene["model"], theirs / name)
     a = sorted(p.relative_to(mine) for p in mine.rglob("*") if p.is_file())
@@ -83,12 +87,6 @@ def test_transformed_save_is_what_cli_transform_writes(cli, scene, tmp_path):
         assert np.abs(a.rotation - b.rotation).max() <= 1e-12
         assert np.abs(a.translation - b.translation).max() <= 1e-12 * max(1.0, np.abs(b.translation).max())
         assert (a.fx, a.fy, a.cx, a.cy) == (b.fx, b.fy, b.cx, b.cy)
-
-
-def test_bundler_round_trip(scene, tmp_path):
-    cams = pf.CameraSet.load(scene["model"])
-    cams.save(tmp_path / "bundle.out", "bundler")
-    assert (tmp_path / "list.txt").is_file() or any(tmp_path.glob("*.txt"))
 
 
 def test_errors(scene, tmp_path):
