@@ -5,7 +5,7 @@ from __future__ import annotations
 import ctypes
 import os
 from dataclasses import dataclass, field
-from typing import Any, Iterator, List
+from typing import Any, Iterator, List, Optional
 
 import numpy as np
 
@@ -80,7 +80,7 @@ class CameraSet:
     """
 
     def __init__(self, _handle: ctypes.c_void_p, path: str):
-        self._handle = _handle
+        self._handle: Optional[ctypes.c_void_p] = _handle
         self.path = path
         self._generation = 0
 

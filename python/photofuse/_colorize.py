@@ -30,7 +30,7 @@ log = logging.getLogger("photofuse")
 PhotoLike = Union[str, "os.PathLike[str]", np.ndarray]
 Progress = Callable[[str, int, int], None]
 
-_PARAM_NAMES = [name for name, _ in pf_projection_params._fields_]
+_PARAM_NAMES = [f[0] for f in pf_projection_params._fields_]
 
 
 @dataclass(frozen=True)
@@ -88,7 +88,7 @@ def quantize(colors: np.ndarray, n_photos: np.ndarray, depth: int = 8) -> np.nda
 
 class _PhotoSet:
     def __init__(self) -> None:
-        self._handle = ctypes.c_void_p()
+        self._handle: Optional[ctypes.c_void_p] = ctypes.c_void_p()
         check(lib.pf_photo_set_new(ctypes.byref(self._handle)))
 
     def __del__(self) -> None:

@@ -197,6 +197,10 @@ SIGNATURES = {
 __all__ = ["ABI_VERSION", "LibraryVersionError", "load_library", "lib", "library_path"]
 
 
+#: id(CDLL) -> the path it was loaded from.
+_LOADED_FROM: "dict[int, str]" = {}
+
+
 class LibraryVersionError(ImportError):
     """The shared library found implements another ABI version than this package."""
 
@@ -258,10 +262,11 @@ def load_library(path: Optional[str] = None) -> ctypes.CDLL:
             fn = getattr(cdll, name)
             fn.restype = restype
             fn.argtypes = argtypes
-        cdll._photofuse_path = p
+        _LOADED_FROM[id(cdll)] = p
         return cdll
     raise ImportError("photofuse: could not load libphotofuse: " + "; ".join(errors))
 
 
 lib = load_library()
-library_path: str = lib._photofuse_path
+#: Where the loaded library is.
+library_path: str = _LOADED_FROM[id(lib)]

@@ -164,7 +164,7 @@ def icp_defaults() -> pf_icp_params:
     return lib.pf_icp_params_default()
 
 
-_PARAM_NAMES = [name for name, _ in pf_icp_params._fields_]
+_PARAM_NAMES = [f[0] for f in pf_icp_params._fields_]
 
 
 def register(
