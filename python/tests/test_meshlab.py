@@ -115,3 +115,25 @@ def test_example_script_runs_the_meshlab_chain(project, tmp_path):
     for a, b in zip(back, orig):
         assert np.allclose(a.centre, b.centre, atol=1e-4) and np.allclose(a.rotation, b.rotation, atol=1e-5)
         assert abs(a.fx - b.fx) < 1e-3 * b.fx
+
+
+def test_a_layer_matrix_is_applied(project, tmp_path):
+    """A mesh stored in its own frame with the layer matrix placing it: photofuse colours it
+    where MeshLab shows it, and the new mesh gets the same matrix."""
+    shift = np.array([0.25, -0.5, 2.0])
+    write_ply(tmp_path / "moved.ply", (project["vertices"] - shift).astype(np.float32), project["faces"])
+    text = Path(project["mlp"]).read_text()
+    text = text.replace('filename="../mesh.ply"', f'filename="{tmp_path / "moved.ply"}"')
+    text = text.replace("1 0 0 0 \n0 1 0 0 \n0 0 1 0 \n", f"1 0 0 {shift[0]} \n0 1 0 {shift[1]} \n0 0 1 {shift[2]} \n")
+    mlp = Path(project["photos"]) / "moved.mlp"
+    mlp.write_text(text)
+    ms = pymeshlab.MeshSet()
+    ms.load_project(str(mlp))
+    assert np.allclose(ms.current_mesh().transform_matrix()[:3, 3], shift)
+    new_id, result = pml.colorize(ms, cameras=str(mlp), correction="off")
+    v = project["vertices"]
+    inside = (np.abs(v[:, 0]) < 0.8) & (np.abs(v[:, 1]) < 0.8)
+    assert (result.n_photos[inside] == 3).all()
+    assert np.abs(result.colors_float[inside] - albedo(v[inside, 0], v[inside, 1])).max() < 3 / 255
+    assert np.allclose(ms.mesh(new_id).transform_matrix(), ms.mesh(0).transform_matrix())
+    assert np.allclose(ms.mesh(new_id).transformed_vertex_matrix(), v, atol=1e-6)
