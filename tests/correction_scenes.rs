@@ -4,7 +4,7 @@
 //! smooth field no camera model holds, and one photo whose pose is far off. Every scene is
 //! seeded; figures are PSNR of vertex colours against the true albedo over the points seen.
 
-use photofuse::camera::Distortion;
+use photofuse::camera::{Distortion, Pose};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::projection::{ColorField, Photo, ProjectionParams, project_colors};
 use photofuse::synthetic::textured::{
@@ -148,6 +148,38 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
         println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB");
         assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
     }
+}
+
+#[test]
+fn a_photo_with_a_pose_20_degrees_off_is_left_out_and_named() {
+    let scene = textured_scene(&spec(8));
+    let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+    let mut photos = scene.photos.clone();
+    // Photo 5 placed 20° further round the vase than where it was taken, as SfM sometimes does.
+    let c = photos[5].camera.centre();
+    let t = 20f64.to_radians();
+    let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
+    photos[5].camera.camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
+    let blend = psnr(&scene, &colour(&scene, &photos, CorrectionMode::Off));
+    let f = colour(&scene, &photos, CorrectionMode::Consensus);
+    let corr = psnr(&scene, &f);
+    println!("wrong pose: exact blend {exact:.2}, blend with the wrong photo {blend:.2}, corrected {corr:.2} dB");
+    let summary = f.correction.as_ref().expect("summary");
+    let left_out: Vec<usize> =
+        summary.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, _)| k).collect();
+    assert_eq!(
+        left_out,
+        vec![5],
+        "disagreements {:?}",
+        summary.photos.iter().map(|p| p.disagreement).collect::<Vec<_>>()
+    );
+    assert_eq!(f.photo_points[5], 0, "the photo is not blended");
+    let named = f.warnings.iter().map(|w| w.to_string()).find(|w| w.contains("left out")).expect("a warning");
+    assert!(named.contains(&photos[5].camera.name), "{named}");
+    assert!(corr > blend + 1.0 && corr > exact - 1.0, "corrected {corr:.2} dB, blend {blend:.2}, exact {exact:.2}");
+    // With every pose right, no photo is left out.
+    let fine = colour(&scene, &scene.photos, CorrectionMode::Consensus);
+    assert!(fine.correction.as_ref().unwrap().photos.iter().all(|p| !p.wrong_pose));
 }
 
 #[test]

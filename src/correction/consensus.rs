@@ -33,6 +33,7 @@ use rayon::prelude::*;
 use super::local_field::{LocalField, ResidualSample};
 use super::matching::{BlockSpec, MatchScratch};
 use super::photo_field::{FIELD_PARAMS, FieldEquation, GaugeRow, PhotoField, fit_fields};
+use super::pose_check;
 use super::sparse_lsq::SparseRows;
 use super::{
     Correction, CorrectionInput, CorrectionParams, CorrectionTimings, PhotoCorrection, ResolvedSizes, delta_blend,
@@ -221,6 +222,13 @@ pub(crate) fn correct_consensus(
         })
         .collect();
     let (colors, displacement_px) = results.into_iter().unzip();
+    // Photos whose colours no field within the search range reconciles with the others'.
+    let consistency = pose_check::disagreements(input, &anchors, |o| {
+        let (k, u) = (o.photo as usize, [o.pixel[0] as f64, o.pixel[1] as f64]);
+        let (a, b) = (fields[k].eval(u), locals[k].eval(u));
+        [a[0] + b[0], a[1] + b[1]]
+    });
+    let (wrong, _) = pose_check::wrong_poses(&consistency);
     timings.blending = t_blend.elapsed().as_secs_f64();
     let photos = (0..n_photos)
         .map(|k| PhotoCorrection {
@@ -240,6 +248,8 @@ pub(crate) fn correct_consensus(
             local_spacing_px: verdicts_local[k].spacing_px,
             local_accepted: verdicts_local[k].accepted,
             local_check_px: verdicts_local[k].check_px,
+            disagreement: consistency[k].median,
+            wrong_pose: wrong.contains(&k),
         })
         .collect();
     Correction {

@@ -24,6 +24,7 @@ pub mod matching;
 pub mod observations;
 pub mod paper;
 pub mod photo_field;
+pub mod pose_check;
 pub mod report;
 pub mod silhouette;
 pub mod sparse_lsq;
@@ -242,6 +243,11 @@ pub struct PhotoCorrection {
     pub local_spacing_px: f64,
     pub local_accepted: bool,
     pub local_check_px: [f64; 2],
+    /// The photo's colour disagreement with the other photos of its points (median L1, 0..3).
+    pub disagreement: f64,
+    /// Its disagreement is far above every other photo's: its pose is wrong, and the projection
+    /// leaves it out.
+    pub wrong_pose: bool,
 }
 
 impl PhotoCorrection {

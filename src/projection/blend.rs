@@ -23,6 +23,8 @@ pub struct ColorField {
     pub displacement_px: Vec<f32>,
     /// With local correction: what it did (fields per photo, matches); `None` without.
     pub correction: Option<CorrectionSummary>,
+    /// The photos' names (their cameras'), in input order.
+    pub photo_names: Vec<String>,
 }
 
 /// What the local correction did, besides the colours.
@@ -47,6 +49,10 @@ pub enum ProjectionWarning {
     /// The photo contributed to no point (the model is outside its view, hidden, or all weights
     /// are 0 there).
     PhotoSeesNoPoint { photo: usize, name: String },
+    /// The photo's colours disagree with the other photos of its points far beyond any other
+    /// photo's (median L1 difference `disagreement` against the typical photo's `typical`):
+    /// its pose is wrong; it was left out of blending and correction.
+    WrongPose { photo: usize, name: String, disagreement: f64, typical: f64 },
 }
 
 impl std::fmt::Display for ProjectionWarning {
@@ -55,6 +61,12 @@ impl std::fmt::Display for ProjectionWarning {
             ProjectionWarning::PhotoSeesNoPoint { photo, name } => {
                 write!(f, "photo {photo} `{name}` sees no point of the model")
             }
+            ProjectionWarning::WrongPose { photo, name, disagreement, typical } => write!(
+                f,
+                "photo {photo} `{name}` left out: its pose is wrong (its colours differ from the other photos of \
+                 its points by {disagreement:.3} against {typical:.3} for the typical photo; no correction \
+                 within the search range reconciles them)"
+            ),
         }
     }
 }

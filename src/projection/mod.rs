@@ -323,6 +323,66 @@ fn project_impl<'p>(
     get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
     params: &ProjectionParams,
 ) -> Result<(ColorField, ProjectionTimings)> {
+    let none = vec![false; n_photos];
+    let (mut field, mut timings) = project_pass(model, normals, n_photos, get, params, &none)?;
+    // A photo whose pose the correction found wrong is left out of blending and correction:
+    // one more pass without it.
+    let wrong: Vec<(usize, f64)> = field
+        .correction
+        .as_ref()
+        .map(|c| c.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, p)| (k, p.disagreement)).collect())
+        .unwrap_or_default();
+    if wrong.is_empty() {
+        return Ok((field, timings));
+    }
+    let mut typical: Vec<f64> =
+        field.correction.as_ref().map(|c| c.photos.iter().map(|p| p.disagreement).collect()).unwrap_or_default();
+    typical.sort_unstable_by(f64::total_cmp);
+    let typical = typical[typical.len() / 2];
+    let names: Vec<String> = (0..n_photos).map(|k| field_name(&field, k)).collect();
+    let mut excluded = none;
+    for &(k, _) in &wrong {
+        excluded[k] = true;
+    }
+    let (second, t2) = project_pass(model, normals, n_photos, get, params, &excluded)?;
+    field = second;
+    field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));
+    for &(k, d) in &wrong {
+        field.warnings.push(ProjectionWarning::WrongPose {
+            photo: k,
+            name: names[k].clone(),
+            disagreement: d,
+            typical,
+        });
+        if let Some(p) = field.correction.as_mut().and_then(|c| c.photos.get_mut(k)) {
+            p.wrong_pose = true;
+            p.disagreement = d;
+        }
+    }
+    timings.load += t2.load;
+    timings.visibility += t2.visibility;
+    timings.weights += t2.weights;
+    timings.blend += t2.blend;
+    timings.copies += t2.copies;
+    timings.correction += t2.correction;
+    timings.total += t2.total;
+    Ok((field, timings))
+}
+
+/// The name photo `k` had in a projection (from its warnings' source list).
+fn field_name(field: &ColorField, k: usize) -> String {
+    field.photo_names.get(k).cloned().unwrap_or_else(|| format!("photo {k}"))
+}
+
+/// One projection over the photos not `excluded` (those are loaded but see nothing).
+fn project_pass<'p>(
+    model: &Model<'_>,
+    normals: &[[f32; 3]],
+    n_photos: usize,
+    get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
+    params: &ProjectionParams,
+    excluded: &[bool],
+) -> Result<(ColorField, ProjectionTimings)> {
     let t_all = Instant::now();
     let mut timings = ProjectionTimings::default();
     let points = model.points;
@@ -365,7 +425,11 @@ fn project_impl<'p>(
                 let t0 = Instant::now();
                 let photo = get(i)?;
                 let t1 = Instant::now();
-                let depth = model.depth(&photo, params);
+                let depth = if excluded[i] {
+                    DepthBuffer::new(photo.camera.width, photo.camera.height)
+                } else {
+                    model.depth(&photo, params)
+                };
                 let t2 = Instant::now();
                 let maps = PhotoMaps::new(&photo, depth, params);
                 let t3 = Instant::now();
@@ -530,6 +594,7 @@ fn project_impl<'p>(
         warnings: Vec::new(),
         displacement_px: Vec::new(),
         correction: None,
+        photo_names: Vec::new(),
     };
     for a in &acc {
         let (c, w, k) = a.finish();
@@ -537,11 +602,12 @@ fn project_impl<'p>(
         field.weight_sum.push(w);
         field.n_photos.push(k);
     }
-    for (i, (name, &c)) in names.into_iter().zip(&field.photo_points).enumerate() {
+    for (i, (name, &c)) in names.iter().zip(&field.photo_points).enumerate() {
         if c == 0 {
-            field.warnings.push(ProjectionWarning::PhotoSeesNoPoint { photo: i, name });
+            field.warnings.push(ProjectionWarning::PhotoSeesNoPoint { photo: i, name: name.clone() });
         }
     }
+    field.photo_names = names;
     timings.blend += t_blend.elapsed().as_secs_f64();
     if correcting {
         let t_corr = Instant::now();
