@@ -12,14 +12,132 @@
 //! [`CameraSet`] is what the readers in [`crate::io`] return: cameras plus, optionally, the SfM
 //! points with their tracks.
 
-use nalgebra::{Matrix3, Vector3};
+use std::path::Path;
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
-use crate::transform::{Similarity, is_rotation};
+use crate::transform::{Similarity, orthonormalize};
 
-/// Tolerance of the orthonormality check on rotations (`RᵀR − I` and `det R − 1`, max-abs).
+/// Tolerance of the orthonormality check on rotations (`RᵀR − I` and `det R − 1`, max-abs):
+/// [`Camera::validate`] accepts rotations within it, and the camera readers repair rotations
+/// within it without a warning.
 pub const ROTATION_TOLERANCE: f64 = 1e-6;
+
+/// Rotations read from files within this of orthonormal (what a full-precision writer leaves)
+/// are kept bit for bit; see [`RotationRepairs`].
+const ROTATION_EXACT: f64 = 1e-12;
+
+/// The largest [`rotation_deviation`] the camera readers repair (see [`RotationRepairs`]); a
+/// rotation further from one is refused.
+pub const ROTATION_REPAIR_LIMIT: f64 = 1e-2;
+
+/// How far `m` is from a rotation: the larger of max-abs(`mᵀm − I`) and `|det m − 1|` (the
+/// measure of [`ROTATION_TOLERANCE`]); infinite when `m` is not finite.
+pub fn rotation_deviation(m: &Matrix3<f64>) -> f64 {
+    if m.iter().any(|v| !v.is_finite()) {
+        return f64::INFINITY;
+    }
+    let e = (m.transpose() * m - Matrix3::identity()).abs().max();
+    e.max((m.determinant() - 1.0).abs())
+}
+
+/// The one rule every camera reader applies to the rotations it reads (Bundler matrices, COLMAP
+/// quaternions, MeshLab `RotationMatrix`), since files written with limited precision (6
+/// significant digits, as MeshLab and many tools write them) hold rotations that are a few 1e-6
+/// from orthonormal:
+///
+/// - the nearest rotation is used (SVD, determinant +1); a matrix within 1e-12 of orthonormal, as
+///   full-precision writers leave them, is kept bit for bit;
+/// - above [`ROTATION_TOLERANCE`], [`RotationRepairs::warning`] gives one warning per file with
+///   the count, the largest deviation and where it was;
+/// - beyond [`ROTATION_REPAIR_LIMIT`], the matrix is refused with its deviation.
+///
+/// The deviation of a matrix is [`rotation_deviation`]. A quaternion's is `|‖q‖ − 1|`: it is
+/// normalised (its nearest rotation), with the same warning above [`ROTATION_TOLERANCE`], and,
+/// as COLMAP itself reads them, a quaternion of any other non-zero length is normalised too (its
+/// length carries no rotation, so nothing is ambiguous); only zero and non-finite ones are refused.
+#[derive(Debug, Clone, Default)]
+pub struct RotationRepairs {
+    repaired: usize,
+    worst: Option<(f64, String)>,
+}
+
+impl RotationRepairs {
+    /// The rotation to use for the matrix `m` read at `at` (the camera and line, for the warning),
+    /// or why it is refused (without the place, which the caller adds to its error).
+    pub fn matrix(
+        &mut self,
+        m: &Matrix3<f64>,
+        at: impl FnOnce() -> String,
+    ) -> std::result::Result<Matrix3<f64>, String> {
+        let deviation = rotation_deviation(m);
+        if deviation <= ROTATION_EXACT {
+            return Ok(*m);
+        }
+        if !(deviation <= ROTATION_REPAIR_LIMIT) {
+            return Err(format!(
+                "the rotation is not orthonormal with determinant +1: it deviates by {deviation:.1e}, more than \
+                 the {ROTATION_REPAIR_LIMIT:.0e} that limited precision explains"
+            ));
+        }
+        self.note(deviation, at);
+        Ok(orthonormalize(m))
+    }
+
+    /// The rotation of the quaternion (w, x, y, z) read at `at`, normalised, or why it is
+    /// refused (a zero-length or non-finite quaternion).
+    pub fn quaternion(
+        &mut self,
+        q: [f64; 4],
+        at: impl FnOnce() -> String,
+    ) -> std::result::Result<Matrix3<f64>, String> {
+        let quat = Quaternion::new(q[0], q[1], q[2], q[3]);
+        let n = quat.norm();
+        if !n.is_finite() {
+            return Err(format!("non-finite quaternion ({}, {}, {}, {})", q[0], q[1], q[2], q[3]));
+        }
+        if !(n > 1e-12) {
+            return Err(format!("zero-length quaternion ({}, {}, {}, {})", q[0], q[1], q[2], q[3]));
+        }
+        self.note((n - 1.0).abs(), at);
+        Ok(UnitQuaternion::from_quaternion(quat).to_rotation_matrix().into_inner())
+    }
+
+    /// Records a repaired rotation for the warning when its deviation is above the tolerance.
+    fn note(&mut self, deviation: f64, at: impl FnOnce() -> String) {
+        if deviation <= ROTATION_TOLERANCE {
+            return;
+        }
+        self.repaired += 1;
+        if self.worst.as_ref().is_none_or(|(w, _)| deviation > *w) {
+            self.worst = Some((deviation, at()));
+        }
+    }
+
+    /// How many rotations deviating by more than [`ROTATION_TOLERANCE`] were repaired.
+    pub fn repaired(&self) -> usize {
+        self.repaired
+    }
+
+    /// The largest deviation repaired and where it was read.
+    pub fn worst(&self) -> Option<(f64, &str)> {
+        self.worst.as_ref().map(|(d, at)| (*d, at.as_str()))
+    }
+
+    /// The warning for the file at `path` when any rotation was repaired: how many, the largest
+    /// deviation and where.
+    pub fn warning(&self, path: &Path) -> Option<String> {
+        let (d, at) = self.worst()?;
+        Some(format!(
+            "{}: {} rotation(s) off by more than {ROTATION_TOLERANCE:.0e} (numbers written with limited precision, \
+             or quaternions not of unit length) replaced by the nearest rotation; largest deviation {d:.1e} ({at})",
+            path.display(),
+            self.repaired
+        ))
+    }
+}
 
 /// Pinhole intrinsics in pixels, internal convention (see the module docs).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -279,10 +397,14 @@ impl Camera {
         }
         self.distortion.check(&what)?;
         let pose = &self.camera_from_world;
-        if !is_rotation(&pose.rotation, ROTATION_TOLERANCE) {
+        let deviation = rotation_deviation(&pose.rotation);
+        if !(deviation <= ROTATION_TOLERANCE) {
             return Err(Error::invalid_param(
                 &what,
-                format!("rotation is not orthonormal with determinant +1 (to {ROTATION_TOLERANCE})"),
+                format!(
+                    "rotation is not orthonormal with determinant +1 (to {ROTATION_TOLERANCE:.0e}): it deviates by \
+                     {deviation:.1e}"
+                ),
             ));
         }
         if pose.translation.iter().any(|v| !v.is_finite()) {
@@ -528,6 +650,38 @@ mod tests {
         let mut c = good;
         c.camera_from_world.rotation = -c.camera_from_world.rotation;
         assert!(c.validate().is_err(), "a reflection is not a rotation");
+    }
+
+    #[test]
+    fn rotation_repairs_keep_exact_snap_rounded_and_refuse_the_rest() {
+        let mut rng = Rng::new(11);
+        let r = rng.rotation();
+        let mut repairs = RotationRepairs::default();
+        // Exact to double rounding: kept bit for bit, nothing to report.
+        assert_eq!(repairs.matrix(&r, || "a".into()).unwrap(), r);
+        // Rounded to 6 decimals and more: the nearest rotation, reported with the largest figure.
+        let rounded = r.map(|v| (v * 1e4).round() / 1e4);
+        let dev = rotation_deviation(&rounded);
+        assert!(dev > 1e-6 && dev < 1e-2, "{dev}");
+        let fixed = repairs.matrix(&rounded, || "camera 3, line 9".into()).unwrap();
+        assert!(rotation_deviation(&fixed) < 1e-14 && (fixed - r).abs().max() < 1e-3);
+        let slight = r.map(|v| (v * 1e9).round() / 1e9);
+        repairs.matrix(&slight, || "b".into()).unwrap();
+        assert_eq!((repairs.repaired(), repairs.worst().unwrap().1), (1, "camera 3, line 9"));
+        let w = repairs.warning(Path::new("x.out")).unwrap();
+        assert!(w.contains("x.out") && w.contains(&format!("{dev:.1e}")) && w.contains("camera 3, line 9"), "{w}");
+        // Too far, or not finite: refused with the figure.
+        let mut bad = r;
+        bad[(0, 1)] += 0.05;
+        let e = repairs.matrix(&bad, || "c".into()).unwrap_err();
+        assert!(e.contains(&format!("{:.1e}", rotation_deviation(&bad))) && e.contains("1e-2"), "{e}");
+        bad[(0, 0)] = f64::NAN;
+        assert!(repairs.matrix(&bad, || "d".into()).is_err());
+        // Quaternions: normalised; zero-length refused.
+        let q = repairs.quaternion([2.0, 0.0, 0.0, 0.0], || "e".into()).unwrap();
+        assert_eq!(q, Matrix3::identity());
+        assert!(repairs.quaternion([0.0; 4], || "f".into()).unwrap_err().contains("zero-length"));
+        assert_eq!(RotationRepairs::default().warning(Path::new("x")), None);
     }
 
     #[test]

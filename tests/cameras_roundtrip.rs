@@ -769,3 +769,227 @@ fn invalid_sets_are_refused_before_writing() {
     let e = write_colmap(dir.path(), &set, ColmapFormat::Text).unwrap_err();
     assert_contains(&e.to_string(), &["img_000.png", "orthonormal"]);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Rotations written with limited precision (one rule for every format)
+// ---------------------------------------------------------------------------------------------
+
+/// `x` with 6 significant digits, as C's `%g` writes it (plain notation from 1e-4 to 1e6).
+fn g6(x: f64) -> String {
+    if x == 0.0 {
+        return "0".into();
+    }
+    let e = x.abs().log10().floor() as i32;
+    if !(-4..6).contains(&e) {
+        return format!("{x:.5e}");
+    }
+    let s = format!("{:.*}", (5 - e).max(0) as usize, x);
+    if s.contains('.') { s.trim_end_matches('0').trim_end_matches('.').to_string() } else { s }
+}
+
+/// The orthonormality defect, computed here independently of the library: the larger of
+/// max-abs(MᵀM − I) and |det M − 1|.
+fn defect(m: &nalgebra::Matrix3<f64>) -> f64 {
+    let mut worst: f64 = 0.0;
+    for i in 0..3 {
+        for j in 0..3 {
+            let dot: f64 = (0..3).map(|k| m[(k, i)] * m[(k, j)]).sum();
+            worst = worst.max((dot - if i == j { 1.0 } else { 0.0 }).abs());
+        }
+    }
+    worst.max((m.determinant() - 1.0).abs())
+}
+
+fn parse_matrix(rows: &[[String; 3]; 3]) -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::from_fn(|i, j| rows[i][j].parse().unwrap())
+}
+
+/// Poses of four cameras around the origin, with translations of a few units.
+fn exact_poses() -> Vec<Pose> {
+    [[3.1, -1.7, 2.3], [-2.9, 2.2, 1.4], [0.7, 3.6, -2.1], [-1.3, -3.3, -0.8]]
+        .iter()
+        .map(|&c| Pose::look_at(c, [0.11, -0.07, 0.05], [0.0, 0.0, 1.0]))
+        .collect()
+}
+
+fn assert_rotation_close(a: &nalgebra::Matrix3<f64>, b: &nalgebra::Matrix3<f64>, tol: f64, what: &str) {
+    let d = (a - b).abs().max();
+    assert!(d <= tol, "{what}: rotation differs by {d:e} (> {tol:e})");
+}
+
+/// The 6-digit Bundler rotation rows (diag(1, −1, −1)·R) of a pose.
+fn bundler_rows(p: &Pose) -> [[String; 3]; 3] {
+    let s = [1.0, -1.0, -1.0];
+    std::array::from_fn(|i| std::array::from_fn(|j| g6(s[i] * p.rotation[(i, j)])))
+}
+
+fn bundler_camera_text(rows: &[[String; 3]; 3], p: &Pose) -> String {
+    let t = [p.translation.x, -p.translation.y, -p.translation.z];
+    let mut s = "812.5 0 0\n".to_string();
+    for r in rows {
+        s += &format!("{} {} {}\n", r[0], r[1], r[2]);
+    }
+    s + &format!("{} {} {}\n", g6(t[0]), g6(t[1]), g6(t[2]))
+}
+
+#[test]
+fn bundler_six_digit_rotations_load_with_one_warning() {
+    let poses = exact_poses();
+    let rows: Vec<_> = poses.iter().map(bundler_rows).collect();
+    let defects: Vec<f64> = rows.iter().map(parse_matrix).map(|m| defect(&m)).collect();
+    let (worst_i, worst) = defects.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    // The premise: 6 digits put these rotations outside the old 1e-6 check.
+    assert!(worst > 1e-6 && worst < 1e-4, "defects {defects:?}");
+
+    let dir = tempfile::tempdir().unwrap();
+    let (o, l) = (dir.path().join("bundle.out"), dir.path().join("list.txt"));
+    let mut text = format!("# Bundle file v0.3\n{} 0\n", poses.len());
+    for (r, p) in rows.iter().zip(&poses) {
+        text += &bundler_camera_text(r, p);
+    }
+    std::fs::write(&o, text).unwrap();
+    std::fs::write(&l, "a.png\nb.png\nc.png\nd.png\n").unwrap();
+    let (set, warnings) = read_bundler(&o, &l, Some(&[(640, 480); 4])).unwrap();
+    assert_eq!(set.cameras.len(), 4);
+    for (i, (c, p)) in set.cameras.iter().zip(&poses).enumerate() {
+        let got = &c.camera_from_world;
+        assert_rotation_close(&got.rotation, &p.rotation, 1e-5, &format!("camera {i}"));
+        assert!(defect(&got.rotation) < 1e-14, "camera {i}: the rotation read is a rotation");
+        assert!((got.translation - p.translation).abs().max() < 1e-5, "camera {i}: translation");
+    }
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    // Lines: header, counts, then 5 lines per camera; the rotation is lines 2-4 of its block.
+    let first = 4 + 5 * worst_i;
+    assert_contains(
+        &warnings[0],
+        &[
+            "bundle.out",
+            "nearest rotation",
+            &format!("{worst:.1e}"),
+            &format!("camera {worst_i} ("),
+            &format!("lines {first}-{}", first + 2),
+        ],
+    );
+}
+
+#[test]
+fn bundler_rotation_off_by_5e_2_is_refused_with_the_figure() {
+    let poses = exact_poses();
+    let mut bad = bundler_rows(&poses[1]);
+    let v: f64 = bad[1][2].parse().unwrap();
+    bad[1][2] = g6(v + 5e-2);
+    let figure = format!("{:.1e}", defect(&parse_matrix(&bad)));
+    let text = format!(
+        "# Bundle file v0.3\n2 0\n{}{}",
+        bundler_camera_text(&bundler_rows(&poses[0]), &poses[0]),
+        bundler_camera_text(&bad, &poses[1])
+    );
+    let (e, s) = bundler_error(&text, "a.png\nb.png\n");
+    assert!(matches!(e, Error::Parse { .. }), "{e:?}");
+    assert_contains(&s, &["bundle.out", "lines 9-11", "camera 1 (b.png)", "orthonormal", &figure, "1e-2"]);
+}
+
+/// A MeshLab project with one raster per pose, its numbers written with 6 significant digits
+/// (as MeshLab's `QString::number` writes them).
+fn mlp_six_digits(poses: &[Pose], edit: impl Fn(usize, &mut [String; 16])) -> String {
+    let mut s = "<!DOCTYPE MeshLabDocument>\n<MeshLabProject>\n <MeshGroup/>\n <RasterGroup>\n".to_string();
+    for (i, p) in poses.iter().enumerate() {
+        let c = p.centre();
+        let sign = [1.0, -1.0, -1.0];
+        let mut rot: [String; 16] = std::array::from_fn(|k| {
+            let (r, col) = (k / 4, k % 4);
+            if r < 3 && col < 3 { g6(sign[r] * p.rotation[(r, col)]) } else { (if k == 15 { "1" } else { "0" }).into() }
+        });
+        edit(i, &mut rot);
+        s += &format!(
+            "  <MLRaster label=\"r{i}.jpg\">\n   <VCGCamera TranslationVector=\"{} {} {} 1\" LensDistortion=\"0 0\" \
+             ViewportPx=\"640 480\" PixelSizeMm=\"0.0369161 0.0369161\" CenterPx=\"320 240\" FocalMm=\"29.995\" \
+             RotationMatrix=\"{} \" CameraType=\"0\"/>\n   <Plane semantic=\"1\" fileName=\"r{i}.jpg\"/>\n  </MLRaster>\n",
+            g6(-c[0]),
+            g6(-c[1]),
+            g6(-c[2]),
+            rot.join(" ")
+        );
+    }
+    s + " </RasterGroup>\n</MeshLabProject>\n"
+}
+
+#[test]
+fn mlp_six_digit_rotations_load_with_one_warning_and_large_errors_are_refused() {
+    let poses = exact_poses();
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("six.mlp");
+    std::fs::write(&p, mlp_six_digits(&poses, |_, _| {})).unwrap();
+    let defects: Vec<f64> = poses
+        .iter()
+        .map(|q| {
+            let s = [1.0, -1.0, -1.0];
+            defect(&nalgebra::Matrix3::from_fn(|i, j| g6(s[i] * q.rotation[(i, j)]).parse::<f64>().unwrap()))
+        })
+        .collect();
+    let (worst_i, worst) = defects.iter().copied().enumerate().max_by(|a, b| a.1.total_cmp(&b.1)).unwrap();
+    assert!(worst > 1e-6, "defects {defects:?}");
+    let (project, warnings) = read_mlp(&p).unwrap();
+    for (i, (r, q)) in project.rasters.iter().zip(&poses).enumerate() {
+        assert_rotation_close(&r.camera.camera_from_world.rotation, &q.rotation, 1e-5, &format!("raster {i}"));
+        let (a, b) = (r.camera.centre(), q.centre());
+        assert!((0..3).all(|k| (a[k] - b[k]).abs() < 1e-5), "raster {i}: centre {a:?} vs {b:?}");
+        assert!((r.camera.intrinsics.fx - 29.995 / 0.0369161).abs() < 1e-9);
+    }
+    assert_eq!(warnings.len(), 1, "{warnings:?}");
+    // Each raster takes 4 lines after the 4 of the preamble; its VCGCamera is the second.
+    assert_contains(
+        &warnings[0],
+        &[
+            "six.mlp",
+            "nearest rotation",
+            &format!("{worst:.1e}"),
+            &format!("raster {worst_i} ("),
+            &format!("line {}", 6 + 4 * worst_i),
+        ],
+    );
+
+    // One entry 5e-2 off: refused, naming the raster, its line and the figure.
+    let text = mlp_six_digits(&poses, |i, rot| {
+        if i == 2 {
+            rot[5] = g6(rot[5].parse::<f64>().unwrap() + 5e-2);
+        }
+    });
+    let mut bad = nalgebra::Matrix3::zeros();
+    let s = [1.0, -1.0, -1.0];
+    for i in 0..3 {
+        for j in 0..3 {
+            bad[(i, j)] = g6(s[i] * poses[2].rotation[(i, j)]).parse().unwrap();
+        }
+    }
+    bad[(1, 1)] = g6(bad[(1, 1)] + 5e-2).parse().unwrap();
+    let figure = format!("{:.1e}", defect(&bad));
+    let e = mlp_error(&text);
+    assert_contains(&e, &["bad.mlp", "line 14", "raster 2 (`r2.jpg`)", "RotationMatrix", &figure, "1e-2"]);
+}
+
+#[test]
+fn colmap_quaternions_off_unit_length_are_normalised_with_a_warning() {
+    let (w, x, y, z) = (0.8_f64, 0.36, -0.48, 0.0);
+    // A quaternion of norm 1 + 3e-5 (a tool writing 5 digits), one of norm 1.05, and an exact one.
+    let imgs = |n: f64| {
+        format!("1 {} {} {} {} 0.5 -1 2 1 a.jpg\n\n2 {w} {x} {y} {z} 0 0 1 1 b.jpg\n\n", w * n, x * n, y * n, z * n)
+    };
+    for (n, figure) in [(1.0 + 3e-5, "3.0e-5"), (1.05, "5.0e-2")] {
+        let dir = colmap_dir(&[("cameras.txt", CAMS), ("images.txt", imgs(n).as_bytes())]);
+        let (set, warnings) = read_colmap(dir.path()).unwrap();
+        assert_rotation_close(
+            &set.cameras[0].camera_from_world.rotation,
+            &set.cameras[1].camera_from_world.rotation,
+            1e-12,
+            "normalised quaternion",
+        );
+        let rot: Vec<_> = warnings.iter().filter(|w| w.contains("rotation")).collect();
+        assert_eq!(rot.len(), 1, "{warnings:?}");
+        assert_contains(rot[0], &["images.txt", "1 rotation(s)", figure, "image 1", "line 1"]);
+    }
+    // Exact quaternions: no warning.
+    let dir = colmap_dir(&[("cameras.txt", CAMS), ("images.txt", imgs(1.0).as_bytes())]);
+    let (_, warnings) = read_colmap(dir.path()).unwrap();
+    assert!(warnings.iter().all(|w| !w.contains("rotation")), "{warnings:?}");
+}

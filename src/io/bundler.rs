@@ -7,7 +7,9 @@
 //! Bundler files do not store image sizes: they are given by the caller or read from the image
 //! headers (PNG, JPEG, TIFF), the images being found relative to the list file's folder.
 //! Cameras with f = 0 (images Bundler did not register) are skipped with a warning, and their
-//! observations dropped. `docs/conventions.md` has the full mapping.
+//! observations dropped. Rotations follow [`RotationRepairs`]: those written with limited
+//! precision are replaced by the nearest rotation, with one warning giving the largest deviation;
+//! beyond 1e-2 they are refused. `docs/conventions.md` has the full mapping.
 //!
 //! Every error names the file and the line (and the camera or point) at fault.
 
@@ -16,12 +18,11 @@ use std::path::Path;
 
 use nalgebra::{Matrix3, Vector3};
 
-use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, ROTATION_TOLERANCE, SfmPoints};
+use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs, SfmPoints};
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::io::cameras::{Tokens, fmt_f64, image_size, name_relative_to, resolve_image_path};
-use crate::transform::is_rotation;
 
 /// The first line of every Bundler file (vcglib checks its first 18 characters).
 const HEADER: &str = "# Bundle file v0.3";
@@ -214,6 +215,7 @@ fn parse_bundler(
         ));
     }
     let mut warnings = Vec::new();
+    let mut rotations = RotationRepairs::default();
     let mut cameras = Vec::new();
     // Index in `cameras` of each camera of the file; None for skipped ones.
     let mut kept: Vec<Option<u32>> = Vec::with_capacity(list.len());
@@ -252,16 +254,10 @@ fn parse_bundler(
                 format!("line {cam_line}: camera {i} ({name}): focal length {f} is negative"),
             ));
         }
-        if !is_rotation(&r, ROTATION_TOLERANCE) {
-            return Err(Error::parse(
-                path,
-                format!(
-                    "lines {r_line}-{}: camera {i} ({name}): the rotation is not orthonormal with determinant +1 \
-                     (to {ROTATION_TOLERANCE})",
-                    r_line + 2
-                ),
-            ));
-        }
+        let r_lines = format!("lines {r_line}-{}", r_line + 2);
+        let r = rotations
+            .matrix(&r, || format!("camera {i} ({name}), {r_lines}"))
+            .map_err(|why| Error::parse(path, format!("{r_lines}: camera {i} ({name}): {why}")))?;
         let (w, h) = size_of(i, *list_line, name)?;
         let (r_int, t_int) = flip_yz(&r, &t);
         let cam = Camera::new(
@@ -276,6 +272,7 @@ fn parse_bundler(
         kept.push(Some(cameras.len() as u32));
         cameras.push(cam);
     }
+    warnings.extend(rotations.warning(path));
 
     // Every point takes at least 7 tokens; do not let a corrupt count drive the allocation.
     let cap = (n_points as usize).min(text.len() / 14);

@@ -3,7 +3,8 @@
 //! describes them.
 //!
 //! COLMAP's pixel and camera conventions are photofuse's internal ones, so nothing is converted:
-//! an image's pose (quaternion w first, normalised on reading, and translation) is its
+//! an image's pose (quaternion w first, normalised on reading by the rule of [`RotationRepairs`],
+//! and translation) is its
 //! `camera_from_world`, its name is the camera's name, and its camera's model becomes the
 //! intrinsics and [`Distortion`]: SIMPLE_PINHOLE and PINHOLE → `None`, SIMPLE_RADIAL →
 //! `SimpleRadial`, RADIAL → `Radial`, OPENCV → `OpenCv`. Other models are
@@ -24,9 +25,9 @@ use std::collections::HashMap;
 use std::io::Write;
 use std::path::Path;
 
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
-use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, SfmPoints};
+use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs, SfmPoints};
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
@@ -67,9 +68,10 @@ pub fn read_colmap(dir: &Path) -> Result<(CameraSet, Vec<String>)> {
     let file = |name: &str| dir.join(format!("{name}.{ext}"));
     let (cams_path, imgs_path, pts_path) = (file("cameras"), file("images"), file("points3D"));
     let mut warnings = Vec::new();
+    let mut rotations = RotationRepairs::default();
     let (cams, images, points) = if binary {
         let cams = parse_cameras_bin(&read_bytes(&cams_path)?, &cams_path)?;
-        let images = parse_images_bin(&read_bytes(&imgs_path)?, &imgs_path)?;
+        let images = parse_images_bin(&read_bytes(&imgs_path)?, &imgs_path, &mut rotations)?;
         let points = match pts_path.is_file() {
             true => Some(parse_points_bin(&read_bytes(&pts_path)?, &pts_path)?),
             false => None,
@@ -77,13 +79,14 @@ pub fn read_colmap(dir: &Path) -> Result<(CameraSet, Vec<String>)> {
         (cams, images, points)
     } else {
         let cams = parse_cameras_txt(&read_string(&cams_path)?, &cams_path)?;
-        let images = parse_images_txt(&read_string(&imgs_path)?, &imgs_path)?;
+        let images = parse_images_txt(&read_string(&imgs_path)?, &imgs_path, &mut rotations)?;
         let points = match pts_path.is_file() {
             true => Some(parse_points_txt(&read_string(&pts_path)?, &pts_path)?),
             false => None,
         };
         (cams, images, points)
     };
+    warnings.extend(rotations.warning(&imgs_path));
     if points.is_none() {
         warnings.push(format!("{}: missing, so the model has no points", pts_path.display()));
     }
@@ -208,17 +211,18 @@ fn camera_from_params(
     })
 }
 
-/// World → camera rotation from a quaternion (w, x, y, z), normalised first.
-fn rotation_from_quaternion(q: [f64; 4], path: &Path, at: &str, image_id: i64) -> Result<Matrix3<f64>> {
-    let quat = Quaternion::new(q[0], q[1], q[2], q[3]);
-    let n = quat.norm();
-    if !(n > 1e-12) || !n.is_finite() {
-        return Err(Error::parse(
-            path,
-            format!("{at}: image {image_id} has a zero-length quaternion ({}, {}, {}, {})", q[0], q[1], q[2], q[3]),
-        ));
-    }
-    Ok(UnitQuaternion::from_quaternion(quat).to_rotation_matrix().into_inner())
+/// World → camera rotation from a quaternion (w, x, y, z), normalised first, by the rule of
+/// [`RotationRepairs`] (a norm more than 1e-6 from 1 is noted for the file's warning).
+fn rotation_from_quaternion(
+    q: [f64; 4],
+    path: &Path,
+    at: &str,
+    image_id: i64,
+    rotations: &mut RotationRepairs,
+) -> Result<Matrix3<f64>> {
+    rotations
+        .quaternion(q, || format!("image {image_id}, {at}"))
+        .map_err(|why| Error::parse(path, format!("{at}: image {image_id}: {why}")))
 }
 
 /// Quaternion (w, x, y, z) with w ≥ 0 of a rotation.
@@ -380,7 +384,7 @@ fn parse_cameras_txt(text: &str, path: &Path) -> Result<Vec<(i64, ColmapCamera)>
     Ok(out)
 }
 
-fn parse_images_txt(text: &str, path: &Path) -> Result<Vec<ColmapImage>> {
+fn parse_images_txt(text: &str, path: &Path, rotations: &mut RotationRepairs) -> Result<Vec<ColmapImage>> {
     let mut out = Vec::new();
     let mut lines = text.lines().enumerate();
     while let Some((i, l)) = lines.next() {
@@ -407,7 +411,7 @@ fn parse_images_txt(text: &str, path: &Path) -> Result<Vec<ColmapImage>> {
         }
         let name = rest.join(" ");
         let at = format!("line {line}");
-        let r = rotation_from_quaternion(q, path, &at, id)?;
+        let r = rotation_from_quaternion(q, path, &at, id, rotations)?;
         // The next line, empty or not, holds the points2D.
         let mut points2d = Vec::new();
         if let Some((j, pl)) = lines.next() {
@@ -665,7 +669,7 @@ fn parse_cameras_bin(data: &[u8], path: &Path) -> Result<Vec<(i64, ColmapCamera)
     Ok(out)
 }
 
-fn parse_images_bin(data: &[u8], path: &Path) -> Result<Vec<ColmapImage>> {
+fn parse_images_bin(data: &[u8], path: &Path, rotations: &mut RotationRepairs) -> Result<Vec<ColmapImage>> {
     let mut b = Bin { data, pos: 0, path };
     let n = b.count(64 + 4 + 1 + 8, &"the image count")?;
     let mut out = Vec::with_capacity(n);
@@ -701,7 +705,7 @@ fn parse_images_bin(data: &[u8], path: &Path) -> Result<Vec<ColmapImage>> {
             points2d.push([x, y]);
         }
         let at = format!("image index {i}");
-        let r = rotation_from_quaternion(q, path, &at, id)?;
+        let r = rotation_from_quaternion(q, path, &at, id, rotations)?;
         out.push(ColmapImage { id, camera_id, name, pose: Pose::new(r, t), points2d, at });
     }
     b.finish()?;
@@ -807,7 +811,7 @@ mod tests {
         for _ in 0..100 {
             let r = rng.rotation();
             let q = quaternion_of(&r);
-            let r2 = rotation_from_quaternion(q, Path::new("x"), "here", 1).unwrap();
+            let r2 = rotation_from_quaternion(q, Path::new("x"), "here", 1, &mut RotationRepairs::default()).unwrap();
             assert!((r - r2).abs().max() < 1e-14);
         }
     }
@@ -829,7 +833,7 @@ mod tests {
             2.0 * (y * z + w * x),
             1.0 - 2.0 * (x * x + y * y),
         );
-        let r = rotation_from_quaternion(q, Path::new("x"), "here", 1).unwrap();
+        let r = rotation_from_quaternion(q, Path::new("x"), "here", 1, &mut RotationRepairs::default()).unwrap();
         assert!((r - expect).abs().max() < 1e-15);
     }
 }

@@ -27,8 +27,9 @@
 //!
 //! File names (`MLMesh filename`, `Plane fileName`) are kept as the file writes them, relative
 //! to the project's folder; the writer writes absolute names relative to the project's folder.
-//! MeshLab writes numbers with 6 significant digits, so the reader accepts rotations orthonormal
-//! to [`MLP_ROTATION_TOLERANCE`] and re-orthonormalises them.
+//! MeshLab writes numbers with 6 significant digits, so its rotations are a few 1e-6 from
+//! orthonormal: the reader applies [`RotationRepairs`] (the nearest rotation, one warning per
+//! project with the largest deviation, refused beyond 1e-2), as every camera reader does.
 
 use std::io::Write;
 use std::path::Path;
@@ -38,14 +39,10 @@ use nalgebra::{Matrix3, Vector3};
 use quick_xml::XmlVersion;
 use quick_xml::events::{BytesStart, Event};
 
-use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
+use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
 use crate::io::cameras::{fmt_f64, name_relative_to, parse_f64};
-use crate::transform::{is_rotation, orthonormalize};
-
-/// Orthonormality tolerance for rotations read from `.mlp` files (MeshLab writes 6 digits).
-pub const MLP_ROTATION_TOLERANCE: f64 = 1e-4;
 
 /// A mesh layer of a project.
 #[derive(Debug, Clone, PartialEq)]
@@ -137,9 +134,16 @@ impl VcgCamera {
     }
 
     /// The camera in the internal convention, named `name`. Errors ([`Error::InvalidParam`])
-    /// for non-perspective cameras, non-positive sizes, and rotations that are not orthonormal to
-    /// [`MLP_ROTATION_TOLERANCE`] (those within it are re-orthonormalised).
-    pub fn to_camera(&self, name: &str) -> Result<Camera> {
+    /// for non-perspective cameras, non-positive sizes, and rotations that `rotations` refuses
+    /// (see [`RotationRepairs`]: those a few 1e-6 off are replaced by the nearest rotation, and
+    /// `rotations` records it for the warning).
+    pub fn to_camera(&self, name: &str, rotations: &mut RotationRepairs) -> Result<Camera> {
+        self.to_camera_at(name, &format!("camera `{name}`"), rotations)
+    }
+
+    /// [`VcgCamera::to_camera`], with `at` naming the camera (and where it was read) in the
+    /// warning `rotations` gives.
+    fn to_camera_at(&self, name: &str, at: &str, rotations: &mut RotationRepairs) -> Result<Camera> {
         let what = format!("camera `{name}`");
         if self.camera_type != 0 {
             return Err(Error::invalid_param(&what, format!("CameraType {} is not perspective (0)", self.camera_type)));
@@ -158,15 +162,9 @@ impl VcgCamera {
         }
         let m = &self.rotation;
         let r_vcg = Matrix3::new(m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]);
-        if !is_rotation(&r_vcg, MLP_ROTATION_TOLERANCE) {
-            return Err(Error::invalid_param(
-                &what,
-                format!(
-                    "RotationMatrix is not a rotation (orthonormal with determinant +1, to {MLP_ROTATION_TOLERANCE})"
-                ),
-            ));
-        }
-        let mut r = orthonormalize(&r_vcg);
+        let mut r = rotations
+            .matrix(&r_vcg, || at.to_string())
+            .map_err(|why| Error::invalid_param(&what, format!("RotationMatrix is not a rotation: {why}")))?;
         for j in 0..3 {
             r[(1, j)] = -r[(1, j)];
             r[(2, j)] = -r[(2, j)];
@@ -324,6 +322,7 @@ fn parse_mlp(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
     reader.config_mut().trim_text(true);
     let mut project = MlpProject::default();
     let mut warnings = Vec::new();
+    let mut rotations = RotationRepairs::default();
     let mut seen_root = false;
     let mut mesh: Option<(Element, Option<String>)> = None;
     let mut in_matrix: Option<String> = None;
@@ -411,7 +410,7 @@ fn parse_mlp(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
                 }
                 "MLRaster" => {
                     if let Some(b) = raster.take() {
-                        let r = finish_raster(b, project.rasters.len(), path, &mut warnings)?;
+                        let r = finish_raster(b, project.rasters.len(), path, &mut warnings, &mut rotations)?;
                         project.rasters.push(r);
                     }
                 }
@@ -424,6 +423,7 @@ fn parse_mlp(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
     if !seen_root {
         return Err(Error::parse(path, "no <MeshLabProject> element: not a MeshLab project"));
     }
+    warnings.extend(rotations.warning(path));
     Ok((project, warnings))
 }
 
@@ -458,7 +458,13 @@ fn finish_mesh(el: Element, matrix: Option<String>, path: &Path, warnings: &mut 
     Ok(MlpMesh { label, filename, matrix: m, visible })
 }
 
-fn finish_raster(b: RasterBuilder, index: usize, path: &Path, warnings: &mut Vec<String>) -> Result<MlpRaster> {
+fn finish_raster(
+    b: RasterBuilder,
+    index: usize,
+    path: &Path,
+    warnings: &mut Vec<String>,
+    rotations: &mut RotationRepairs,
+) -> Result<MlpRaster> {
     let at = format!("line {}: raster {index} (`{}`)", b.line, b.label);
     let Some(cam) = b.camera else {
         return Err(Error::parse(path, format!("{at} has no VCGCamera")));
@@ -472,7 +478,8 @@ fn finish_raster(b: RasterBuilder, index: usize, path: &Path, warnings: &mut Vec
             b.label.clone()
         }
     };
-    let camera = vcg.to_camera(&filename).map_err(|e| Error::parse(path, format!("{at_cam}: {e}")))?;
+    let camera =
+        vcg.to_camera_at(&filename, &at_cam, rotations).map_err(|e| Error::parse(path, format!("{at_cam}: {e}")))?;
     if vcg.lens_distortion != [0.0, 0.0] {
         warnings.push(format!(
             "{}: {at_cam}: LensDistortion {} {} (vcg's model) is not applied",
@@ -674,7 +681,7 @@ mod tests {
                 lens_distortion: [0.0; 2],
                 camera_type: 0,
             };
-            let cam = v.to_camera("x.jpg").unwrap();
+            let cam = v.to_camera("x.jpg", &mut RotationRepairs::default()).unwrap();
             let mut n = 0;
             for _ in 0..200 {
                 let x = [rng.range(-2.0, 2.0), rng.range(-2.0, 2.0), rng.range(-2.0, 2.0)];
