@@ -761,7 +761,16 @@ impl<'a> Body<'a> {
 
     fn ascii_value(&self, token: &str, ty: Ty, el: &Element, index: usize, prop: &Property) -> Result<f64> {
         let bad = |what: &str| {
-            self.error(format!("line {}: `{token}` {what} ({} {index}, property `{}`)", self.line, el.name, prop.name))
+            // A decimal comma (`1,5`) is refused, never read as 1 or 15: say so.
+            let hint = if token.contains(',') && token.replacen(',', ".", 1).parse::<f64>().is_ok() {
+                "; it looks like a number with a decimal comma, but PLY numbers use a decimal point"
+            } else {
+                ""
+            };
+            self.error(format!(
+                "line {}: `{token}` {what} ({} {index}, property `{}`){hint}",
+                self.line, el.name, prop.name
+            ))
         };
         let Some((lo, hi)) = ty.int_range() else {
             return token.parse::<f64>().map_err(|_| bad("is not a number"));
