@@ -79,6 +79,8 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
         ..Default::default()
     };
     correction.validate()?;
+    // An output that cannot be written fails now, not after the projection.
+    photofuse::io::atomic::check_writable(&args.out)?;
     let scan = load_points(&args.scan, quiet)?;
     let (cameras, warnings) = cameras::read_camera_set(&args.cameras)?;
     for w in &warnings {

@@ -52,6 +52,10 @@ pub fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
 }
 
 pub fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
+    // Outputs that cannot be written fail now, before the work and before either is written.
+    for path in [&args.out_transform, &args.out].into_iter().flatten() {
+        photofuse::io::atomic::check_writable(path)?;
+    }
     let source = load_points(&args.source, quiet)?;
     let target = load_points(&args.target, quiet)?;
     if args.init.is_some() && args.no_coarse {
