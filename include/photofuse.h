@@ -566,7 +566,9 @@ void pf_camera_set_free(struct pf_camera_set *set);
 size_t pf_camera_set_len(const struct pf_camera_set *set);
 
 /**
- * The number of warnings the reader gave (skipped cameras, ignored attributes); 0 for NULL.
+ * The number of warnings the reader gave (skipped cameras, ignored attributes, rotations written
+ * with limited precision and replaced by the nearest rotation, with the largest deviation); 0
+ * for NULL.
  *
  * # Safety
  * `set` is NULL or a live handle.

@@ -541,3 +541,46 @@ fn handles_indices_and_buffers() {
     let _ = get_camera(&set, 2);
     assert_eq!(last_message(), "");
 }
+
+/// A MeshLab project with one raster whose rotation, a turn of 45° about x, is written with the
+/// entries given (`r11` the second diagonal entry, `c` the third, `s` the sine).
+fn mlp_with_rotation(r11: &str, c: &str, s: &str) -> String {
+    format!(
+        "<!DOCTYPE MeshLabDocument>\n<MeshLabProject>\n <MeshGroup/>\n <RasterGroup>\n  <MLRaster label=\"a.jpg\">\n   \
+         <VCGCamera TranslationVector=\"0 0 -3 1\" RotationMatrix=\"1 0 0 0 0 {r11} -{s} 0 0 {s} {c} 0 0 0 0 1 \" \
+         CameraType=\"0\" FocalMm=\"500\" LensDistortion=\"0 0\" PixelSizeMm=\"1 1\" ViewportPx=\"640 480\" \
+         CenterPx=\"320 240\"/>\n   <Plane semantic=\"1\" fileName=\"a.jpg\"/>\n  </MLRaster>\n </RasterGroup>\n\
+         </MeshLabProject>\n"
+    )
+}
+
+#[test]
+fn rotations_written_with_limited_precision_warn_through_the_abi() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("six.mlp");
+    // cos 45° = sin 45° = 0.70710678...; 4 digits leave the rotation 1.9e-5 from orthonormal.
+    std::fs::write(&p, mlp_with_rotation("0.7071", "0.7071", "0.7071")).unwrap();
+    let set = load(&p);
+    assert_eq!(unsafe { pf_camera_set_warning_count(set.0) }, 1);
+    let w = unsafe { CStr::from_ptr(pf_camera_set_warning(set.0, 0)) }.to_str().unwrap();
+    let dev = (2.0 * 0.7071f64 * 0.7071 - 1.0).abs();
+    assert!(w.contains("six.mlp") && w.contains("nearest rotation") && w.contains(&format!("{dev:.1e}")), "{w}");
+    let cam = get_camera(&set, 0);
+    let h = std::f64::consts::FRAC_1_SQRT_2;
+    // diag(1, −1, −1) · R_vcg, now exactly a rotation.
+    let expect = [1.0, 0.0, 0.0, 0.0, -h, h, 0.0, -h, -h];
+    for k in 0..9 {
+        assert!((cam.rotation[k] - expect[k]).abs() < 1e-4, "{:?}", cam.rotation);
+    }
+
+    // 5e-2 off: PF_STATUS_PARSE with the figure, and no handle.
+    let bad = dir.path().join("bad.mlp");
+    std::fs::write(&bad, mlp_with_rotation("0.7571", "0.7071", "0.7071")).unwrap();
+    let c = c_path(&bad);
+    let mut out = null_mut();
+    let status = unsafe { pf_camera_set_new_from_file(c.as_ptr(), &mut out) };
+    assert_eq!(status, pf_status::Parse);
+    assert!(out.is_null());
+    let m = last_message();
+    assert!(m.contains("bad.mlp") && m.contains("line 6") && m.contains("raster 0") && m.contains("1e-2"), "{m}");
+}

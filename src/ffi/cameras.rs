@@ -204,7 +204,9 @@ pub unsafe extern "C" fn pf_camera_set_len(set: *const pf_camera_set) -> usize {
     quiet(0, || unsafe { set.as_ref() }.map_or(0, |s| s.set.cameras.len()))
 }
 
-/// The number of warnings the reader gave (skipped cameras, ignored attributes); 0 for NULL.
+/// The number of warnings the reader gave (skipped cameras, ignored attributes, rotations written
+/// with limited precision and replaced by the nearest rotation, with the largest deviation); 0
+/// for NULL.
 ///
 /// # Safety
 /// `set` is NULL or a live handle.
