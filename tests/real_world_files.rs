@@ -1,8 +1,8 @@
 //! Files as other tools write them, built byte for byte here: Cyberware range scans, the face
 //! list spellings of several writers, CRLF headers, truncated files, decimal commas, COLMAP models
-//! with gaps in their ids, and MeshLab projects as MeshLab 2020.09 and 2023.12 save them. Each
-//! either loads with the values asserted, or fails naming the file, the line or byte, and the
-//! cause.
+//! with gaps in their ids, and MeshLab projects as MeshLab 2020.09 and 2023.12 saved them
+//! (captured from those versions). Each either loads with the values asserted, or fails naming
+//! the file, the line or byte, and the cause.
 
 use std::path::{Path, PathBuf};
 
@@ -377,50 +377,49 @@ fn colmap_binary_model_with_gaps_in_ids_and_an_image_without_points() {
 // MeshLab projects
 // ---------------------------------------------------------------------------------------------
 
-/// A project as MeshLab 2020.09's `save_project.cpp` writes it: the matrix as four lines with
-/// trailing spaces, a `RenderingOption` inside the mesh, no `visible` / `BinaryData`, and
-/// attributes in the order QDom happened to give them; numbers with 6 significant digits.
+// The two projects below were captured: both tools loaded the same hand-written project (one
+// mesh, one 64 x 48 raster with a 6-digit rotation) and saved it again.
+
+/// As MeshLab 2020.09 (Debian 12's `meshlab`) saves it: `meshlabserver -p in.mlp -w out.mlp`
+/// under `xvfb-run` (the mesh is renamed `scan_out.ply`, as meshlabserver saves the meshes too).
+/// The matrix on four lines, `visible` but no `idInFile`, `FocalMm` in single precision.
 const MLP_2020_09: &str = r#"<!DOCTYPE MeshLabDocument>
 <MeshLabProject>
  <MeshGroup>
-  <MLMesh label="scan.ply" filename="scan.ply">
+  <MLMesh filename="scan_out.ply" label="scan_out.ply" visible="1">
    <MLMatrix44>
 1 0 0 0 
 0 1 0 0 
 0 0 1 0 
 0 0 0 1 
 </MLMatrix44>
-   <RenderingOption boxColor="234 234 234 255" pointSize="3" wireWidth="1" pointColor="131 149 69 255" wireColor="64 64 64 255" solidColor="192 192 192 255">100001110000000000000000000001010100000010100000000100111011110000001001</RenderingOption>
   </MLMesh>
  </MeshGroup>
  <RasterGroup>
-  <MLRaster label="IMG_0001.JPG">
-   <VCGCamera LensDistortion="0 0" ViewportPx="1296 864" CenterPx="648 432" TranslationVector="-0.183641 0.142347 -2.64373 1" PixelSizeMm="0.0369161 0.0369161" FocalMm="35.6002" CameraType="0" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 "/>
-   <Plane semantic="1" fileName="IMG_0001.JPG"/>
+  <MLRaster label="IMG_0001.png">
+   <VCGCamera CenterPx="32 24" PixelSizeMm="0.0369161 0.0369161" FocalMm="35.600201" TranslationVector="-0.183641 0.142347 -2.64373 1" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 " BinaryData="0" CameraType="0" LensDistortion="0 0" ViewportPx="64 48"/>
+   <Plane semantic="1" fileName="IMG_0001.png"/>
   </MLRaster>
  </RasterGroup>
 </MeshLabProject>
 "#;
 
-/// The same project as MeshLab 2023.12 writes it: `visible` and `idInFile` on the mesh, the
-/// matrix on one line, `BinaryData="0"` on the camera, the raster's `Plane` with `semantic`.
+/// As MeshLab 2023.12 saves it: PyMeshLab 2023.12.post3, `load_project` then `save_project`
+/// (headless, so without rendering options). The matrix on one line, `idInFile`, `FocalMm` with
+/// 17 digits, `BinaryData="0"`.
 const MLP_2023_12: &str = r#"<!DOCTYPE MeshLabDocument>
 <MeshLabProject>
  <MeshGroup>
-  <MLMesh label="scan.ply" visible="1" filename="scan.ply" idInFile="-1">
+  <MLMesh visible="1" label="scan.ply" idInFile="-1" filename="scan.ply">
    <MLMatrix44>
-1 0 0 0 
-0 1 0 0 
-0 0 1 0 
-0 0 0 1 
+1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1 
 </MLMatrix44>
-   <RenderingOption wireColor="64 64 64 255" boxColor="234 234 234 255" solidColor="192 192 192 255" pointColor="131 149 69 255" pointSize="3" wireWidth="1">100001110000000000000000000001010100000010100000000100111011110000001001</RenderingOption>
   </MLMesh>
  </MeshGroup>
  <RasterGroup>
-  <MLRaster label="IMG_0001.JPG" visible="1">
-   <VCGCamera CameraType="0" FocalMm="35.6002" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 " ViewportPx="1296 864" PixelSizeMm="0.0369161 0.0369161" BinaryData="0" CenterPx="648 432" LensDistortion="0 0" TranslationVector="-0.183641 0.142347 -2.64373 1"/>
-   <Plane semantic="1" fileName="IMG_0001.JPG"/>
+  <MLRaster label="IMG_0001.png">
+   <VCGCamera TranslationVector="-0.183641 0.142347 -2.64373 1" PixelSizeMm="0.0369161 0.0369161" CenterPx="32 24" CameraType="0" FocalMm="35.600200000000001" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 " LensDistortion="0 0" ViewportPx="64 48" BinaryData="0"/>
+   <Plane semantic="1" fileName="IMG_0001.png"/>
   </MLRaster>
  </RasterGroup>
 </MeshLabProject>
@@ -431,22 +430,25 @@ fn mlp_as_meshlab_2020_09_and_2023_12_write_them() {
     let r_vcg = nalgebra::Matrix3::new(
         0.998904, -0.0195711, -0.0425217, 0.0162836, 0.99695, -0.0763309, 0.0438859, 0.0755549, 0.996175,
     );
-    for (name, text) in [("meshlab2020.mlp", MLP_2020_09), ("meshlab2023.mlp", MLP_2023_12)] {
+    for (name, text, mesh, focal_mm) in [
+        ("meshlab2020.mlp", MLP_2020_09, "scan_out.ply", 35.600201),
+        ("meshlab2023.mlp", MLP_2023_12, "scan.ply", 35.600200000000001),
+    ] {
         let dir = tempfile::tempdir().unwrap();
         let path = file_with(dir.path(), name, text.as_bytes());
         let (project, warnings) = read_mlp(&path).unwrap();
         assert_eq!(project.meshes.len(), 1, "{name}");
         let m = &project.meshes[0];
-        assert_eq!((m.label.as_str(), m.filename.as_str(), m.visible), ("scan.ply", "scan.ply", true), "{name}");
+        assert_eq!((m.label.as_str(), m.filename.as_str(), m.visible), (mesh, mesh, true), "{name}");
         assert_eq!(m.matrix, [1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0]);
         assert_eq!(project.rasters.len(), 1);
         let r = &project.rasters[0];
-        assert_eq!((r.label.as_str(), r.filename.as_str()), ("IMG_0001.JPG", "IMG_0001.JPG"));
+        assert_eq!((r.label.as_str(), r.filename.as_str()), ("IMG_0001.png", "IMG_0001.png"));
         let c = &r.camera;
-        assert_eq!((c.width, c.height), (1296, 864));
-        let f = 35.6002 / 0.0369161;
-        assert!((c.intrinsics.fx - f).abs() < 1e-9 && (c.intrinsics.fy - f).abs() < 1e-9);
-        assert_eq!((c.intrinsics.cx, c.intrinsics.cy), (648.0, 864.0 - 432.0));
+        assert_eq!((c.width, c.height), (64, 48));
+        let f = focal_mm / 0.0369161;
+        assert!((c.intrinsics.fx - f).abs() < 1e-9 && (c.intrinsics.fy - f).abs() < 1e-9, "{name}");
+        assert_eq!((c.intrinsics.cx, c.intrinsics.cy), (32.0, 48.0 - 24.0));
         assert_eq!(c.centre().map(|v| (v * 1e6).round() / 1e6), [0.183641, -0.142347, 2.64373]);
         // R = diag(1, −1, −1)·R_vcg, to the 6 digits written.
         let flip = nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, -1.0, -1.0));
@@ -455,12 +457,9 @@ fn mlp_as_meshlab_2020_09_and_2023_12_write_them() {
         // vcg looks down −Z: a point in front of the camera (along −Z_vcg) projects to CenterPx.
         let ahead = [0.183641 - r_vcg[(2, 0)], -0.142347 - r_vcg[(2, 1)], 2.64373 - r_vcg[(2, 2)]];
         let px = c.project(ahead).unwrap();
-        assert!((px[0] - 648.0).abs() < 1e-2 && (px[1] - 432.0).abs() < 1e-2, "{name}: {px:?}");
-        // 6 digits leave the rotation a few 1e-6 off: at most one warning, which says so.
-        assert!(warnings.len() <= 1, "{name}: {warnings:?}");
-        for w in &warnings {
-            assert_contains(w, &[name, "nearest rotation", "raster 0"]);
-        }
+        assert!((px[0] - 32.0).abs() < 1e-2 && (px[1] - 24.0).abs() < 1e-2, "{name}: {px:?}");
+        // 6 digits leave this rotation within 1e-6: no warning.
+        assert!(warnings.is_empty(), "{name}: {warnings:?}");
         // Through the dispatch.
         let (set, _) = read_camera_set(&path).unwrap();
         assert_eq!(set.cameras, vec![c.clone()]);
