@@ -563,14 +563,15 @@ fn rotations_written_with_limited_precision_warn_through_the_abi() {
     let set = load(&p);
     assert_eq!(unsafe { pf_camera_set_warning_count(set.0) }, 1);
     let w = unsafe { CStr::from_ptr(pf_camera_set_warning(set.0, 0)) }.to_str().unwrap();
-    let dev = (2.0 * 0.7071f64 * 0.7071 - 1.0).abs();
+    let written: f64 = "0.7071".parse().unwrap();
+    let dev = (2.0 * written * written - 1.0).abs();
     assert!(w.contains("six.mlp") && w.contains("nearest rotation") && w.contains(&format!("{dev:.1e}")), "{w}");
     let cam = get_camera(&set, 0);
     let h = std::f64::consts::FRAC_1_SQRT_2;
     // diag(1, −1, −1) · R_vcg, now exactly a rotation.
     let expect = [1.0, 0.0, 0.0, 0.0, -h, h, 0.0, -h, -h];
-    for k in 0..9 {
-        assert!((cam.rotation[k] - expect[k]).abs() < 1e-4, "{:?}", cam.rotation);
+    for (got, want) in cam.rotation.iter().zip(expect) {
+        assert!((got - want).abs() < 1e-4, "{:?}", cam.rotation);
     }
 
     // 5e-2 off: PF_STATUS_PARSE with the figure, and no handle.

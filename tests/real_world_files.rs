@@ -432,7 +432,7 @@ fn mlp_as_meshlab_2020_09_and_2023_12_write_them() {
     );
     for (name, text, mesh, focal_mm) in [
         ("meshlab2020.mlp", MLP_2020_09, "scan_out.ply", 35.600201),
-        ("meshlab2023.mlp", MLP_2023_12, "scan.ply", 35.600200000000001),
+        ("meshlab2023.mlp", MLP_2023_12, "scan.ply", 35.6002), // written as 35.600200000000001
     ] {
         let dir = tempfile::tempdir().unwrap();
         let path = file_with(dir.path(), name, text.as_bytes());

@@ -138,12 +138,12 @@ impl VcgCamera {
     /// (see [`RotationRepairs`]: those a few 1e-6 off are replaced by the nearest rotation, and
     /// `rotations` records it for the warning).
     pub fn to_camera(&self, name: &str, rotations: &mut RotationRepairs) -> Result<Camera> {
-        self.to_camera_at(name, &format!("camera `{name}`"), rotations)
+        self.camera_read_at(name, &format!("camera `{name}`"), rotations)
     }
 
     /// [`VcgCamera::to_camera`], with `at` naming the camera (and where it was read) in the
     /// warning `rotations` gives.
-    fn to_camera_at(&self, name: &str, at: &str, rotations: &mut RotationRepairs) -> Result<Camera> {
+    fn camera_read_at(&self, name: &str, at: &str, rotations: &mut RotationRepairs) -> Result<Camera> {
         let what = format!("camera `{name}`");
         if self.camera_type != 0 {
             return Err(Error::invalid_param(&what, format!("CameraType {} is not perspective (0)", self.camera_type)));
@@ -479,7 +479,7 @@ fn finish_raster(
         }
     };
     let camera =
-        vcg.to_camera_at(&filename, &at_cam, rotations).map_err(|e| Error::parse(path, format!("{at_cam}: {e}")))?;
+        vcg.camera_read_at(&filename, &at_cam, rotations).map_err(|e| Error::parse(path, format!("{at_cam}: {e}")))?;
     if vcg.lens_distortion != [0.0, 0.0] {
         warnings.push(format!(
             "{}: {at_cam}: LensDistortion {} {} (vcg's model) is not applied",
