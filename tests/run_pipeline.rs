@@ -99,7 +99,8 @@ fn bad_inputs_stop_the_run_with_a_clear_message_and_no_outputs() {
     let blocker = dir.path().join("file");
     std::fs::write(&blocker, b"x").unwrap();
     let (ok, _, err) = run(&["--images", s(&inputs.photos)], &blocker.join("out"));
-    assert!(!ok && err.contains("file/out"), "{err}");
+    assert!(!ok && err.contains("file/out") && err.contains("nothing was written"), "{err}");
+    assert_eq!(std::fs::read(&blocker).unwrap(), b"x");
 
     // Cameras whose points are another object (a solid block of points, not a surface): too few
     // land on the scan after SICP to trust the pose, so the run stops with the figures and

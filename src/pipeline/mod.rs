@@ -450,10 +450,18 @@ fn corner_shift_px(c: &crate::camera::Camera) -> f64 {
 /// Creates the output folder and checks that it can be written (an error naming it, before any
 /// work).
 fn prepare_out(out: &Path) -> Result<()> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    std::fs::create_dir_all(out).map_err(|e| {
+        Error::io(
+            out,
+            std::io::Error::new(e.kind(), format!("cannot create the output folder: {e} (nothing was written)")),
+        )
+    })?;
     let probe = out.join(".photofuse-write-test");
     std::fs::write(&probe, b"").map_err(|e| {
-        Error::io(out, std::io::Error::new(e.kind(), format!("the output folder cannot be written: {e}")))
+        Error::io(
+            out,
+            std::io::Error::new(e.kind(), format!("the output folder cannot be written: {e} (nothing was written)")),
+        )
     })?;
     let _ = std::fs::remove_file(&probe);
     Ok(())
