@@ -327,7 +327,14 @@ fn pymeshlab_bundler_import_agrees() {
         d,
     );
     let (project, warnings) = read_mlp(&mlp).unwrap();
-    assert!(warnings.is_empty(), "{warnings:?}");
+    // MeshLab writes rotations with 6 significant digits: at most the one warning that some were
+    // replaced by the nearest rotation, with a deviation that 6 digits explain.
+    assert!(warnings.len() <= 1, "{warnings:?}");
+    for w in &warnings {
+        let figure = w.split("largest deviation ").nth(1).and_then(|r| r.split(' ').next()).unwrap_or("");
+        let dev: f64 = figure.parse().unwrap_or_else(|_| panic!("no deviation in `{w}`"));
+        assert!(w.contains("nearest rotation") && dev < 1e-5, "{w}");
+    }
     let theirs: Vec<Camera> = project.rasters.iter().map(|r| r.camera.clone()).collect();
     let even = CameraSet { cameras: ours.cameras[..4].to_vec(), points: None };
     let odd = &ours.cameras[4];
