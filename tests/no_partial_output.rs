@@ -154,3 +154,48 @@ fn the_binary_leaves_outputs_it_cannot_write_as_they_were() {
     assert_eq!(read_ply(&moved).unwrap().cloud.points.len(), n_source);
     assert!(names(d).iter().all(|n| !n.ends_with(".tmp")), "{:?}", names(d));
 }
+
+#[test]
+fn files_that_belong_together_are_replaced_together_or_not_at_all() {
+    use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
+    use photofuse::io::bundler::write_bundler;
+    use photofuse::io::colmap::{ColmapFormat, write_colmap};
+    let camera = |name: &str, f: f64| {
+        let pose = Pose::look_at([3.0, 1.0, 2.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+        Camera::new(name, 640, 480, Intrinsics::centred(f, 640, 480), Distortion::None, pose).unwrap()
+    };
+    let old = CameraSet { cameras: vec![camera("a.png", 500.0)], points: None };
+    let new = CameraSet { cameras: vec![camera("b.png", 700.0), camera("c.png", 710.0)], points: None };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+
+    // Bundler: the list cannot be written (a folder is where it goes); the .out stays the old one.
+    let (out, list) = (d.join("bundle.out"), d.join("list.txt"));
+    write_bundler(&out, &list, &old).unwrap();
+    let before = std::fs::read(&out).unwrap();
+    let blocked_list = d.join("blocked.list.txt");
+    std::fs::create_dir(&blocked_list).unwrap();
+    std::fs::write(blocked_list.join("x"), b"x").unwrap();
+    let e = write_bundler(&out, &blocked_list, &new).unwrap_err().to_string();
+    assert!(e.contains("blocked.list.txt") && e.contains("nothing was written"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), before, "bundle.out was not replaced without its list");
+    // And a list in a folder that does not exist.
+    let e = write_bundler(&out, &d.join("missing/list.txt"), &new).unwrap_err().to_string();
+    assert!(e.contains("missing/list.txt") && e.contains("nothing was written"), "{e}");
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+
+    // COLMAP: points3D.txt cannot be written; cameras.txt and images.txt stay the old ones.
+    let model = d.join("model");
+    write_colmap(&model, &old, ColmapFormat::Text).unwrap();
+    let old_files: Vec<Vec<u8>> =
+        ["cameras.txt", "images.txt"].iter().map(|f| std::fs::read(model.join(f)).unwrap()).collect();
+    std::fs::remove_file(model.join("points3D.txt")).unwrap();
+    std::fs::create_dir(model.join("points3D.txt")).unwrap();
+    std::fs::write(model.join("points3D.txt/x"), b"x").unwrap();
+    let e = write_colmap(&model, &new, ColmapFormat::Text).unwrap_err().to_string();
+    assert!(e.contains("points3D.txt") && e.contains("nothing was written"), "{e}");
+    for (f, bytes) in ["cameras.txt", "images.txt"].iter().zip(&old_files) {
+        assert_eq!(&std::fs::read(model.join(f)).unwrap(), bytes, "{f} was replaced alone");
+    }
+    assert_eq!(names(&model), ["cameras.txt", "images.txt", "points3D.txt"], "no temporary file is left");
+}

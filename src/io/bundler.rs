@@ -21,7 +21,7 @@ use nalgebra::{Matrix3, Vector3};
 use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs, SfmPoints};
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
-use crate::io::atomic::write_atomic;
+use crate::io::atomic::Staged;
 use crate::io::cameras::{Tokens, fmt_f64, image_size, name_relative_to, resolve_image_path};
 
 /// The first line of every Bundler file (vcglib checks its first 18 characters).
@@ -62,7 +62,8 @@ pub fn read_bundler(
 /// radial distortion without tangential terms ([`Distortion::None`], `Bundler`, `SimpleRadial`,
 /// `Radial`, or `OpenCv` with p1 = p2 = 0, all written as k1, k2); image names must be free of
 /// whitespace. Anything else is [`Error::Unsupported`] naming the camera, and then nothing is
-/// written. Absolute image paths are written relative to the list file's folder.
+/// written. Absolute image paths are written relative to the list file's folder. The two files
+/// are written together ([`Staged`]): when either cannot be written, neither changes.
 pub fn write_bundler(out_path: &Path, list_path: &Path, set: &CameraSet) -> Result<()> {
     set.validate()?;
     let mut params = Vec::with_capacity(set.cameras.len());
@@ -71,13 +72,16 @@ pub fn write_bundler(out_path: &Path, list_path: &Path, set: &CameraSet) -> Resu
     }
     let list_dir = list_path.parent().unwrap_or(Path::new(""));
     let names: Vec<String> = set.cameras.iter().map(|c| name_relative_to(&c.name, list_dir)).collect();
-    write_atomic(out_path, |w| write_out(w, set, &params))?;
-    write_atomic(list_path, |w| {
+    // The two files go in together: a failure on either leaves both as they were.
+    let mut staged = Staged::default();
+    staged.write(out_path, |w| write_out(w, set, &params))?;
+    staged.write(list_path, |w| {
         for n in &names {
             writeln!(w, "{n}")?;
         }
         Ok(())
-    })
+    })?;
+    staged.commit()
 }
 
 /// f, k1, k2 of a camera Bundler can hold.

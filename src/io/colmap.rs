@@ -30,7 +30,7 @@ use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs, SfmPoints};
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
-use crate::io::atomic::write_atomic;
+use crate::io::atomic::Staged;
 use crate::io::cameras::{fmt_f64, parse_f64};
 
 /// Which COLMAP files [`write_colmap`] writes.
@@ -94,7 +94,8 @@ pub fn read_colmap(dir: &Path) -> Result<(CameraSet, Vec<String>)> {
     Ok((set, warnings))
 }
 
-/// Writes `set` as a COLMAP model into `dir` (created if missing). The three files of the other
+/// Writes `set` as a COLMAP model into `dir` (created if missing). The three files are written
+/// together ([`Staged`]): when any cannot be written, none changes. The three files of the other
 /// format, if present, are removed afterwards, so that the folder holds one model and
 /// [`read_colmap`] reads what was written.
 pub fn write_colmap(dir: &Path, set: &CameraSet, format: ColmapFormat) -> Result<()> {
@@ -107,18 +108,21 @@ pub fn write_colmap(dir: &Path, set: &CameraSet, format: ColmapFormat) -> Result
         ColmapFormat::Binary => ("bin", "txt"),
     };
     let file = |name: &str, ext: &str| dir.join(format!("{name}.{ext}"));
+    // The three files go in together: a failure on any leaves the folder as it was.
+    let mut staged = Staged::default();
     match format {
         ColmapFormat::Text => {
-            write_atomic(&file("cameras", ext), |w| write_cameras_txt(w, set, &cams))?;
-            write_atomic(&file("images", ext), |w| write_images_txt(w, set, &layout))?;
-            write_atomic(&file("points3D", ext), |w| write_points_txt(w, set, &layout))?;
+            staged.write(&file("cameras", ext), |w| write_cameras_txt(w, set, &cams))?;
+            staged.write(&file("images", ext), |w| write_images_txt(w, set, &layout))?;
+            staged.write(&file("points3D", ext), |w| write_points_txt(w, set, &layout))?;
         }
         ColmapFormat::Binary => {
-            write_atomic(&file("cameras", ext), |w| write_cameras_bin(w, set, &cams))?;
-            write_atomic(&file("images", ext), |w| write_images_bin(w, set, &layout))?;
-            write_atomic(&file("points3D", ext), |w| write_points_bin(w, set, &layout))?;
+            staged.write(&file("cameras", ext), |w| write_cameras_bin(w, set, &cams))?;
+            staged.write(&file("images", ext), |w| write_images_bin(w, set, &layout))?;
+            staged.write(&file("points3D", ext), |w| write_points_bin(w, set, &layout))?;
         }
     }
+    staged.commit()?;
     for name in ["cameras", "images", "points3D"] {
         let p = file(name, other);
         if p.is_file() {
