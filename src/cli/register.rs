@@ -1,8 +1,10 @@
 //! `photofuse register`: SICP of an SfM cloud onto a scan.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use photofuse::io::atomic::Staged;
 use photofuse::io::ply::{self, PlyData};
 use photofuse::io::transform_json::{self, TransformFile};
 use photofuse::registration::{self, IcpParams, IcpResult};
@@ -85,13 +87,17 @@ pub fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
     progress.bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
 
+    // The two outputs go in together: when either cannot be written, neither changes.
+    let mut staged = Staged::default();
     if let Some(path) = &args.out_transform {
-        transform_json::write_transform(path, &TransformFile::from_result(&result))?;
+        let text = transform_json::transform_text(&TransformFile::from_result(&result))?;
+        staged.write(path, |w| w.write_all(text.as_bytes()))?;
     }
     if let Some(path) = &args.out {
         let moved = PlyData { cloud: source.cloud.transformed(&result.target_from_source), ..source.clone() };
-        ply::write_ply(path, &moved)?;
+        staged.write(path, |w| ply::write_ply_to(w, &moved))?;
     }
+    staged.commit()?;
     println!("{}", summary(&result, seconds));
     Ok(())
 }

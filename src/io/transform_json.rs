@@ -80,12 +80,17 @@ pub fn read_transform(path: &Path) -> Result<Similarity> {
 
 /// Writes the file atomically (temporary file, then rename).
 pub fn write_transform(path: &Path, file: &TransformFile) -> Result<()> {
-    let text = serde_json::to_string_pretty(file).map_err(|e| Error::invalid_param("transform", e.to_string()))?;
+    let text = transform_text(file)?;
     crate::io::atomic::write_atomic(path, |w| {
         use std::io::Write;
-        w.write_all(text.as_bytes())?;
-        w.write_all(b"\n")
+        w.write_all(text.as_bytes())
     })
+}
+
+/// The text [`write_transform`] writes (pretty JSON and a final newline).
+pub fn transform_text(file: &TransformFile) -> Result<String> {
+    let text = serde_json::to_string_pretty(file).map_err(|e| Error::invalid_param("transform", e.to_string()))?;
+    Ok(text + "\n")
 }
 
 #[cfg(test)]
