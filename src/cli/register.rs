@@ -1,8 +1,10 @@
 //! `photofuse register`: SICP of an SfM cloud onto a scan.
 
+use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use photofuse::io::atomic::Staged;
 use photofuse::io::ply::{self, PlyData};
 use photofuse::io::transform_json::{self, TransformFile};
 use photofuse::registration::{self, IcpParams, IcpResult};
@@ -52,6 +54,10 @@ pub fn parse_bounds(s: &str) -> std::result::Result<(f64, f64), String> {
 }
 
 pub fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
+    // Outputs that cannot be written fail now, before the work and before either is written.
+    for path in [&args.out_transform, &args.out].into_iter().flatten() {
+        photofuse::io::atomic::check_writable(path)?;
+    }
     let source = load_points(&args.source, quiet)?;
     let target = load_points(&args.target, quiet)?;
     if args.init.is_some() && args.no_coarse {
@@ -81,13 +87,17 @@ pub fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
     progress.bar.finish_and_clear();
     let seconds = start.elapsed().as_secs_f64();
 
+    // The two outputs go in together: when either cannot be written, neither changes.
+    let mut staged = Staged::default();
     if let Some(path) = &args.out_transform {
-        transform_json::write_transform(path, &TransformFile::from_result(&result))?;
+        let text = transform_json::transform_text(&TransformFile::from_result(&result))?;
+        staged.write(path, |w| w.write_all(text.as_bytes()))?;
     }
     if let Some(path) = &args.out {
         let moved = PlyData { cloud: source.cloud.transformed(&result.target_from_source), ..source.clone() };
-        ply::write_ply(path, &moved)?;
+        staged.write(path, |w| ply::write_ply_to(w, &moved))?;
     }
+    staged.commit()?;
     println!("{}", summary(&result, seconds));
     Ok(())
 }
