@@ -183,96 +183,86 @@ fn a_photo_with_a_pose_20_degrees_off_is_left_out_and_named() {
 }
 
 #[test]
-#[ignore]
-fn scratch_no_masks_common_mode() {
-    let scene = textured_scene(&TexturedSceneSpec { closed_photos: true, ..spec(2) });
-    for rig in [0.004, 0.0] {
-        let e = CameraErrors { rig_scale: rig, ..errors(12) };
-        let truth: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-        let cams = disturb_cameras(&truth, &e);
-        let d: Vec<Photo> =
-            scene.photos.iter().zip(cams.clone()).map(|(p, c)| Photo { camera: c, ..p.clone() }).collect();
-        for masks in [false, true] {
-            let dd = if masks { d.clone() } else { without_masks(&d) };
-            let f = colour(&scene, &dd, CorrectionMode::Consensus);
-            let summary = f.correction.as_ref().unwrap();
-            let (mut abs, mut n) = (0.0, 0);
-            for (k, pc) in summary.photos.iter().enumerate() {
-                let (mut sum, mut sabs, mut m) = ([0.0; 2], 0.0, 0);
-                for p in scene.points.iter().step_by(97) {
-                    let (Some(t), Some(u)) = (truth[k].project(*p), cams[k].project(*p)) else { continue };
-                    if u[0] < 0.0 || u[1] < 0.0 || u[0] > 640.0 || u[1] > 480.0 {
-                        continue;
-                    }
-                    let ev = pc.field.eval(u);
-                    let r = [t[0] - u[0] - ev[0], t[1] - u[1] - ev[1]];
-                    sum[0] += r[0];
-                    sum[1] += r[1];
-                    sabs += r[0].hypot(r[1]);
-                    m += 1;
+fn leave_one_out_consistency_improves_where_the_held_out_pose_is_exact() {
+    let scene = textured_scene(&spec(9));
+    let d = disturbed(&scene, &errors(41));
+    for held in [3usize, 10] {
+        // Colour from the other (misregistered) photos; compare with what the held-out photo,
+        // at its exact pose, shows of the same points.
+        let others: Vec<Photo> = d.iter().enumerate().filter(|(k, _)| *k != held).map(|(_, p)| p.clone()).collect();
+        let view = colour(&scene, &scene.photos[held..held + 1], CorrectionMode::Off);
+        let score = |f: &ColorField| {
+            let (mut sum, mut n) = (0.0f64, 0usize);
+            for i in 0..f.len() {
+                if view.n_photos[i] > 0 && f.n_photos[i] > 0 {
+                    sum += (0..3).map(|c| ((f.colors[i][c] - view.colors[i][c]) as f64).powi(2)).sum::<f64>();
+                    n += 3;
                 }
-                abs += sabs;
-                n += m;
-                println!(
-                    "  photo {k}: accepted {} checks {} cost {:.2}/{:.2} mean residual ({:.2}, {:.2}) |r| {:.2} sat {}/{} sil {}/{}/{}",
-                    pc.accepted,
-                    pc.checks,
-                    pc.check_px[0],
-                    pc.check_px[1],
-                    sum[0] / m as f64,
-                    sum[1] / m as f64,
-                    sabs / m as f64,
-                    pc.saturated,
-                    pc.attempted,
-                    pc.silhouette_used,
-                    pc.silhouette_open_border,
-                    pc.silhouette_inconsistent
-                );
             }
-            println!("rig {rig} masks {masks}: PSNR {:.2}, mean |residual| {:.2} px", psnr(&scene, &f), abs / n as f64);
-        }
+            assert!(n > 30_000, "{n} samples");
+            10.0 * (sum / n as f64).recip().log10()
+        };
+        let blend = score(&colour(&scene, &others, CorrectionMode::Off));
+        let corr = score(&colour(&scene, &others, CorrectionMode::Consensus));
+        println!("held-out photo {held}: blend {blend:.2} dB, corrected {corr:.2} dB against it");
+        assert!(corr > blend + 3.0, "held-out {held}: corrected {corr:.2} dB vs blend {blend:.2} dB");
     }
 }
 
 #[test]
-#[ignore]
-fn scratch_warp() {
-    let scene = textured_scene(&TexturedSceneSpec { warp_px: 3.0, ..spec(6) });
-    for masks in [true, false] {
-        let photos = if masks { scene.photos.clone() } else { without_masks(&scene.photos) };
-        let f = colour(&scene, &photos, CorrectionMode::Consensus);
-        let summary = f.correction.as_ref().unwrap();
-        let (mut tot, mut n) = (0.0, 0);
-        for (k, pc) in summary.photos.iter().enumerate() {
-            let cam = &scene.photos[k].camera;
-            let w = scene.warps[k].unwrap();
-            let (mut sum, mut sabs, mut m) = ([0.0; 2], 0.0, 0);
-            for p in scene.points.iter().step_by(97) {
-                let Some(u) = cam.project(*p) else { continue };
-                if u[0] < 0.0 || u[1] < 0.0 || u[0] > 640.0 || u[1] > 480.0 {
-                    continue;
-                }
-                let t = w.at(u, [640.0, 480.0]);
-                let (a, b) = (pc.field.eval(u), pc.local.eval(u));
-                let r = [-t[0] - a[0] - b[0], -t[1] - a[1] - b[1]];
-                sum[0] += r[0];
-                sum[1] += r[1];
-                sabs += r[0].hypot(r[1]);
-                m += 1;
-            }
-            tot += sabs;
-            n += m;
-            println!(
-                "photo {k}: param {} local {} {:.2}/{:.2}: residual mean ({:.2}, {:.2}) |r| {:.2}",
-                pc.accepted,
-                pc.local_accepted,
-                pc.local_check_px[0],
-                pc.local_check_px[1],
-                sum[0] / m as f64,
-                sum[1] / m as f64,
-                sabs / m as f64
-            );
-        }
-        println!("masks {masks}: PSNR {:.2}, |residual| {:.2}", psnr(&scene, &f), tot / n as f64);
-    }
+fn an_explicit_search_is_honoured_and_saturation_reported() {
+    let scene = textured_scene(&spec(10));
+    let d = disturbed(&scene, &errors(51));
+    let run = |search_px: f64| {
+        let params = ProjectionParams {
+            correction: CorrectionParams { mode: CorrectionMode::Consensus, search_px, ..Default::default() },
+            ..Default::default()
+        };
+        project_colors(&scene.points, &scene.normals, Some(&scene.faces), &d, &params).unwrap()
+    };
+    let narrow = run(4.0);
+    let c = narrow.correction.as_ref().unwrap();
+    assert_eq!(c.sizes.search_px, 4.0);
+    // No photo is moved further than was searched.
+    let worst = narrow.displacement_px.iter().cloned().fold(0.0f32, f32::max);
+    assert!(worst <= 4.0 + 1e-3, "displacement {worst:.2} px with a 4 px search");
+    let saturated: Vec<usize> = c.photos.iter().enumerate().filter(|(_, p)| p.is_saturated()).map(|(k, _)| k).collect();
+    assert!(!saturated.is_empty(), "errors up to 12 px saturate a 4 px search");
+    let notes = photofuse::correction::summary::describe(&c.photos, &narrow.photo_names, 4.0);
+    assert!(notes.iter().any(|l| l.contains("saturated") && l.contains("4 px")), "{notes:?}");
+    let wide = run(16.0);
+    println!(
+        "search 4 px: {:.2} dB, {} saturated; 16 px: {:.2} dB",
+        psnr(&scene, &narrow),
+        saturated.len(),
+        psnr(&scene, &wide)
+    );
+    assert!(wide.correction.as_ref().unwrap().photos.iter().filter(|p| p.is_saturated()).count() < saturated.len());
+}
+
+#[test]
+fn masks_without_an_edge_are_named_and_used_safely() {
+    let scene = textured_scene(&TexturedSceneSpec {
+        n_theta: 128,
+        n_z: 96,
+        photos: 6,
+        width: 320,
+        height: 240,
+        ..Default::default()
+    });
+    let mut photos = scene.photos.clone();
+    photos[0].image.mask = Some(vec![0; 320 * 240]);
+    photos[1].image.mask = Some(vec![255; 320 * 240]);
+    let f = colour(&scene, &photos, CorrectionMode::Consensus);
+    let text: Vec<String> = f.warnings.iter().map(|w| w.to_string()).collect();
+    assert!(text.iter().any(|w| w.contains("view00.png") && w.contains("all background")), "{text:?}");
+    assert!(text.iter().any(|w| w.contains("view01.png") && w.contains("all object")), "{text:?}");
+    assert_eq!(f.photo_points[0], 0);
+    assert!(f.colors.iter().all(|c| c.iter().all(|v| v.is_finite())));
+    // A mask of another size is refused, naming the photo.
+    photos[2].image.mask = Some(vec![255; 100]);
+    let err = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &photos, &ProjectionParams::default())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("mask") && err.contains("view02.png"), "{err}");
 }

@@ -144,6 +144,9 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
             c.sizes.search_px,
             mean
         );
+        for line in photofuse::correction::summary::describe(&c.photos, &field.photo_names, c.sizes.search_px) {
+            println!("  {line}");
+        }
         if let Some(dir) = &args.report {
             let cameras = match &inputs.scan_from_cameras {
                 Some(t) => inputs.cameras.transformed(t),

@@ -210,24 +210,20 @@ pub(crate) fn correct_consensus(
     let locals = applied;
     timings.matching += t_local.elapsed().as_secs_f64();
     let t_blend = Instant::now();
-    let results: Vec<([f32; 3], f32)> = (0..n)
-        .into_par_iter()
-        .with_min_len(1024)
-        .map(|i| {
-            delta_blend(input, i, |o| {
-                let (k, u) = (o.photo as usize, [o.pixel[0] as f64, o.pixel[1] as f64]);
-                let (a, b) = (fields[k].eval(u), locals[k].eval(u));
-                [a[0] + b[0], a[1] + b[1]]
-            })
-        })
-        .collect();
-    let (colors, displacement_px) = results.into_iter().unzip();
-    // Photos whose colours no field within the search range reconciles with the others'.
-    let consistency = pose_check::disagreements(input, &anchors, |o| {
+    // What is applied: field plus local grid, never beyond the search limit (the fit may
+    // extrapolate where no match reached).
+    let applied = |o: &super::Observation| {
         let (k, u) = (o.photo as usize, [o.pixel[0] as f64, o.pixel[1] as f64]);
         let (a, b) = (fields[k].eval(u), locals[k].eval(u));
-        [a[0] + b[0], a[1] + b[1]]
-    });
+        let d = [a[0] + b[0], a[1] + b[1]];
+        let norm = d[0].hypot(d[1]);
+        if norm > sizes.search_px { d.map(|v| v * sizes.search_px / norm) } else { d }
+    };
+    let results: Vec<([f32; 3], f32)> =
+        (0..n).into_par_iter().with_min_len(1024).map(|i| delta_blend(input, i, applied)).collect();
+    let (colors, displacement_px) = results.into_iter().unzip();
+    // Photos whose colours no field within the search range reconciles with the others'.
+    let consistency = pose_check::disagreements(input, &anchors, applied);
     let (wrong, _) = pose_check::wrong_poses(&consistency);
     timings.blending = t_blend.elapsed().as_secs_f64();
     let photos = (0..n_photos)

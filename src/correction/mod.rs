@@ -28,6 +28,7 @@ pub mod pose_check;
 pub mod report;
 pub mod silhouette;
 pub mod sparse_lsq;
+pub mod summary;
 pub mod ycbcr;
 
 use crate::camera::Camera;

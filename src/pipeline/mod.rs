@@ -129,6 +129,10 @@ pub struct RunSummary {
     pub correction: String,
     pub correction_matches: usize,
     pub mean_displacement_px: f64,
+    /// What the consensus correction did with each photo (empty for other modes).
+    pub correction_photos: Vec<crate::correction::summary::PhotoReport>,
+    /// The same in words.
+    pub correction_notes: Vec<String>,
     pub times: StageTimes,
     pub outputs: Vec<PathBuf>,
     pub settings: serde_json::Value,
@@ -390,6 +394,16 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         correction: config.projection.correction.mode.name().to_string(),
         correction_matches: field.correction.as_ref().map_or(0, |c| c.matches),
         mean_displacement_px,
+        correction_photos: field
+            .correction
+            .as_ref()
+            .map(|c| crate::correction::summary::photo_reports(&c.photos, &field.photo_names))
+            .unwrap_or_default(),
+        correction_notes: field
+            .correction
+            .as_ref()
+            .map(|c| crate::correction::summary::describe(&c.photos, &field.photo_names, c.sizes.search_px))
+            .unwrap_or_default(),
         times,
         outputs: Vec::new(),
         settings: settings_json(config),

@@ -44,7 +44,7 @@ pub(crate) fn write_report(
          <tr><th>registered photos</th><td>{} of {}{}</td></tr>\
          <tr><th>scan from cameras</th><td>{}; scale {:.6e}{}{}</td></tr>\
          <tr><th>coloured points</th><td>{} of {}</td></tr>\
-         <tr><th>local correction</th><td>{}: {} matches, mean displacement {:.2} px</td></tr></table>",
+         <tr><th>local correction</th><td>{}: {} matches, mean displacement {:.2} px{}</td></tr></table>",
         esc(&summary.cameras_from),
         summary.registered_photos,
         summary.photos,
@@ -64,7 +64,8 @@ pub(crate) fn write_report(
         summary.scan_points,
         esc(&summary.correction),
         summary.correction_matches,
-        summary.mean_displacement_px
+        summary.mean_displacement_px,
+        summary.correction_notes.iter().map(|l| format!("<br>{}", esc(l))).collect::<String>()
     );
     let t = &summary.times;
     html.push_str("<h2>Stage times</h2><table>");

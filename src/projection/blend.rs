@@ -53,6 +53,9 @@ pub enum ProjectionWarning {
     /// photo's (median L1 difference `disagreement` against the typical photo's `typical`):
     /// its pose is wrong; it was left out of blending and correction.
     WrongPose { photo: usize, name: String, disagreement: f64, typical: f64 },
+    /// The photo's mask marks every pixel as object (`all_object`) or none: it gives the
+    /// correction no outline, and an all-background mask takes the photo out of the blend.
+    MaskWithoutEdge { photo: usize, name: String, all_object: bool },
 }
 
 impl std::fmt::Display for ProjectionWarning {
@@ -61,6 +64,12 @@ impl std::fmt::Display for ProjectionWarning {
             ProjectionWarning::PhotoSeesNoPoint { photo, name } => {
                 write!(f, "photo {photo} `{name}` sees no point of the model")
             }
+            ProjectionWarning::MaskWithoutEdge { photo, name, all_object } => write!(
+                f,
+                "photo {photo} `{name}`: its mask is all {} (no outline for the correction{})",
+                if *all_object { "object" } else { "background" },
+                if *all_object { "" } else { "; the photo colours nothing" }
+            ),
             ProjectionWarning::WrongPose { photo, name, disagreement, typical } => write!(
                 f,
                 "photo {photo} `{name}` left out: its pose is wrong (its colours differ from the other photos of \

@@ -403,6 +403,7 @@ fn project_pass<'p>(
         ));
     }
     let mut observations = Observations::new(if correcting { n } else { 0 }, params.correction.per_point());
+    let mut mask_warnings = Vec::new();
     let mut stored: Vec<StoredPhoto> = Vec::new();
     let mut cameras = Vec::new();
     let mut silhouettes = Vec::new();
@@ -443,6 +444,16 @@ fn project_pass<'p>(
             timings.load += secs[0];
             timings.visibility += secs[1];
             timings.weights += secs[2];
+            if let Some(mask) = &photo.image.mask {
+                let (any, all) = mask.iter().fold((false, true), |(a, b), &v| (a || v >= 128, b && v >= 128));
+                if !any || all {
+                    mask_warnings.push(ProjectionWarning::MaskWithoutEdge {
+                        photo: start + group.len(),
+                        name: photo.camera.name.clone(),
+                        all_object: all,
+                    });
+                }
+            }
             group.push((photo, maps));
         }
         let t_blend = Instant::now();
@@ -608,6 +619,7 @@ fn project_pass<'p>(
         }
     }
     field.photo_names = names;
+    field.warnings.extend(mask_warnings);
     timings.blend += t_blend.elapsed().as_secs_f64();
     if correcting {
         let t_corr = Instant::now();

@@ -1,0 +1,104 @@
+//! What the consensus correction did, per photo, in words (for the CLI and the run report) and
+//! as data (for `run.json`): which fields the held-out check kept or rejected, which local grids
+//! it kept, which photos hit the search limit, how many silhouette samples were used or left
+//! out, and which photos were left out for a wrong pose.
+
+use serde::Serialize;
+
+use super::PhotoCorrection;
+
+/// One photo's line of `run.json`.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PhotoReport {
+    pub name: String,
+    /// The parametric field was kept (it explained the held-out matches better than none).
+    pub field_kept: bool,
+    /// Mean capped held-out residual with the field and without it, pixels.
+    pub field_check_px: [f64; 2],
+    pub local_kept: bool,
+    pub local_check_px: [f64; 2],
+    pub local_nodes: usize,
+    pub matches: usize,
+    /// Coarse searches that hit the search limit, of those made.
+    pub saturated: usize,
+    pub searched: usize,
+    pub silhouette_used: usize,
+    pub silhouette_open_border: usize,
+    pub silhouette_inconsistent: usize,
+    pub disagreement: f64,
+    pub wrong_pose: bool,
+}
+
+/// The per-photo data, with the photos' names.
+pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoReport> {
+    photos
+        .iter()
+        .enumerate()
+        .map(|(k, p)| PhotoReport {
+            name: names.get(k).cloned().unwrap_or_else(|| format!("photo {k}")),
+            field_kept: p.accepted,
+            field_check_px: p.check_px,
+            local_kept: p.local_accepted,
+            local_check_px: p.local_check_px,
+            local_nodes: p.local_nodes,
+            matches: p.matches,
+            saturated: p.saturated,
+            searched: p.attempted,
+            silhouette_used: p.silhouette_used,
+            silhouette_open_border: p.silhouette_open_border,
+            silhouette_inconsistent: p.silhouette_inconsistent,
+            disagreement: p.disagreement,
+            wrong_pose: p.wrong_pose,
+        })
+        .collect()
+}
+
+/// A few lines for people: what the check kept and rejected, saturation, silhouettes, poses.
+pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) -> Vec<String> {
+    if photos.is_empty() {
+        return Vec::new();
+    }
+    let name = |k: usize| names.get(k).cloned().unwrap_or_else(|| format!("photo {k}"));
+    let list = |pred: &dyn Fn(&PhotoCorrection) -> bool| -> Vec<String> {
+        photos.iter().enumerate().filter(|(_, p)| pred(p)).map(|(k, _)| name(k)).collect()
+    };
+    let short = |v: &[String]| {
+        if v.len() <= 6 { v.join(", ") } else { format!("{}, … ({} in all)", v[..6].join(", "), v.len()) }
+    };
+    let n = photos.len();
+    let mut out = Vec::new();
+    let rejected = list(&|p| !p.accepted && !p.wrong_pose);
+    out.push(if rejected.is_empty() {
+        format!("check: every photo's field kept ({n} photos; each explained the held-out matches better than none)")
+    } else {
+        format!(
+            "check: fields kept for {} of {n} photos; left as the cameras put them (no field helped on held-out matches): {}",
+            n - rejected.len(),
+            short(&rejected)
+        )
+    });
+    let locals = photos.iter().filter(|p| p.local_accepted).count();
+    out.push(format!("local grids kept for {locals} of {n} photos"));
+    let saturated = list(&|p| p.is_saturated());
+    if !saturated.is_empty() {
+        out.push(format!(
+            "saturated: more than a fifth of the searches reached the {search_px:.0} px search limit in {}; \
+             the error may exceed it (raise --search)",
+            short(&saturated)
+        ));
+    }
+    let (used, open, bad) = photos.iter().fold((0, 0, 0), |a, p| {
+        (a.0 + p.silhouette_used, a.1 + p.silhouette_open_border, a.2 + p.silhouette_inconsistent)
+    });
+    if used + open + bad > 0 {
+        out.push(format!(
+            "silhouettes: {used} samples used; {open} outline pixels left out as the scan's open border, \
+             {bad} samples dropped as off their photo's consensus"
+        ));
+    }
+    let wrong = list(&|p| p.wrong_pose);
+    if !wrong.is_empty() {
+        out.push(format!("left out for a wrong pose: {}", short(&wrong)));
+    }
+    out
+}
