@@ -187,3 +187,14 @@ def test_bad_input(scene, tmp_path):
     fails(pf.InvalidArgumentError, ["`depth`"], v, f, depth=12)
     fails(pf.InvalidArgumentError, ["unknown parameter `sharpen`"], v, f, sharpen=True)
     fails(pf.InvalidArgumentError, ["block"], v, f, correction="consensus", block=4)
+
+
+def test_consensus_leaves_the_blend_of_exact_cameras_unchanged(scene):
+    # Exact cameras, a smooth texture and the plane's open border against a black background:
+    # the correction's held-out check must find nothing to correct.
+    v = scene["vertices"]
+    off = pf.colorize(v, scene["faces"], cameras=scene["model"], photos=scene["paths"], correction="off")
+    on = pf.colorize(v, scene["faces"], cameras=scene["model"], photos=scene["paths"], correction="consensus")
+    inside = interior(v)
+    assert np.abs(on.colors_float[inside].astype(np.float64) - off.colors_float[inside]).max() < 2 / 255
+    assert on.correction.mean_displacement_px < 0.5

@@ -636,7 +636,7 @@ fn project_pass<'p>(
             weight_sum: &field.weight_sum,
         };
         let c = correction::correct(&input, &params.correction)?;
-        let blended = std::mem::replace(&mut field.colors, Vec::new());
+        let blended = std::mem::take(&mut field.colors);
         field.colors = blended
             .iter()
             .zip(&c.colors)
