@@ -186,10 +186,8 @@ pub struct CorrectionInput<'a> {
     /// Per photo (empty without a mask).
     pub silhouettes: &'a [Silhouette],
     pub gains: &'a [f32],
-    /// The plain blend's colours and weight sums, one per point: the consensus changes a
-    /// point's colour only by what its photos' fields move.
+    /// The plain blend's colours, one per point: what the consensus keeps where nothing moves.
     pub blended: &'a [[f32; 3]],
-    pub weight_sum: &'a [f32],
 }
 
 /// The corrected colours and what the correction did.
@@ -279,7 +277,7 @@ pub fn correct(input: &CorrectionInput<'_>, params: &CorrectionParams) -> Result
     {
         return Err(Error::invalid_param("correction", "inputs of different lengths"));
     }
-    if input.blended.len() != n || input.weight_sum.len() != n {
+    if input.blended.len() != n {
         return Err(Error::invalid_param("correction", "blend of a different length"));
     }
     if !input.normals.is_empty() && input.normals.len() != n {
@@ -303,39 +301,20 @@ pub fn levels_to_keep(params: &CorrectionParams) -> Vec<usize> {
     }
 }
 
-/// Point `i`'s blended colour changed by what the fields move: plus, over its observations
-/// (photo k sampled at its pixel moved by `shift(obs)`), Σ w g (c_moved − c_original) / W, W the
-/// blend's weight sum. Zero shifts give the blended colour exactly. Returns (colour, weighted
-/// mean |shift| applied).
-pub(crate) fn delta_blend(
+/// Point `i`'s colour after the correction: where none of its photos moves (`shift(obs)` zero
+/// for all), the blend as it was, exactly; otherwise re-blended from its best photos, each
+/// sampled at its moved pixel (photos beyond the best few, which the correction did not move, are
+/// left out rather than kept at their old pixels: at 30+ photos a point a dozen see would keep
+/// their ghosts). Returns (colour, weighted mean |shift| applied).
+pub(crate) fn corrected_blend(
     input: &CorrectionInput<'_>,
     i: usize,
     shift: impl Fn(&Observation) -> [f64; 2],
 ) -> ([f32; 3], f32) {
-    let (mut delta, mut wsum, mut dsum) = ([0.0f64; 3], 0.0f64, 0.0f64);
-    for o in input.observations.of(i) {
-        let d = shift(o);
-        let w = o.weight as f64;
-        wsum += w;
-        if d == [0.0, 0.0] {
-            continue;
-        }
-        let p = o.photo as usize;
-        let img = input.photos[p].level(0).expect("level 0 is always kept");
-        let base = [o.pixel[0] as f64, o.pixel[1] as f64];
-        let (Some(a), Some(b)) = (img.sample(base), img.sample([base[0] + d[0], base[1] + d[1]])) else { continue };
-        let g = input.gains[p] as f64;
-        for ch in 0..3 {
-            delta[ch] += w * g * (b[ch] as f64 - a[ch] as f64);
-        }
-        dsum += w * d[0].hypot(d[1]);
-    }
-    let total = input.weight_sum[i] as f64;
-    if !(total > 0.0) || !(wsum > 0.0) {
+    if input.observations.of(i).iter().all(|o| shift(o) == [0.0, 0.0]) {
         return (input.blended[i], 0.0);
     }
-    let c = input.blended[i];
-    (std::array::from_fn(|ch| (c[ch] as f64 + delta[ch] / total) as f32), (dsum / wsum) as f32)
+    blend_shifted(input, i, |_, o| shift(o))
 }
 
 /// The colour of point `i` blended from its observations (the k-th one sampled at its pixel

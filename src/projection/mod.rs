@@ -633,7 +633,6 @@ fn project_pass<'p>(
             silhouettes: &silhouettes,
             gains: &field.photo_gains,
             blended: &field.colors,
-            weight_sum: &field.weight_sum,
         };
         let c = correction::correct(&input, &params.correction)?;
         let blended = std::mem::take(&mut field.colors);
