@@ -440,6 +440,42 @@ fn colorize_corrected() {
                 c.sizes.search_px,
                 c.sizes.top_level
             );
+            // PF_SCALE_PHOTOS_REPORT=1: what the correction did with each photo (its checks).
+            if std::env::var_os("PF_SCALE_PHOTOS_REPORT").is_some() {
+                let (acc, loc) = (c.photos.iter().filter(|p| p.accepted).count(), c.photos.iter().filter(|p| p.local_accepted).count());
+                let wrong: Vec<usize> = (0..c.photos.len()).filter(|&i| c.photos[i].wrong_pose).collect();
+                eprintln!(
+                    "  photos: {} fields accepted of {}, {} local fields accepted, wrong pose {:?}",
+                    acc,
+                    c.photos.len(),
+                    loc,
+                    wrong
+                );
+                for (i, p) in c.photos.iter().enumerate() {
+                    eprintln!(
+                        "    photo {i:2}: field {} (checks {}, {:.2} px with / {:.2} px without), matches {}, searches \
+                         {} ({} saturated), silhouettes {} used / {} open border / {} inconsistent, local {} nodes \
+                         at {:.0} px {} ({:.2} / {:.2} px), disagreement {:.4}{}",
+                        if p.accepted { "kept" } else { "rejected" },
+                        p.checks,
+                        p.check_px[0],
+                        p.check_px[1],
+                        p.matches,
+                        p.attempted,
+                        p.saturated,
+                        p.silhouette_used,
+                        p.silhouette_open_border,
+                        p.silhouette_inconsistent,
+                        p.local_nodes,
+                        p.local_spacing_px,
+                        if p.local_accepted { "kept" } else { "rejected" },
+                        p.local_check_px[0],
+                        p.local_check_px[1],
+                        p.disagreement,
+                        if p.wrong_pose { ", WRONG POSE (left out)" } else { "" }
+                    );
+                }
+            }
             let p_blend = psnr(&c.blended, &truth, &field.n_photos);
             eprintln!("  PSNR against the albedo: blend {p_blend:.2} dB, corrected {p_out:.2} dB");
             eprintln!(
