@@ -442,7 +442,10 @@ fn colorize_corrected() {
             );
             // PF_SCALE_PHOTOS_REPORT=1: what the correction did with each photo (its checks).
             if std::env::var_os("PF_SCALE_PHOTOS_REPORT").is_some() {
-                let (acc, loc) = (c.photos.iter().filter(|p| p.accepted).count(), c.photos.iter().filter(|p| p.local_accepted).count());
+                let (acc, loc) = (
+                    c.photos.iter().filter(|p| p.accepted).count(),
+                    c.photos.iter().filter(|p| p.local_accepted).count(),
+                );
                 let wrong: Vec<usize> = (0..c.photos.len()).filter(|&i| c.photos[i].wrong_pose).collect();
                 eprintln!(
                     "  photos: {} fields accepted of {}, {} local fields accepted, wrong pose {:?}",
