@@ -7,8 +7,8 @@
 //! [`SAMPLES_PER_CELL`] samples on average over the window the samples cover, and four block
 //! sides (a block match cannot see finer detail), with at most [`MAX_NODES`] nodes. The fit
 //! minimises Σ w ρ(g(u) − r) + λ Σ |second differences of g|² (Huber ρ, λ in proportion to the
-//! samples per node, so the smoothness is the same whatever the density), plus a small pull to
-//! zero so that nodes no sample reaches stay at zero.
+//! samples per node, so the smoothness is the same whatever the density), by the sparse solver
+//! of [`super::sparse_lsq`]; the correction fits all photos' grids in one such system.
 
 /// Samples per grid cell the spacing aims at.
 pub const SAMPLES_PER_CELL: f64 = 12.0;
@@ -40,24 +40,10 @@ pub struct ResidualSample {
     pub normal: Option<[f64; 2]>,
 }
 
-impl ResidualSample {
-    /// How far `g` (the field's value at the sample) is from what the sample asks, pixels.
-    pub fn misfit(&self, g: [f64; 2]) -> f64 {
-        match self.normal {
-            Some(n) => (n[0] * g[0] + n[1] * g[1] - self.residual[0]).abs(),
-            None => (g[0] - self.residual[0]).hypot(g[1] - self.residual[1]),
-        }
-    }
-}
-
 impl LocalField {
     /// No displacement anywhere.
     pub fn zero() -> Self {
         LocalField { origin: [0.0; 2], spacing: 1.0, nx: 0, ny: 0, values: Vec::new() }
-    }
-
-    pub fn is_zero(&self) -> bool {
-        self.values.iter().all(|v| *v == [0.0, 0.0])
     }
 
     /// The four nodes around `pixel` and their bilinear weights (clamped to the grid).
@@ -89,11 +75,39 @@ impl LocalField {
         out
     }
 
-    /// Fits a field to `samples` of a photo whose blocks are `block_px` wide; `None` when there
-    /// are too few samples to span a grid.
+    /// Fits a field to `samples` of a photo whose blocks are `block_px` wide, alone (the
+    /// correction fits every photo's grid jointly; this is the same system for one photo);
+    /// `None` when there are too few samples to span a grid.
     pub fn fit(samples: &[ResidualSample], block_px: f64) -> Option<LocalField> {
+        use super::sparse_lsq::SparseRows;
         let mut field = Self::grid_for(samples, block_px)?;
-        field.refit(samples, 4)?;
+        let mut rows = SparseRows::new();
+        for s in samples {
+            let st = field.stencil(s.pixel)?;
+            let dirs: &[([f64; 2], f64)] = match s.normal {
+                Some(n) => &[(n, s.residual[0])],
+                None => &[([1.0, 0.0], s.residual[0]), ([0.0, 1.0], s.residual[1])],
+            };
+            for &(d, rhs) in dirs {
+                rows.push(st.iter().flat_map(|&(i, w)| [(2 * i, w * d[0]), (2 * i + 1, w * d[1])]), rhs, s.weight);
+            }
+        }
+        let robust = rows.len();
+        field.smoothness_rows(0, samples.len(), &mut rows);
+        let dim = 2 * field.nx * field.ny;
+        let base = rows.weights();
+        let mut x = vec![0.0; dim];
+        for round in 0..4 {
+            if round > 0 {
+                rows.reweight(&x, |i, r| {
+                    if i < robust && r.abs() > HUBER_PX { base[i] * HUBER_PX / r.abs() } else { base[i] }
+                });
+            }
+            x = rows.solve(dim, &x, 1e-6, 400, 1e-8);
+        }
+        for (i, v) in field.values.iter_mut().enumerate() {
+            *v = [x[2 * i], x[2 * i + 1]];
+        }
         Some(field)
     }
 
@@ -117,90 +131,6 @@ impl LocalField {
         }
         let (nx, ny) = nodes(spacing);
         (nx >= 2 && ny >= 2).then(|| LocalField { origin: lo, spacing, nx, ny, values: vec![[0.0; 2]; nx * ny] })
-    }
-
-    /// Refits the values on this grid to `samples` (`rounds` of Huber reweighting); `None` when
-    /// the system is singular.
-    pub fn refit(&mut self, samples: &[ResidualSample], rounds: usize) -> Option<()> {
-        let (nx, ny) = (self.nx, self.ny);
-        let m = nx * ny;
-        // Unknowns interleaved (x, y) per node, nodes ordered along the shorter side, so the
-        // normal matrix is banded: bandwidth 2 (2 · short side) + 1.
-        let short = nx.min(ny);
-        let order = |i: usize| if nx <= ny { i } else { (i % nx) * ny + i / nx };
-        let band = 2 * (2 * short) + 1;
-        let dim = 2 * m;
-        let lambda = SMOOTHNESS * samples.len() as f64 / m as f64;
-        let mut weights: Vec<f64> = samples.iter().map(|s| s.weight).collect();
-        for round in 0..rounds.max(1) {
-            let mut ata = Banded::new(dim, band);
-            let mut atb = vec![0.0f64; dim];
-            // Smoothness: second differences along rows and columns, per axis.
-            let mut diff = |idx: [usize; 3]| {
-                let c = [1.0, -2.0, 1.0];
-                for axis in 0..2 {
-                    for a in 0..3 {
-                        for b in 0..3 {
-                            ata.add(2 * order(idx[a]) + axis, 2 * order(idx[b]) + axis, lambda * c[a] * c[b]);
-                        }
-                    }
-                }
-            };
-            for y in 0..ny {
-                for x in 0..nx.saturating_sub(2) {
-                    let i = y * nx + x;
-                    diff([i, i + 1, i + 2]);
-                }
-            }
-            for y in 0..ny.saturating_sub(2) {
-                for x in 0..nx {
-                    let i = y * nx + x;
-                    diff([i, i + nx, i + 2 * nx]);
-                }
-            }
-            for (s, &w) in samples.iter().zip(&weights) {
-                let st = self.stencil(s.pixel)?;
-                let rows: [(Option<[f64; 2]>, f64); 2] = match s.normal {
-                    Some(n) => [(Some(n), s.residual[0]), (None, 0.0)],
-                    None => [(Some([1.0, 0.0]), s.residual[0]), (Some([0.0, 1.0]), s.residual[1])],
-                };
-                for (dir, rhs) in rows {
-                    let Some(d) = dir else { continue };
-                    for &(i, wi) in &st {
-                        for (ai, &da) in d.iter().enumerate() {
-                            if da == 0.0 {
-                                continue;
-                            }
-                            let ri = 2 * order(i) + ai;
-                            atb[ri] += w * wi * da * rhs;
-                            for &(j, wj) in &st {
-                                for (bj, &db) in d.iter().enumerate() {
-                                    if db != 0.0 {
-                                        ata.add(ri, 2 * order(j) + bj, w * wi * da * wj * db);
-                                    }
-                                }
-                            }
-                        }
-                    }
-                }
-            }
-            let ridge = 1e-3 * ata.trace() / dim as f64 + 1e-9;
-            for i in 0..dim {
-                ata.add(i, i, ridge);
-            }
-            let x = ata.solve(&atb)?;
-            for (i, v) in self.values.iter_mut().enumerate() {
-                let o = 2 * order(i);
-                *v = [x[o], x[o + 1]];
-            }
-            if round + 1 < rounds {
-                for (s, w) in samples.iter().zip(weights.iter_mut()) {
-                    let r = s.misfit(self.eval(s.pixel));
-                    *w = s.weight * if r <= HUBER_PX { 1.0 } else { HUBER_PX / r };
-                }
-            }
-        }
-        Some(())
     }
 }
 
@@ -233,79 +163,6 @@ impl LocalField {
                 push([i, i + nx, i + 2 * nx]);
             }
         }
-    }
-}
-
-/// A symmetric positive definite matrix with `band` sub-diagonals, stored densely by row
-/// within the band, solved by banded Cholesky (n b² work instead of n³).
-struct Banded {
-    n: usize,
-    band: usize,
-    /// Row i holds columns i − band ..= i (lower triangle), `band + 1` entries.
-    lower: Vec<f64>,
-}
-
-impl Banded {
-    fn new(n: usize, band: usize) -> Self {
-        Banded { n, band, lower: vec![0.0; n * (band + 1)] }
-    }
-
-    #[inline]
-    fn at(&mut self, i: usize, j: usize) -> &mut f64 {
-        // (i, j) with j ≤ i and i − j ≤ band.
-        &mut self.lower[i * (self.band + 1) + (self.band + j - i)]
-    }
-
-    /// Adds v at (i, j) (and its mirror): only the lower triangle is kept.
-    #[inline]
-    fn add(&mut self, i: usize, j: usize, v: f64) {
-        if j <= i {
-            debug_assert!(i - j <= self.band);
-            *self.at(i, j) += v;
-        }
-    }
-
-    fn trace(&mut self) -> f64 {
-        (0..self.n).map(|i| *self.at(i, i)).sum()
-    }
-
-    fn solve(mut self, rhs: &[f64]) -> Option<Vec<f64>> {
-        let (n, b) = (self.n, self.band);
-        for j in 0..n {
-            let lo = j.saturating_sub(b);
-            let mut d = *self.at(j, j);
-            for k in lo..j {
-                let l = *self.at(j, k);
-                d -= l * l;
-            }
-            if !(d > 0.0) {
-                return None;
-            }
-            let d = d.sqrt();
-            *self.at(j, j) = d;
-            for i in j + 1..(j + b + 1).min(n) {
-                let lo_i = i.saturating_sub(b).max(lo);
-                let mut v = *self.at(i, j);
-                for k in lo_i..j {
-                    v -= *self.at(i, k) * *self.at(j, k);
-                }
-                *self.at(i, j) = v / d;
-            }
-        }
-        let mut y = rhs.to_vec();
-        for i in 0..n {
-            for k in i.saturating_sub(b)..i {
-                y[i] -= *self.at(i, k) * y[k];
-            }
-            y[i] /= *self.at(i, i);
-        }
-        for i in (0..n).rev() {
-            for k in i + 1..(i + b + 1).min(n) {
-                y[i] -= *self.at(k, i) * y[k];
-            }
-            y[i] /= *self.at(i, i);
-        }
-        Some(y)
     }
 }
 
