@@ -369,7 +369,7 @@ fn project_impl<'p>(
     Ok((field, timings))
 }
 
-/// The name photo `k` had in a projection (from its warnings' source list).
+/// The name of photo `k` in a projection (its camera's), or its index.
 fn field_name(field: &ColorField, k: usize) -> String {
     field.photo_names.get(k).cloned().unwrap_or_else(|| format!("photo {k}"))
 }
