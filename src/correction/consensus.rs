@@ -362,13 +362,8 @@ fn fit_locals(
             let mut e = term(r, first.ref_pixel, unit, first.ref_weight as f64 / wsum);
             for m in &matched {
                 let k = m.photo as usize;
-                let a = m.map;
-                let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-                if grids[k].nx == 0 || !(det.abs() > 1e-12) {
-                    continue;
-                }
+                let Some(inv) = inverse(m.map).filter(|_| grids[k].nx > 0) else { continue };
                 // Row `row` of A⁻¹ applied to photo k's grid.
-                let inv = [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]];
                 e.extend(term(k, m.pixel, inv[row], m.weight as f64 / wsum));
             }
             rows.push(e, 0.0, LOCAL_GAUGE_WEIGHT);
@@ -524,9 +519,8 @@ fn gauge_rows(input: &CorrectionInput<'_>, anchors: &[u32], held_out: &[bool], z
                     let Some(j_k) = jacobian(&input.cameras[k], input.points[i], frame.tangent, frame.eps) else {
                         continue;
                     };
-                    let Some(a) = local_map(frame.j_ref, j_k) else { continue };
-                    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-                    [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]]
+                    let Some(back) = local_map(frame.j_ref, j_k).and_then(inverse) else { continue };
+                    back
                 };
                 let w = o.weight as f64;
                 wsum += w;
@@ -578,6 +572,12 @@ fn jacobian(cam: &crate::camera::Camera, p: [f64; 3], t: ([f64; 3], [f64; 3]), e
     let step = |d: [f64; 3]| cam.project([p[0] + eps * d[0], p[1] + eps * d[1], p[2] + eps * d[2]]);
     let (u1, u2) = (step(t.0)?, step(t.1)?);
     Some([[(u1[0] - u0[0]) / eps, (u2[0] - u0[0]) / eps], [(u1[1] - u0[1]) / eps, (u2[1] - u0[1]) / eps]])
+}
+
+/// The inverse of a 2 × 2 matrix; `None` when it is (nearly) singular.
+fn inverse(a: [[f64; 2]; 2]) -> Option<[[f64; 2]; 2]> {
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    (det.abs() > 1e-12).then(|| [[a[1][1] / det, -a[0][1] / det], [-a[1][0] / det, a[0][0] / det]])
 }
 
 /// The map taking the reference's pixel offsets to photo k's: J_k J_ref⁻¹; `None` when either
