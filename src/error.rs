@@ -43,6 +43,10 @@ pub enum Error {
     /// The caller cancelled a long operation.
     #[error("cancelled")]
     Cancelled,
+
+    /// One tile of a tiled colouring failed: which tile, its input file, and why.
+    #[error("tile {tile} ({}): {source}", file.display())]
+    Tile { tile: usize, file: PathBuf, source: Box<Error> },
 }
 
 impl Error {

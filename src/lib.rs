@@ -25,6 +25,7 @@ pub mod projection;
 pub mod registration;
 pub mod sfm;
 pub mod synthetic;
+pub mod tiling;
 pub mod transform;
 
 pub use cloud::{Colors, PointCloud};

@@ -38,6 +38,10 @@ enum Command {
     /// Prepare photos: V-channel equalisation for SfM, colour-chart calibration, background masks.
     #[command(subcommand)]
     Preprocess(cli::preprocess::PreprocessCommand),
+    /// Tiled colouring for scans larger than memory, step by step for a cluster: plan the
+    /// tiles, colour each tile (one job each), merge.
+    #[command(subcommand)]
+    Tiles(cli::tiles::TilesCommand),
 }
 
 fn main() -> ExitCode {
@@ -50,6 +54,7 @@ fn main() -> ExitCode {
         Command::Demo(args) => cli::demo::run_demo(&args, cli.quiet),
         Command::Sfm(args) => cli::sfm::run_sfm(&args, cli.quiet),
         Command::Preprocess(command) => cli::preprocess::run_preprocess(&command, cli.quiet),
+        Command::Tiles(command) => cli::tiles::run_tiles(&command, cli.quiet),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

@@ -65,6 +65,8 @@ pub struct ColorizeArgs {
     /// The coloured PLY.
     #[arg(long)]
     out: PathBuf,
+    #[command(flatten)]
+    tiling: super::tiles::TilingArgs,
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
@@ -81,11 +83,41 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     correction.validate()?;
     // An output that cannot be written fails now, not after the projection.
     photofuse::io::atomic::check_writable(&args.out)?;
-    let scan = load_points(&args.scan, quiet)?;
     let (cameras, warnings) = cameras::read_camera_set(&args.cameras)?;
     for w in &warnings {
         eprintln!("photofuse: warning: {w}");
     }
+    // A scan that does not fit the memory cap is coloured tile by tile.
+    let budget = args.tiling.budget()?;
+    let header = ply::PlyStream::open(&args.scan)?.header();
+    let largest = cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
+    let need =
+        budget.in_memory_need(header.vertices as u64, header.face_records as u64, largest, mode != CorrectionMode::Off);
+    if args.tiling.tile_points.is_some() || need > budget.cap_bytes {
+        if args.debug_masks.is_some() || args.report.is_some() {
+            return Err(Error::invalid_param(
+                "debug-masks",
+                "--debug-masks and --report need the scan in memory; not available tile by tile",
+            ));
+        }
+        if args.tiling.tile_points.is_none() {
+            eprintln!(
+                "photofuse: the scan needs about {} in memory, more than the cap of {}: colouring it tile by tile",
+                photofuse::tiling::memory::format_bytes(need),
+                photofuse::tiling::memory::format_bytes(budget.cap_bytes)
+            );
+        }
+        let inputs = photofuse::tiling::TileInputs {
+            scan: args.scan.clone(),
+            cameras: args.cameras.clone(),
+            images: super::tiles::image_source(&args.images, &args.image_list),
+            masks: args.masks.clone(),
+            transform: args.transform.clone(),
+        };
+        let params = photofuse::projection::ProjectionParams { best_k: args.best, correction, ..Default::default() };
+        return super::tiles::colorize_tiled(&inputs, &params, args.depth16, &args.out, &args.tiling, &budget, quiet);
+    }
+    let scan = load_points(&args.scan, quiet)?;
     let images = match (&args.images, &args.image_list) {
         (Some(dir), _) => ImageSource::Folder(dir.clone()),
         (None, Some(list)) => ImageSource::List(list.clone()),

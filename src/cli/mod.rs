@@ -9,3 +9,4 @@ pub mod progress;
 pub mod register;
 pub mod run;
 pub mod sfm;
+pub mod tiles;

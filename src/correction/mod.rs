@@ -39,7 +39,7 @@ pub use photo_field::PhotoField;
 pub use silhouette::{Silhouette, SilhouetteSample};
 
 /// Which correction runs after blending.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum CorrectionMode {
     /// Blending only.
     #[default]
@@ -71,7 +71,7 @@ impl CorrectionMode {
 }
 
 /// Parameters of the correction. Sizes of 0 follow the photos' resolution.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CorrectionParams {
     pub mode: CorrectionMode,
     /// Block side in pixels (odd); 0: about 1 % of the photo diagonal, 7 to 15.

@@ -47,6 +47,7 @@ impl From<&Error> for pf_status {
             Error::Parse { .. } => pf_status::Parse,
             Error::Unsupported { .. } => pf_status::Unsupported,
             Error::Cancelled => pf_status::Cancelled,
+            Error::Tile { source, .. } => Self::from(source.as_ref()),
         }
     }
 }

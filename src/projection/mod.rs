@@ -29,7 +29,7 @@ use crate::error::{Error, Result};
 
 /// Switches and parameters of the projection. Ramp widths are fractions of the image diagonal;
 /// the depth tolerance is a fraction of the model's bounding-box diagonal.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ProjectionParams {
     /// Visibility: |z − z_buf| < depth_tolerance · bbox diagonal.
     pub depth_tolerance: f64,
@@ -374,6 +374,44 @@ fn field_name(field: &ColorField, k: usize) -> String {
     field.photo_names.get(k).cloned().unwrap_or_else(|| format!("photo {k}"))
 }
 
+/// What `photo` (with its `maps`, camera centre `centre`) gives a point at `point` with
+/// `normal` (unused without the angle factor): its weight, colour and pixel, or `None` when the
+/// point faces away, is hidden or outside, or its weight is not above `params.min_weight`.
+/// `tolerance` is the visibility test's depth tolerance in model units.
+#[inline]
+pub fn point_contribution(
+    photo: &Photo,
+    maps: &PhotoMaps,
+    centre: [f64; 3],
+    point: [f64; 3],
+    normal: [f32; 3],
+    tolerance: f64,
+    params: &ProjectionParams,
+) -> Option<(f64, [f32; 3], [f64; 2])> {
+    // The angle factor first: it is cheap, and a point that faces away (about half of them)
+    // then needs no projection, depth test or map lookups.
+    let angle = if params.use_angle {
+        let a = weights::angle_weight(normal, point, centre, params.angle_exponent, params.angle_two_sided);
+        if !(a > 0.0) {
+            return None;
+        }
+        Some(a)
+    } else {
+        None
+    };
+    let (uv, _z) = visibility::visible(&photo.camera, &maps.depth, point, tolerance)?;
+    let mut w = maps.image_weight(uv, params.use_border);
+    if let Some(a) = angle
+        && w > 0.0
+    {
+        w *= a;
+    }
+    if !(w > params.min_weight) || !(w > 0.0) {
+        return None;
+    }
+    Some((w, photo.image.sample(uv)?, uv))
+}
+
 /// One projection over the photos not `excluded` (those are loaded but see nothing).
 fn project_pass<'p>(
     model: &Model<'_>,
@@ -460,35 +498,9 @@ fn project_pass<'p>(
         for (k, (photo, m)) in group.iter().enumerate() {
             let photo: &Photo = photo;
             let centre = photo.camera.centre();
-            let contribution = |i: usize| -> Option<(f64, [f32; 3], [f64; 2])> {
-                // The angle factor first: it is cheap, and a point that faces away (about half of
-                // them) then needs no projection, depth test or map lookups.
-                let angle = if params.use_angle {
-                    let a = weights::angle_weight(
-                        normals[i],
-                        points[i],
-                        centre,
-                        params.angle_exponent,
-                        params.angle_two_sided,
-                    );
-                    if !(a > 0.0) {
-                        return None;
-                    }
-                    Some(a)
-                } else {
-                    None
-                };
-                let (uv, _z) = visibility::visible(&photo.camera, &m.depth, points[i], model.tolerance)?;
-                let mut w = m.image_weight(uv, params.use_border);
-                if let Some(a) = angle
-                    && w > 0.0
-                {
-                    w *= a;
-                }
-                if !(w > params.min_weight) || !(w > 0.0) {
-                    return None;
-                }
-                Some((w, photo.image.sample(uv)?, uv))
+            let contribution = |i: usize| {
+                let normal = if params.use_angle { normals[i] } else { [0.0; 3] };
+                point_contribution(photo, m, centre, points[i], normal, model.tolerance, params)
             };
             let photo_index = (start + k) as u16;
             let observation = |w: f64, uv: [f64; 2]| Observation {

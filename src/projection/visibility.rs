@@ -83,6 +83,19 @@ impl DepthBuffer {
         buf
     }
 
+    /// Draws `faces` (indices into `points`) into the buffer as [`DepthBuffer::rasterise_mesh`]
+    /// draws them: a mesh drawn in parts, in any order, gives the same buffer as drawn at once
+    /// (each pixel keeps the nearest depth), so scans larger than memory can be drawn a chunk of
+    /// faces at a time.
+    pub fn add_faces(&mut self, camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) {
+        for f in faces {
+            let [a, b, c] = f.map(|i| project_one(camera, points[i as usize]));
+            if let (Some(a), Some(b), Some(c)) = (a, b, c) {
+                self.triangle(a, b, c);
+            }
+        }
+    }
+
     /// Splats a point cloud as seen by `camera`; `spacing[i]` is point i's local spacing (see
     /// [`local_spacing`]) and `radius_factor` scales it into the disc radius r. With `normals`
     /// (one per point; a zero normal falls back), each point is a disc of world radius r in its
@@ -234,14 +247,14 @@ fn edge(a: [f64; 3], b: [f64; 3], p: [f64; 3]) -> f64 {
 
 /// (u, v, z) of each point, `None` behind the camera.
 pub fn project_all(camera: &Camera, points: &[[f64; 3]]) -> Vec<Option<[f64; 3]>> {
-    points
-        .par_iter()
-        .with_min_len(4096)
-        .map(|p| {
-            let c = camera.to_camera(*p);
-            camera.project_camera_point(c).map(|uv| [uv[0], uv[1], c[2]])
-        })
-        .collect()
+    points.par_iter().with_min_len(4096).map(|p| project_one(camera, *p)).collect()
+}
+
+/// `p`'s pixel and camera-space depth, `[u, v, z]` (`None` behind the camera).
+#[inline]
+fn project_one(camera: &Camera, p: [f64; 3]) -> Option<[f64; 3]> {
+    let c = camera.to_camera(p);
+    camera.project_camera_point(c).map(|uv| [uv[0], uv[1], c[2]])
 }
 
 /// Each point's local spacing: the median distance to its `k` nearest other points (0 for a

@@ -81,6 +81,11 @@ impl PlyStream {
         }
     }
 
+    /// The vertex properties read as scalar fields, in order.
+    pub fn scalar_names(&self) -> Vec<String> {
+        self.vertex_plan.scalars.iter().map(|(_, name)| name.clone()).collect()
+    }
+
     pub fn path(&self) -> &Path {
         &self.path
     }
@@ -115,7 +120,7 @@ impl PlyStream {
             if fixed && !wanted {
                 // Fixed-size binary records nobody reads: skipped in one seek.
                 let size = el.min_binary_size();
-                let bytes = el.count.checked_mul(size).unwrap_or(usize::MAX);
+                let bytes = el.count.saturating_mul(size);
                 if !win.skip(bytes, path)? {
                     let body = Body { data: &[], pos: 0, format, line, file_len, path };
                     let done = (win.position(path)? as usize).saturating_sub(self.header.data_start);

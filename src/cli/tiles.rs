@@ -1,0 +1,315 @@
+//! Tiled colouring from the command line: `photofuse colorize` when the scan does not fit the
+//! memory cap, and `photofuse tiles plan|colour|merge|status` to run the tile jobs on a cluster.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::{ProgressBar, ProgressStyle};
+
+use photofuse::colorize::ImageSource;
+use photofuse::projection::ProjectionParams;
+use photofuse::tiling::job::{TileState, colour_tile, tile_state};
+use photofuse::tiling::memory::{MemoryBudget, format_bytes, parse_bytes};
+use photofuse::tiling::merge::merge_tiles;
+use photofuse::tiling::run::{TileEvent, colour_tiled};
+use photofuse::tiling::{TileInputs, TilePlan};
+use photofuse::{Error, Result};
+
+/// Memory and tiling options, shared by `colorize` and `tiles`.
+#[derive(clap::Args, Clone)]
+pub struct TilingArgs {
+    /// Memory the colouring may hold at once (`6GiB`, `512MiB`; default: 60 % of the memory
+    /// available). A scan that does not fit is coloured tile by tile.
+    #[arg(long)]
+    pub max_memory: Option<String>,
+    /// Folder for the tiles (default: `<out>.tiles` beside the output); a killed run resumes
+    /// from it, and it is kept after the run.
+    #[arg(long)]
+    pub work_dir: Option<PathBuf>,
+    /// Colour tile by tile, at most this many points a tile (default: as the memory cap allows).
+    #[arg(long)]
+    pub tile_points: Option<usize>,
+}
+
+impl TilingArgs {
+    pub fn budget(&self) -> Result<MemoryBudget> {
+        let cap = match &self.max_memory {
+            Some(s) => parse_bytes(s)?,
+            None => MemoryBudget::default_cap(),
+        };
+        Ok(MemoryBudget::new(cap))
+    }
+}
+
+fn bar(quiet: bool) -> ProgressBar {
+    let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1) };
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg:32} [{bar:30}] {pos}/{len} {elapsed}").expect("template"),
+    );
+    bar
+}
+
+fn show(bar: &ProgressBar, event: TileEvent) {
+    match event {
+        TileEvent::Plan { step, done, total } => {
+            bar.set_message(step.to_string());
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+        TileEvent::Tile { tile, tiles, photos_done, photos } => {
+            bar.set_message(format!("tile {} of {tiles}: photos", tile + 1));
+            bar.set_length(photos as u64);
+            bar.set_position(photos_done as u64);
+        }
+        TileEvent::Resumed { tile, tiles } => {
+            bar.println(format!("tile {} of {tiles}: done in an earlier run, kept", tile + 1));
+        }
+        TileEvent::Merge { done, total } => {
+            bar.set_message("merging tiles".to_string());
+            bar.set_length(total as u64);
+            bar.set_position(done as u64);
+        }
+    }
+}
+
+/// `colorize` tile by tile (the caller decided the scan does not fit, or tiles were asked for).
+#[allow(clippy::too_many_arguments)]
+pub fn colorize_tiled(
+    inputs: &TileInputs,
+    params: &ProjectionParams,
+    depth16: bool,
+    out: &Path,
+    tiling: &TilingArgs,
+    budget: &MemoryBudget,
+    quiet: bool,
+) -> Result<()> {
+    let start = Instant::now();
+    let dir = tiling.work_dir.clone().unwrap_or_else(|| {
+        let mut name = out.file_name().unwrap_or_default().to_os_string();
+        name.push(".tiles");
+        out.with_file_name(name)
+    });
+    let bar = bar(quiet);
+    let report = colour_tiled(inputs, params, depth16, &dir, out, budget, tiling.tile_points, &|e| show(&bar, e))?;
+    bar.finish_and_clear();
+    for w in &report.merge.warnings {
+        eprintln!("photofuse: warning: {w}");
+    }
+    println!(
+        "tiled: {} tiles in {} ({} kept from an earlier run{}), {} photo decodes",
+        report.tiles,
+        dir.display(),
+        report.tiles_resumed,
+        if report.plan_reused { ", plan reused" } else { "" },
+        report.photos_decoded
+    );
+    println!(
+        "coloured {} of {} points from {} photos into {} ({:.2} s)",
+        report.merge.coloured,
+        report.merge.points,
+        report.merge.photo_points.len(),
+        out.display(),
+        start.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+#[derive(clap::Subcommand)]
+pub enum TilesCommand {
+    /// Split a scan into tiles and draw every photo's depth buffer (the first step on a cluster).
+    Plan(PlanArgs),
+    /// Colour one tile (a job: any machine that mounts the tile folder and the photos).
+    Colour(ColourArgs),
+    /// Check every tile's output and write the coloured scan.
+    Merge(MergeArgs),
+    /// Each tile's state: done, missing, or unusable and why.
+    Status(StatusArgs),
+}
+
+#[derive(clap::Args)]
+pub struct PlanArgs {
+    /// The scan: a mesh (PLY with faces).
+    #[arg(long)]
+    scan: PathBuf,
+    /// The cameras: Bundler .out (with list.txt), a COLMAP model folder, or a MeshLab .mlp.
+    #[arg(long)]
+    cameras: PathBuf,
+    /// The photos are in this folder (by the file names the camera file gives).
+    #[arg(long, conflicts_with = "image_list")]
+    images: Option<PathBuf>,
+    /// The photos, one path per line in camera order.
+    #[arg(long)]
+    image_list: Option<PathBuf>,
+    /// Background masks, one per photo with the photo's file stem (white = object).
+    #[arg(long)]
+    masks: Option<PathBuf>,
+    /// Move the cameras into the scan's frame with this transform (a `register` result).
+    #[arg(long)]
+    transform: Option<PathBuf>,
+    /// Blend only the K best photos of each point (0: all that see it).
+    #[arg(long, default_value_t = 0)]
+    best: usize,
+    /// Write 16-bit colours (ushort red green blue).
+    #[arg(long)]
+    depth16: bool,
+    /// Memory a tile job may hold (`6GiB`; default: 60 % of this machine's available memory).
+    #[arg(long)]
+    max_memory: Option<String>,
+    /// At most this many points a tile (default: as the memory cap allows).
+    #[arg(long)]
+    tile_points: Option<usize>,
+    /// The tile folder (created).
+    #[arg(long)]
+    dir: PathBuf,
+}
+
+#[derive(clap::Args)]
+pub struct ColourArgs {
+    /// The tile folder.
+    #[arg(long)]
+    dir: PathBuf,
+    /// The tile's number (0-based; a Slurm array index or a Dask task's).
+    #[arg(long)]
+    tile: usize,
+}
+
+#[derive(clap::Args)]
+pub struct MergeArgs {
+    /// The tile folder.
+    #[arg(long)]
+    dir: PathBuf,
+    /// The coloured PLY.
+    #[arg(long)]
+    out: PathBuf,
+    /// Memory the merge may hold (default: 60 % of the memory available).
+    #[arg(long)]
+    max_memory: Option<String>,
+}
+
+#[derive(clap::Args)]
+pub struct StatusArgs {
+    /// The tile folder.
+    #[arg(long)]
+    dir: PathBuf,
+    /// One JSON object: {"tiles": N, "done": [...], "missing": [...], "invalid": {"k": "why"}}.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn image_source(images: &Option<PathBuf>, list: &Option<PathBuf>) -> ImageSource {
+    match (images, list) {
+        (Some(dir), _) => ImageSource::Folder(dir.clone()),
+        (None, Some(list)) => ImageSource::List(list.clone()),
+        (None, None) => ImageSource::FromCameras,
+    }
+}
+
+pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
+    match command {
+        TilesCommand::Plan(a) => {
+            let budget = TilingArgs { max_memory: a.max_memory.clone(), work_dir: None, tile_points: None }.budget()?;
+            let inputs = TileInputs {
+                scan: a.scan.clone(),
+                cameras: a.cameras.clone(),
+                images: image_source(&a.images, &a.image_list),
+                masks: a.masks.clone(),
+                transform: a.transform.clone(),
+            };
+            let params = ProjectionParams { best_k: a.best, ..Default::default() };
+            let bar = bar(quiet);
+            let progress = |step: &str, done: usize, total: usize| show(&bar, TileEvent::Plan { step, done, total });
+            if TilePlan::path(&a.dir).exists() {
+                return Err(Error::invalid_param(
+                    "dir",
+                    format!("{} already holds a tile plan; remove it or choose another folder", a.dir.display()),
+                ));
+            }
+            let plan = photofuse::tiling::plan::plan_tiles(
+                &inputs,
+                &params,
+                a.depth16,
+                &a.dir,
+                &budget,
+                a.tile_points,
+                &progress,
+            )?;
+            bar.finish_and_clear();
+            let largest = plan.tiles.iter().map(|t| t.points).max().unwrap_or(0);
+            println!(
+                "planned {} tiles (largest {largest} points) of {} points, {} photos, in {} (cap {})",
+                plan.tiles.len(),
+                plan.points,
+                plan.photos.len(),
+                a.dir.display(),
+                format_bytes(budget.cap_bytes)
+            );
+            Ok(())
+        }
+        TilesCommand::Colour(a) => {
+            let plan = TilePlan::load(&a.dir)?;
+            let bar = bar(quiet);
+            let tiles = plan.tiles.len();
+            let record = colour_tile(&a.dir, &plan, a.tile, &|photos_done, photos| {
+                show(&bar, TileEvent::Tile { tile: a.tile, tiles, photos_done, photos })
+            })?;
+            bar.finish_and_clear();
+            println!(
+                "tile {} of {tiles}: {} points from {} photos into {}",
+                a.tile,
+                record.points,
+                record.photos_decoded,
+                TilePlan::output_file(&a.dir, a.tile).display()
+            );
+            Ok(())
+        }
+        TilesCommand::Merge(a) => {
+            let plan = TilePlan::load(&a.dir)?;
+            let budget = TilingArgs { max_memory: a.max_memory.clone(), work_dir: None, tile_points: None }.budget()?;
+            let bar = bar(quiet);
+            let report = merge_tiles(&a.dir, &plan, &a.out, &budget, &|done, total| {
+                show(&bar, TileEvent::Merge { done, total })
+            })?;
+            bar.finish_and_clear();
+            for w in &report.warnings {
+                eprintln!("photofuse: warning: {w}");
+            }
+            println!(
+                "merged {} tiles: coloured {} of {} points into {}",
+                plan.tiles.len(),
+                report.coloured,
+                report.points,
+                a.out.display()
+            );
+            Ok(())
+        }
+        TilesCommand::Status(a) => {
+            let plan = TilePlan::load(&a.dir)?;
+            let (mut done, mut missing, mut invalid) = (Vec::new(), Vec::new(), serde_json::Map::new());
+            for t in 0..plan.tiles.len() {
+                match tile_state(&a.dir, &plan, t) {
+                    TileState::Done(_) => done.push(t),
+                    TileState::Missing => missing.push(t),
+                    TileState::Invalid(why) => {
+                        invalid.insert(t.to_string(), why.into());
+                    }
+                }
+            }
+            if a.json {
+                let v = serde_json::json!({"tiles": plan.tiles.len(), "done": done, "missing": missing, "invalid": invalid});
+                println!("{v}");
+            } else {
+                println!(
+                    "{} tiles: {} done, {} missing, {} unusable",
+                    plan.tiles.len(),
+                    done.len(),
+                    missing.len(),
+                    invalid.len()
+                );
+                for (t, why) in &invalid {
+                    println!("  tile {t}: {}", why.as_str().unwrap_or_default());
+                }
+            }
+            Ok(())
+        }
+    }
+}

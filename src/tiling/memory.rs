@@ -1,0 +1,168 @@
+//! How much memory the colouring needs, and the cap it must stay under.
+
+use crate::error::{Error, Result};
+
+/// Bytes one photo being prepared holds per pixel: the 8-bit image, its depth buffer, mask,
+/// depth-edge flags and the distance transforms' work rows (measured at 21 MP: about 10).
+pub const PHOTO_BYTES_PER_PIXEL: u64 = 12;
+/// In-memory colouring per scan point, blending only: the scan, its normals, the accumulators
+/// and the output (measured at the FZ36147 scale: about 170).
+pub const IN_MEMORY_BYTES_PER_POINT: u64 = 220;
+/// In-memory colouring per scan point with the local correction (observations, compact photo
+/// copies amortised, fields; measured at the FZ36147 scale: about 800).
+pub const CORRECTION_BYTES_PER_POINT: u64 = 1000;
+/// Per triangle held by the in-memory path (indices and the spatially ordered copy).
+pub const IN_MEMORY_BYTES_PER_FACE: u64 = 28;
+/// The planner per scan vertex: positions (f64), the normal sums (f64) while the faces stream,
+/// and the unit normals.
+pub const PLAN_BYTES_PER_POINT: u64 = 64;
+/// A tile job per tile point: the tile record, the accumulator and the tile's output.
+pub const TILE_BYTES_PER_POINT: u64 = 200;
+/// The merge per vertex of the range it assembles.
+pub const MERGE_BYTES_PER_POINT: u64 = 64;
+/// Fixed overhead of a process: code, allocator, buffers.
+pub const BASE_BYTES: u64 = 96 << 20;
+/// The smallest tile worth a job.
+pub const MIN_TILE_POINTS: u64 = 4096;
+
+/// A memory cap in bytes, and how many photos are prepared at once under it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MemoryBudget {
+    pub cap_bytes: u64,
+    pub photos_in_flight: u64,
+}
+
+impl MemoryBudget {
+    pub fn new(cap_bytes: u64) -> Self {
+        MemoryBudget { cap_bytes, photos_in_flight: rayon::current_num_threads().max(1) as u64 }
+    }
+
+    /// The default cap: 60 % of the memory the system reports available (4 GiB when it does
+    /// not say).
+    pub fn default_cap() -> u64 {
+        available_bytes().map_or(4 << 30, |b| b / 10 * 6)
+    }
+
+    /// Bytes of the photos prepared at once (the largest photo, times the photos in flight).
+    pub fn photo_bytes(&self, largest_photo_pixels: u64) -> u64 {
+        largest_photo_pixels * PHOTO_BYTES_PER_PIXEL * self.photos_in_flight
+    }
+
+    /// The in-memory colouring's estimate for a scan.
+    pub fn in_memory_need(&self, points: u64, faces: u64, largest_photo_pixels: u64, correcting: bool) -> u64 {
+        let per_point = if correcting { CORRECTION_BYTES_PER_POINT } else { IN_MEMORY_BYTES_PER_POINT };
+        BASE_BYTES + points * per_point + faces * IN_MEMORY_BYTES_PER_FACE + self.photo_bytes(largest_photo_pixels)
+    }
+
+    /// The planner's estimate: its per-vertex arrays and one photo's depth buffer.
+    pub fn plan_need(&self, points: u64, largest_photo_pixels: u64) -> u64 {
+        BASE_BYTES + points * PLAN_BYTES_PER_POINT + largest_photo_pixels * 4
+    }
+
+    /// The largest tile a tile job can hold under the cap with its photos in flight, or an
+    /// error with the figure needed for the smallest tile.
+    pub fn tile_points(&self, largest_photo_pixels: u64) -> Result<u64> {
+        let fixed = BASE_BYTES + self.photo_bytes(largest_photo_pixels);
+        let need = fixed + MIN_TILE_POINTS * TILE_BYTES_PER_POINT;
+        if self.cap_bytes < need {
+            return Err(too_small(self.cap_bytes, need, "one tile and the photos prepared at once"));
+        }
+        Ok((self.cap_bytes - fixed) / TILE_BYTES_PER_POINT)
+    }
+
+    /// Checks the planner fits under the cap.
+    pub fn check_plan(&self, points: u64, largest_photo_pixels: u64) -> Result<()> {
+        let need = self.plan_need(points, largest_photo_pixels);
+        if self.cap_bytes < need {
+            return Err(too_small(self.cap_bytes, need, &format!("the tile planner for {points} vertices")));
+        }
+        Ok(())
+    }
+
+    /// Photos whose depth buffers the planner can draw in one pass over the faces.
+    pub fn depth_batch(&self, points: u64, photo_pixels: u64) -> u64 {
+        let free = self.cap_bytes.saturating_sub(BASE_BYTES + points * PLAN_BYTES_PER_POINT);
+        (free / (photo_pixels * 4).max(1)).max(1)
+    }
+
+    /// Vertices the merge assembles at once.
+    pub fn merge_range(&self) -> u64 {
+        (self.cap_bytes.saturating_sub(BASE_BYTES) / MERGE_BYTES_PER_POINT).max(MIN_TILE_POINTS)
+    }
+}
+
+fn too_small(cap: u64, need: u64, what: &str) -> Error {
+    Error::invalid_param(
+        "max-memory",
+        format!("{} is too small for {what}: at least {} is needed", format_bytes(cap), format_bytes(need)),
+    )
+}
+
+/// `MemAvailable` from /proc/meminfo, in bytes.
+fn available_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
+/// Parses `6GiB`, `6G`, `512MiB`, `512M`, `2.5GB` or a plain number of bytes (GB = GiB here:
+/// memory is counted in powers of two).
+pub fn parse_bytes(s: &str) -> Result<u64> {
+    let t = s.trim();
+    let split = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (num, unit) = t.split_at(split);
+    let value: f64 = num.parse().map_err(|_| Error::invalid_param("max-memory", format!("`{s}` is not a size")))?;
+    let scale: u64 = match unit.trim().to_ascii_lowercase().as_str() {
+        "" | "b" => 1,
+        "k" | "kb" | "kib" => 1 << 10,
+        "m" | "mb" | "mib" => 1 << 20,
+        "g" | "gb" | "gib" => 1 << 30,
+        "t" | "tb" | "tib" => 1 << 40,
+        other => return Err(Error::invalid_param("max-memory", format!("`{s}`: unknown unit `{other}`"))),
+    };
+    let bytes = value * scale as f64;
+    if !(1.0..1e18).contains(&bytes) {
+        return Err(Error::invalid_param("max-memory", format!("`{s}` is not a usable size")));
+    }
+    Ok(bytes as u64)
+}
+
+/// `1.50 GiB`, `640 MiB`.
+pub fn format_bytes(b: u64) -> String {
+    if b >= 1 << 30 {
+        format!("{:.2} GiB", b as f64 / (1u64 << 30) as f64)
+    } else {
+        format!("{} MiB", b.div_ceil(1 << 20))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_parse_and_bad_ones_are_refused() {
+        assert_eq!(parse_bytes("6GiB").unwrap(), 6 << 30);
+        assert_eq!(parse_bytes("512M").unwrap(), 512 << 20);
+        assert_eq!(parse_bytes("2.5g").unwrap(), 5 << 29);
+        assert_eq!(parse_bytes("1000").unwrap(), 1000);
+        for bad in ["", "x", "6 parsecs", "-1G", "0"] {
+            let e = parse_bytes(bad).unwrap_err().to_string();
+            assert!(e.contains("max-memory"), "{bad}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_cap_too_small_for_one_tile_names_the_figure() {
+        let budget = MemoryBudget { cap_bytes: 200 << 20, photos_in_flight: 2 };
+        // Two 20 MP photos in flight need about 480 MB.
+        let e = budget.tile_points(20_000_000).unwrap_err().to_string();
+        assert!(e.contains("at least") && e.contains("MiB"), "{e}");
+        let budget = MemoryBudget { cap_bytes: 6 << 30, photos_in_flight: 2 };
+        let t = budget.tile_points(20_000_000).unwrap();
+        assert!(t > 10_000_000 && t < 40_000_000, "{t}");
+        assert!(budget.check_plan(100_000_000, 20_000_000).is_ok());
+        assert!(budget.check_plan(500_000_000, 20_000_000).is_err());
+    }
+}

@@ -1,0 +1,471 @@
+//! The tile plan: the scan split into Morton-ordered tiles, every photo's depth buffer drawn from
+//! the whole scan, and `plan.json` saying what was made from what.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::digest::InputDigest;
+use super::files::{TileWriter, write_depth};
+use super::memory::MemoryBudget;
+use crate::camera::CameraSet;
+use crate::colorize::{ImageSource, mask_path, photo_paths};
+use crate::correction::CorrectionMode;
+use crate::error::{Error, Result};
+use crate::io::ply::PlyStream;
+use crate::projection::ProjectionParams;
+use crate::projection::visibility::DepthBuffer;
+
+/// What a tile folder is made from: files, so that tile jobs on other machines read the same.
+#[derive(Debug, Clone)]
+pub struct TileInputs {
+    /// A mesh (PLY with faces).
+    pub scan: PathBuf,
+    /// Bundler .out, a COLMAP model folder or a MeshLab .mlp.
+    pub cameras: PathBuf,
+    pub images: ImageSource,
+    /// Masks named by the photo's file stem (white = object).
+    pub masks: Option<PathBuf>,
+    /// A `register` result that moves the cameras into the scan's frame.
+    pub transform: Option<PathBuf>,
+}
+
+/// One tile: its points' file, count and bounds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TileEntry {
+    pub id: usize,
+    pub points: usize,
+    /// Relative to the tile folder.
+    pub file: String,
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+/// `plan.json`: everything a tile job and the merge need, and the digest of the inputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TilePlan {
+    pub format: String,
+    pub digest: String,
+    pub scan: PathBuf,
+    pub cameras: PathBuf,
+    pub transform: Option<PathBuf>,
+    pub photos: Vec<PathBuf>,
+    pub masks: Option<Vec<PathBuf>>,
+    pub params: ProjectionParams,
+    pub depth16: bool,
+    pub points: usize,
+    /// Triangles after fan triangulation.
+    pub triangles: usize,
+    /// The visibility test's depth tolerance in scan units (from the whole scan's bounds).
+    pub tolerance: f64,
+    /// Coordinates are written as `double` (some magnitude above 1e5).
+    pub double: bool,
+    pub tiles: Vec<TileEntry>,
+    /// Per photo, its depth buffer, relative to the tile folder.
+    pub depth_files: Vec<String>,
+}
+
+const FORMAT: &str = "photofuse tile plan 1";
+/// Morton grid: 2^LEVEL cells per axis.
+const LEVEL: u32 = 7;
+/// Scan records per streamed chunk.
+const CHUNK: usize = 1 << 18;
+
+impl TilePlan {
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join("plan.json")
+    }
+
+    /// Reads `dir/plan.json`.
+    pub fn load(dir: &Path) -> Result<TilePlan> {
+        let path = Self::path(dir);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let plan: TilePlan = serde_json::from_str(&text).map_err(|e| Error::parse(&path, e.to_string()))?;
+        if plan.format != FORMAT {
+            return Err(Error::parse(&path, format!("format `{}`, expected `{FORMAT}`", plan.format)));
+        }
+        if plan.depth_files.len() != plan.photos.len() {
+            return Err(Error::parse(&path, "a depth buffer per photo expected"));
+        }
+        Ok(plan)
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(|e| Error::invalid_param("plan", e.to_string()))?;
+        crate::io::atomic::write_atomic(&Self::path(dir), |w| std::io::Write::write_all(w, text.as_bytes()))
+    }
+
+    pub fn tile_file(&self, dir: &Path, tile: usize) -> PathBuf {
+        dir.join(&self.tiles[tile].file)
+    }
+
+    pub fn depth_file(&self, dir: &Path, photo: usize) -> PathBuf {
+        dir.join(&self.depth_files[photo])
+    }
+
+    /// A tile's coloured PLY.
+    pub fn output_file(dir: &Path, tile: usize) -> PathBuf {
+        dir.join("out").join(format!("tile_{tile:06}.ply"))
+    }
+
+    /// A tile's record of completion (digest, checksum, counts), written after its PLY.
+    pub fn done_file(dir: &Path, tile: usize) -> PathBuf {
+        dir.join("out").join(format!("tile_{tile:06}.json"))
+    }
+
+    /// The cameras in the scan's frame, checked against the plan's photo count.
+    pub fn cameras(&self) -> Result<CameraSet> {
+        let (cameras, _) = crate::io::cameras::read_camera_set(&self.cameras)?;
+        let cameras = match &self.transform {
+            Some(t) => cameras.transformed(&crate::io::transform_json::read_transform(t)?),
+            None => cameras,
+        };
+        if cameras.cameras.len() != self.photos.len() {
+            return Err(Error::parse(
+                &self.cameras,
+                format!("{} cameras, the tile plan has {} photos", cameras.cameras.len(), self.photos.len()),
+            ));
+        }
+        Ok(cameras)
+    }
+}
+
+/// The inputs resolved: cameras in the scan's frame, and absolute photo and mask paths (checked
+/// to exist).
+pub struct Resolved {
+    pub cameras: CameraSet,
+    pub photos: Vec<PathBuf>,
+    pub masks: Option<Vec<PathBuf>>,
+    pub scan: PathBuf,
+    pub cameras_path: PathBuf,
+    pub transform: Option<PathBuf>,
+}
+
+fn absolute(p: &Path) -> Result<PathBuf> {
+    std::fs::canonicalize(p).map_err(|e| Error::io(p, e))
+}
+
+/// Reads the cameras, resolves photos and masks, and checks that every file exists.
+pub fn resolve(inputs: &TileInputs) -> Result<Resolved> {
+    let (cameras, _) = crate::io::cameras::read_camera_set(&inputs.cameras)?;
+    let cameras = match &inputs.transform {
+        Some(t) => cameras.transformed(&crate::io::transform_json::read_transform(t)?),
+        None => cameras,
+    };
+    let photos = photo_paths(&cameras, &inputs.cameras, &inputs.images)?
+        .iter()
+        .map(|p| absolute(p))
+        .collect::<Result<Vec<_>>>()?;
+    let masks = match &inputs.masks {
+        Some(dir) => Some(photos.iter().map(|p| mask_path(dir, p).and_then(|m| absolute(&m))).collect::<Result<_>>()?),
+        None => None,
+    };
+    Ok(Resolved {
+        cameras,
+        photos,
+        masks,
+        scan: absolute(&inputs.scan)?,
+        cameras_path: absolute(&inputs.cameras)?,
+        transform: inputs.transform.as_deref().map(absolute).transpose()?,
+    })
+}
+
+/// The digest of the resolved inputs and the parameters.
+pub fn digest(r: &Resolved, params: &ProjectionParams, depth16: bool) -> Result<String> {
+    let mut d = InputDigest::default();
+    d.contents("scan", &r.scan)?;
+    d.contents("cameras", &r.cameras_path)?;
+    if let Some(t) = &r.transform {
+        d.contents("transform", t)?;
+    }
+    for p in &r.photos {
+        d.metadata("photo", p)?;
+    }
+    for m in r.masks.iter().flatten() {
+        d.metadata("mask", m)?;
+    }
+    d.text("params", &serde_json::to_string(params).map_err(|e| Error::invalid_param("params", e.to_string()))?);
+    d.text("depth16", if depth16 { "16" } else { "8" });
+    Ok(d.finish())
+}
+
+/// What the tiled path cannot do (yet): refused with the reason before any work.
+pub fn check_tiled_params(params: &ProjectionParams) -> Result<()> {
+    params.validate()?;
+    if params.correction.mode != CorrectionMode::Off {
+        return Err(Error::invalid_param(
+            "correction",
+            format!(
+                "`{}`: the local correction does not run tile by tile yet; colour tiled with `--correction off`, or raise --max-memory so the scan is coloured in memory",
+                params.correction.mode.name()
+            ),
+        ));
+    }
+    if params.exposure_iterations > 0 {
+        return Err(Error::invalid_param(
+            "exposure_iterations",
+            "exposure compensation needs every photo's contributions at once: not available tile by tile",
+        ));
+    }
+    Ok(())
+}
+
+/// Progress of a long step: (what, done, total).
+pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
+
+/// Makes the tile folder `dir` for `inputs`: tiles of at most `tile_points` points (or as the
+/// budget allows), depth buffers, `plan.json` last (a folder without it is incomplete).
+pub fn plan_tiles(
+    inputs: &TileInputs,
+    params: &ProjectionParams,
+    depth16: bool,
+    dir: &Path,
+    budget: &MemoryBudget,
+    tile_points: Option<usize>,
+    progress: Progress,
+) -> Result<TilePlan> {
+    check_tiled_params(params)?;
+    let resolved = resolve(inputs)?;
+    let stream = PlyStream::open(&resolved.scan)?;
+    let header = stream.header();
+    if header.face_records == 0 {
+        return Err(Error::invalid_param(
+            "scan",
+            format!(
+                "{}: tiled colouring needs a mesh (faces for the depth buffers); this is a cloud of {} points",
+                inputs.scan.display(),
+                header.vertices
+            ),
+        ));
+    }
+    let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
+    budget.check_plan(header.vertices as u64, largest)?;
+    let max_tile = budget.tile_points(largest)? as usize;
+    let tile_points = tile_points.unwrap_or(max_tile).clamp(1, max_tile.max(1));
+    progress("digest", 0, 1);
+    let digest = digest(&resolved, params, depth16)?;
+    std::fs::create_dir_all(dir.join("tiles")).map_err(|e| Error::io(dir, e))?;
+    std::fs::create_dir_all(dir.join("depth")).map_err(|e| Error::io(dir, e))?;
+    std::fs::create_dir_all(dir.join("out")).map_err(|e| Error::io(dir, e))?;
+
+    // Vertices.
+    let n = header.vertices;
+    let mut points: Vec<[f64; 3]> = Vec::with_capacity(n);
+    stream.read(
+        CHUNK,
+        Some(&mut |first, chunk| {
+            for (k, p) in chunk.cloud.points.iter().enumerate() {
+                if !p.iter().all(|c| c.is_finite()) {
+                    return Err(Error::NonFinitePoint {
+                        what: inputs.scan.display().to_string(),
+                        index: first + k,
+                        x: p[0],
+                        y: p[1],
+                        z: p[2],
+                    });
+                }
+            }
+            points.extend_from_slice(&chunk.cloud.points);
+            progress("reading vertices", points.len(), n);
+            Ok(())
+        }),
+        None,
+    )?;
+    let bounds = crate::cloud::bounds_of(&points).ok_or_else(|| Error::TooFewPoints {
+        what: "projection".into(),
+        found: 0,
+        required: 1,
+    })?;
+    if !(bounds.diagonal() > 0.0) {
+        return Err(Error::DegenerateCloud { what: "projection points".into(), reason: "all points are equal".into() });
+    }
+    // Normals: the faces' cross products summed per vertex in file order, as
+    // `mesh::vertex_normals` sums them.
+    let mut sums = vec![Vector3::<f64>::zeros(); n];
+    let mut triangles = 0usize;
+    stream.read(
+        CHUNK,
+        None,
+        Some(&mut |faces| {
+            for f in faces {
+                let [a, b, c] = f.map(|i| Vector3::from(points[i as usize]));
+                let cross = (b - a).cross(&(c - a));
+                for &i in f {
+                    sums[i as usize] += cross;
+                }
+            }
+            triangles += faces.len();
+            progress("vertex normals", triangles, header.face_records);
+            Ok(())
+        }),
+    )?;
+    let normals: Vec<[f32; 3]> = sums
+        .iter()
+        .map(|s| {
+            let l = s.norm();
+            if l > 0.0 { [(s.x / l) as f32, (s.y / l) as f32, (s.z / l) as f32] } else { [0.0; 3] }
+        })
+        .collect();
+    drop(sums);
+
+    let tiles = write_tiles(dir, &points, &normals, &bounds, tile_points, progress)?;
+    drop(normals);
+    let depth_files = write_depth_buffers(dir, &stream, &points, &resolved.cameras, budget, progress)?;
+
+    let double = points.iter().flatten().any(|c| c.abs() > 1e5);
+    let plan = TilePlan {
+        format: FORMAT.into(),
+        digest,
+        scan: resolved.scan,
+        cameras: resolved.cameras_path,
+        transform: resolved.transform,
+        photos: resolved.photos,
+        masks: resolved.masks,
+        params: params.clone(),
+        depth16,
+        points: n,
+        triangles,
+        tolerance: params.depth_tolerance * bounds.diagonal(),
+        double,
+        tiles,
+        depth_files,
+    };
+    plan.save(dir)?;
+    Ok(plan)
+}
+
+/// The Morton code of a point's cell in the 2^LEVEL grid over `bounds`.
+fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
+    let side = (1u32 << LEVEL) as f64;
+    let mut code = 0usize;
+    let q: [usize; 3] = std::array::from_fn(|k| {
+        let ext = bounds.max[k] - bounds.min[k];
+        let t = if ext > 0.0 { (p[k] - bounds.min[k]) / ext } else { 0.0 };
+        ((t * side) as usize).min((1 << LEVEL) - 1)
+    });
+    for bit in 0..LEVEL {
+        for (k, qk) in q.iter().enumerate() {
+            code |= ((qk >> bit) & 1) << (3 * bit as usize + k);
+        }
+    }
+    code
+}
+
+/// Splits the scan into tiles of consecutive Morton cells, at most `tile_points` points each
+/// (a single cell holding more is a tile of its own), and writes them, at most 256 files open
+/// at once.
+fn write_tiles(
+    dir: &Path,
+    points: &[[f64; 3]],
+    normals: &[[f32; 3]],
+    bounds: &crate::cloud::Bounds,
+    tile_points: usize,
+    progress: Progress,
+) -> Result<Vec<TileEntry>> {
+    let cells: Vec<u32> = points.par_iter().map(|&p| morton_cell(p, bounds) as u32).collect();
+    let mut counts = vec![0usize; 1 << (3 * LEVEL)];
+    for &c in &cells {
+        counts[c as usize] += 1;
+    }
+    let mut cell_tile = vec![0u32; counts.len()];
+    let mut sizes: Vec<usize> = vec![0];
+    for (c, &k) in counts.iter().enumerate() {
+        let last = sizes.len() - 1;
+        if k > 0 && sizes[last] > 0 && sizes[last] + k > tile_points {
+            sizes.push(0);
+        }
+        let last = sizes.len() - 1;
+        sizes[last] += k;
+        cell_tile[c] = last as u32;
+    }
+    let mut entries: Vec<TileEntry> = sizes
+        .iter()
+        .enumerate()
+        .map(|(id, &points)| TileEntry {
+            id,
+            points,
+            file: format!("tiles/tile_{id:06}.pts"),
+            min: [f64::INFINITY; 3],
+            max: [f64::NEG_INFINITY; 3],
+        })
+        .collect();
+    const OPEN: usize = 256;
+    for group in (0..entries.len()).step_by(OPEN) {
+        let end = (group + OPEN).min(entries.len());
+        let mut writers = (group..end)
+            .map(|t| TileWriter::create(&dir.join(&entries[t].file), entries[t].points))
+            .collect::<Result<Vec<_>>>()?;
+        for (i, (&c, &p)) in cells.iter().zip(points).enumerate() {
+            let t = cell_tile[c as usize] as usize;
+            if t < group || t >= end {
+                continue;
+            }
+            writers[t - group].push(i as u32, p, normals[i])?;
+            let e = &mut entries[t];
+            for k in 0..3 {
+                e.min[k] = e.min[k].min(p[k]);
+                e.max[k] = e.max[k].max(p[k]);
+            }
+        }
+        for w in writers {
+            w.finish()?;
+        }
+        progress("writing tiles", end, entries.len());
+    }
+    Ok(entries)
+}
+
+/// Draws every photo's depth buffer from every face of the scan, as many photos per pass over
+/// the faces as the budget holds, and writes them.
+fn write_depth_buffers(
+    dir: &Path,
+    stream: &PlyStream,
+    points: &[[f64; 3]],
+    cameras: &CameraSet,
+    budget: &MemoryBudget,
+    progress: Progress,
+) -> Result<Vec<String>> {
+    let cams = &cameras.cameras;
+    let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
+    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
+    // Photos per pass over the faces: as many of the largest as the budget holds, at least one.
+    let per_pass = budget.depth_batch(points.len() as u64, largest) as usize;
+    let mut start = 0;
+    while start < cams.len() {
+        let end = (start + per_pass).min(cams.len());
+        let mut buffers: Vec<DepthBuffer> =
+            cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
+        stream.read(
+            CHUNK,
+            None,
+            Some(&mut |faces| {
+                buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| b.add_faces(c, points, faces));
+                Ok(())
+            }),
+        )?;
+        buffers
+            .par_iter()
+            .zip(&names[start..end])
+            .map(|(b, name)| write_depth(&dir.join(name), b))
+            .collect::<Result<Vec<()>>>()?;
+        progress("depth buffers", end, cams.len());
+        start = end;
+    }
+    Ok(names)
+}
+
+/// The digest of the files a plan names, as they are now (equal to `plan.digest` when nothing
+/// changed since planning).
+pub fn digest_of_plan(plan: &TilePlan) -> Result<String> {
+    let resolved = Resolved {
+        cameras: plan.cameras()?,
+        photos: plan.photos.clone(),
+        masks: plan.masks.clone(),
+        scan: plan.scan.clone(),
+        cameras_path: plan.cameras.clone(),
+        transform: plan.transform.clone(),
+    };
+    digest(&resolved, &plan.params, plan.depth16)
+}

@@ -1,0 +1,246 @@
+//! Tiled colouring (`--tile-points`, `photofuse tiles ...`) against the in-memory colouring on
+//! the textured vase of `synthetic::textured`: the same PLY, resumption without redoing
+//! finished tiles, damaged or foreign tiles never merged, and the refusals.
+
+use std::path::{Path, PathBuf};
+
+use photofuse::camera::CameraSet;
+use photofuse::io::cameras::write_camera_set;
+use photofuse::io::ply::{PlyData, ScalarField, read_ply, write_ply};
+use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
+use photofuse::{Colors, PointCloud};
+
+mod common;
+use common::{photofuse, s};
+
+/// The vase (an open tube, 12 288 vertices) and 8 photos with alpha masks, written to `dir`;
+/// `seed` changes the texture. Returns the scan, the cameras and the photo folder.
+fn write_scene(dir: &Path, seed: u64) -> (PathBuf, PathBuf, PathBuf) {
+    let scene = textured_scene(&TexturedSceneSpec {
+        seed,
+        n_theta: 128,
+        n_z: 96,
+        photos: 8,
+        width: 320,
+        height: 240,
+        supersample: 1,
+        ..Default::default()
+    });
+    let cameras: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let model = dir.join("model");
+    std::fs::create_dir_all(&model).unwrap();
+    write_camera_set(&model, &CameraSet { cameras, points: None }).unwrap();
+    let photos = dir.join("photos");
+    std::fs::create_dir_all(&photos).unwrap();
+    for p in &scene.photos {
+        let img = &p.image;
+        let mask = img.mask.as_ref().unwrap();
+        let out = image::RgbaImage::from_fn(img.width, img.height, |c, r| {
+            let [a, b, cc] = img.get(c, r).map(|v| (v * 255.0).round() as u8);
+            image::Rgba([a, b, cc, mask[(r * img.width + c) as usize]])
+        });
+        out.save(photos.join(&p.camera.name)).unwrap();
+    }
+    // The scan carries a scalar field of its own, which the output must keep.
+    let mut cloud = PointCloud::from_points(scene.points.clone());
+    cloud.normals = Some(scene.normals.clone());
+    let n = scene.points.len();
+    let scalars =
+        vec![ScalarField { name: "scanner_intensity".into(), values: (0..n).map(|i| i as f32 * 0.5).collect() }];
+    let scan = dir.join("scan.ply");
+    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), scalars, ..Default::default() }).unwrap();
+    (scan, model, photos)
+}
+
+fn colorize(scan: &Path, model: &Path, photos: &Path, out: &Path, extra: &[&str]) -> (bool, String, String) {
+    let mut args =
+        vec!["colorize", "--quiet", "--scan", s(scan), "--cameras", s(model), "--images", s(photos), "--out", s(out)];
+    args.extend_from_slice(extra);
+    photofuse(&args)
+}
+
+fn field<'a>(ply: &'a PlyData, name: &str) -> &'a [f32] {
+    &ply.scalars.iter().find(|f| f.name == name).unwrap_or_else(|| panic!("no {name}")).values
+}
+
+/// The tiled output is the in-memory output: colours within 1/255, fields within 1e-6
+/// relative, the same uncoloured points, normals, faces and the scan's own field.
+fn assert_same(tiled: &PlyData, memory: &PlyData) {
+    assert_eq!(tiled.cloud.points, memory.cloud.points);
+    assert_eq!(tiled.faces, memory.faces);
+    assert_eq!(tiled.cloud.normals, memory.cloud.normals);
+    let names: Vec<_> = tiled.scalars.iter().map(|f| f.name.as_str()).collect();
+    let want: Vec<_> = memory.scalars.iter().map(|f| f.name.as_str()).collect();
+    assert_eq!(names, want);
+    let (Some(Colors::Rgb8(a)), Some(Colors::Rgb8(b))) = (&tiled.cloud.colors, &memory.cloud.colors) else {
+        panic!("8-bit colours expected")
+    };
+    let worst = a.iter().zip(b).flat_map(|(x, y)| (0..3).map(move |k| (x[k] as i32 - y[k] as i32).abs())).max();
+    assert!(worst <= Some(1), "colours differ by {worst:?}");
+    for f in &memory.scalars {
+        for (i, (x, y)) in field(tiled, &f.name).iter().zip(&f.values).enumerate() {
+            assert!((x - y).abs() <= 1e-6 * y.abs().max(1e-30), "{} at {i}: {x} vs {y}", f.name);
+        }
+    }
+    let unseen = |p: &PlyData| field(p, "scalar_n_photos").iter().map(|&k| k == 0.0).collect::<Vec<_>>();
+    assert_eq!(unseen(tiled), unseen(memory));
+}
+
+#[test]
+fn tiles_give_the_in_memory_result_and_resume_without_redoing_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos) = write_scene(dir.path(), 3);
+    let memory_out = dir.path().join("memory.ply");
+    let (ok, _, err) = colorize(&scan, &model, &photos, &memory_out, &["--no-correction"]);
+    assert!(ok, "{err}");
+    let memory = read_ply(&memory_out).unwrap();
+    let coloured = field(&memory, "scalar_n_photos").iter().filter(|&&k| k > 0.0).count();
+    assert!(coloured > memory.cloud.points.len() / 2, "{coloured} coloured");
+
+    // Step by step, as a cluster runs it: plan, one tile, then the rest through `colorize`.
+    let work = dir.path().join("work");
+    let (ok, stdout, err) = photofuse(&[
+        "tiles",
+        "plan",
+        "--quiet",
+        "--scan",
+        s(&scan),
+        "--cameras",
+        s(&model),
+        "--images",
+        s(&photos),
+        "--tile-points",
+        "1500",
+        "--dir",
+        s(&work),
+    ]);
+    assert!(ok, "{err}");
+    let plan = photofuse::tiling::TilePlan::load(&work).unwrap();
+    assert!(plan.tiles.len() >= 8, "{stdout}: {} tiles", plan.tiles.len());
+    assert!(plan.tiles.iter().all(|t| t.points <= 1500));
+    assert_eq!(plan.tiles.iter().map(|t| t.points).sum::<usize>(), memory.cloud.points.len());
+    let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work), "--tile", "0"]);
+    assert!(ok, "{err}");
+    let first = work.join("out/tile_000000.ply");
+    let stamp = std::fs::metadata(&first).unwrap().modified().unwrap();
+    // Merging now names the first tile without output and writes nothing.
+    let merged = dir.path().join("merged.ply");
+    let (ok, _, err) = photofuse(&["tiles", "merge", "--quiet", "--dir", s(&work), "--out", s(&merged)]);
+    assert!(!ok && err.contains("tile 1") && err.contains("no output"), "{err}");
+    assert!(!merged.exists());
+
+    let tiled_out = dir.path().join("tiled.ply");
+    let (ok, stdout, err) = colorize(
+        &scan,
+        &model,
+        &photos,
+        &tiled_out,
+        &["--no-correction", "--tile-points", "1500", "--work-dir", s(&work)],
+    );
+    assert!(ok, "{err}");
+    assert!(stdout.contains("1 kept from an earlier run, plan reused"), "{stdout}");
+    assert_eq!(std::fs::metadata(&first).unwrap().modified().unwrap(), stamp, "tile 0 was redone");
+    assert_same(&read_ply(&tiled_out).unwrap(), &memory);
+
+    // A damaged tile output is found, never merged, and redone by the next run.
+    let second = work.join("out/tile_000001.ply");
+    let bytes = std::fs::read(&second).unwrap();
+    std::fs::write(&second, &bytes[..bytes.len() / 2]).unwrap();
+    let (ok, stdout, _) = photofuse(&["tiles", "status", "--dir", s(&work), "--json"]);
+    assert!(ok);
+    let status: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert!(status["invalid"]["1"].as_str().unwrap().contains("damaged"), "{stdout}");
+    let (ok, _, err) = photofuse(&["tiles", "merge", "--quiet", "--dir", s(&work), "--out", s(&merged)]);
+    assert!(!ok && err.contains("tile 1") && err.contains("not merged"), "{err}");
+    let (ok, stdout, err) = colorize(
+        &scan,
+        &model,
+        &photos,
+        &tiled_out,
+        &["--no-correction", "--tile-points", "1500", "--work-dir", s(&work)],
+    );
+    assert!(ok, "{err}");
+    assert!(stdout.contains(&format!("{} kept", plan.tiles.len() - 1)), "{stdout}");
+    assert_same(&read_ply(&tiled_out).unwrap(), &memory);
+
+    // The default work folder, and the whole run in one go with a small memory cap.
+    let capped = dir.path().join("capped.ply");
+    let (ok, _, err) = colorize(&scan, &model, &photos, &capped, &["--no-correction", "--tile-points", "700"]);
+    assert!(ok, "{err}");
+    assert!(dir.path().join("capped.ply.tiles/plan.json").is_file());
+    assert_same(&read_ply(&capped).unwrap(), &memory);
+}
+
+#[test]
+fn foreign_tiles_and_impossible_requests_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a");
+    let b = dir.path().join("b");
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let (scan_a, model_a, photos_a) = write_scene(&a, 5);
+    let (scan_b, model_b, photos_b) = write_scene(&b, 6);
+    let work_a = a.join("work");
+    let out = dir.path().join("out.ply");
+    let tiled = ["--no-correction", "--tile-points", "3000", "--work-dir"];
+    let mut args = tiled.to_vec();
+    args.push(s(&work_a));
+    let (ok, _, err) = colorize(&scan_a, &model_a, &photos_a, &out, &args);
+    assert!(ok, "{err}");
+    // Another scene's inputs with scene A's tile folder: refused, A's tiles untouched.
+    let other = dir.path().join("other.ply");
+    let (ok, _, err) = colorize(&scan_b, &model_b, &photos_b, &other, &args);
+    assert!(!ok && err.contains("holds tiles of other inputs"), "{err}");
+    assert!(!other.exists());
+    // Scene B's plan with one of scene A's tile outputs copied in: that tile is never merged.
+    let work_b = b.join("work");
+    let mut args_b = tiled.to_vec();
+    args_b.push(s(&work_b));
+    let (ok, _, err) = colorize(&scan_b, &model_b, &photos_b, &other, &args_b);
+    assert!(ok, "{err}");
+    for ext in ["ply", "json"] {
+        std::fs::copy(work_a.join(format!("out/tile_000002.{ext}")), work_b.join(format!("out/tile_000002.{ext}")))
+            .unwrap();
+    }
+    let merged = dir.path().join("merged.ply");
+    let (ok, _, err) = photofuse(&["tiles", "merge", "--quiet", "--dir", s(&work_b), "--out", s(&merged)]);
+    assert!(!ok && err.contains("tile 2") && err.contains("other inputs"), "{err}");
+    assert!(!merged.exists());
+    // A cap below one tile and the photos in flight: refused up front with the figure.
+    let (ok, _, err) = colorize(&scan_b, &model_b, &photos_b, &other, &["--no-correction", "--max-memory", "20MiB"]);
+    assert!(!ok && err.contains("max-memory") && err.contains("at least"), "{err}");
+    // The correction does not run tiled yet: said, with what to do.
+    let (ok, _, err) =
+        colorize(&scan_b, &model_b, &photos_b, &other, &["--tile-points", "3000", "--work-dir", s(&b.join("w2"))]);
+    assert!(!ok && err.contains("--correction off"), "{err}");
+    // A cloud: no faces for the depth buffers.
+    let cloud = read_ply(&scan_b).unwrap();
+    let cloud_path = b.join("cloud.ply");
+    write_ply(&cloud_path, &PlyData { faces: Vec::new(), ..cloud }).unwrap();
+    let (ok, _, err) = colorize(
+        &cloud_path,
+        &model_b,
+        &photos_b,
+        &other,
+        &["--no-correction", "--tile-points", "3000", "--work-dir", s(&b.join("w3"))],
+    );
+    assert!(!ok && err.contains("needs a mesh"), "{err}");
+    // A photo changed after planning: the merge recomputes the digest and refuses.
+    let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work_b), "--tile", "2"]);
+    assert!(ok, "{err}");
+    let first_photo = std::fs::read_dir(&photos_b).unwrap().flatten().map(|e| e.path()).min().unwrap();
+    let img = image::open(&first_photo).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(20));
+    img.save(&first_photo).unwrap();
+    let (ok, _, err) = photofuse(&["tiles", "merge", "--quiet", "--dir", s(&work_b), "--out", s(&merged)]);
+    assert!(!ok && err.contains("changed since the tiles were made"), "{err}");
+    // A photo missing when a tile job runs: the error names the tile, its file and the photo.
+    std::fs::remove_file(&first_photo).unwrap();
+    let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work_a), "--tile", "1"]);
+    assert!(ok, "scene A's photos are still there: {err}");
+    let name = first_photo.file_name().unwrap().to_str().unwrap();
+    std::fs::remove_file(photos_a.join(name)).unwrap();
+    std::fs::remove_file(work_a.join("out/tile_000001.json")).unwrap();
+    let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work_a), "--tile", "1"]);
+    assert!(!ok && err.contains("tile 1 (") && err.contains("tile_000001.pts") && err.contains(name), "{err}");
+}
