@@ -244,3 +244,52 @@ fn foreign_tiles_and_impossible_requests_are_refused() {
     let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work_a), "--tile", "1"]);
     assert!(!ok && err.contains("tile 1 (") && err.contains("tile_000001.pts") && err.contains(name), "{err}");
 }
+
+#[test]
+fn a_tight_cap_sums_normals_in_several_passes_and_draws_depth_in_batches() {
+    use photofuse::colorize::ImageSource;
+    use photofuse::projection::{ProjectionParams, mesh};
+    use photofuse::tiling::files::read_tile;
+    use photofuse::tiling::memory::{MemoryBudget, NORMAL_SUM_BYTES};
+    use photofuse::tiling::plan::plan_tiles;
+
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos) = write_scene(dir.path(), 9);
+    let inputs = photofuse::tiling::TileInputs {
+        scan: scan.clone(),
+        cameras: model,
+        images: ImageSource::Folder(photos),
+        masks: None,
+        transform: None,
+    };
+    let ply = read_ply(&scan).unwrap();
+    let n = ply.cloud.points.len() as u64;
+    let one = MemoryBudget { cap_bytes: u64::MAX, photos_in_flight: 1 };
+    // Room for the planner and 5 000 normal sums: three passes over the faces, and depth
+    // buffers one photo per pass (the tile size is given, so the cap need not hold a tile job).
+    let budget = MemoryBudget { cap_bytes: one.plan_need(n, 320 * 240) + 5000 * NORMAL_SUM_BYTES, photos_in_flight: 1 };
+    assert_eq!(budget.normal_range(n, 320 * 240), 5000);
+    assert_eq!(budget.depth_batch(n, 320 * 240), 1);
+    let work = dir.path().join("work");
+    let plan =
+        plan_tiles(&inputs, &ProjectionParams::default(), false, &work, &budget, Some(2000), &|_, _, _| {}).unwrap();
+    let expected = mesh::vertex_normals(&ply.cloud.points, &ply.faces);
+    let mut seen = vec![false; n as usize];
+    for t in 0..plan.tiles.len() {
+        let tile = read_tile(&plan.tile_file(&work, t)).unwrap();
+        for (k, &i) in tile.indices.iter().enumerate() {
+            assert_eq!(tile.normals[k], expected[i as usize], "vertex {i}");
+            assert_eq!(tile.points[k], ply.cloud.points[i as usize]);
+            assert!(!std::mem::replace(&mut seen[i as usize], true), "vertex {i} twice");
+        }
+    }
+    assert!(seen.iter().all(|&v| v));
+    assert_eq!(plan.triangles, ply.faces.len());
+    // The depth buffers are the whole mesh's, as the in-memory projection draws them.
+    let cameras = plan.cameras().unwrap();
+    for (k, cam) in cameras.cameras.iter().enumerate() {
+        let depth = photofuse::tiling::files::read_depth(&plan.depth_file(&work, k), cam.width, cam.height).unwrap();
+        let whole = photofuse::projection::visibility::DepthBuffer::rasterise_mesh(cam, &ply.cloud.points, &ply.faces);
+        assert_eq!(depth, whole, "photo {k}");
+    }
+}

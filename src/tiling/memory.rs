@@ -13,9 +13,10 @@ pub const IN_MEMORY_BYTES_PER_POINT: u64 = 220;
 pub const CORRECTION_BYTES_PER_POINT: u64 = 1000;
 /// Per triangle held by the in-memory path (indices and the spatially ordered copy).
 pub const IN_MEMORY_BYTES_PER_FACE: u64 = 28;
-/// The planner per scan vertex: positions (f64), the normal sums (f64) while the faces stream,
-/// and the unit normals.
-pub const PLAN_BYTES_PER_POINT: u64 = 64;
+/// The planner per scan vertex: its position (3 × f64) and Morton cell (u32).
+pub const PLAN_BYTES_PER_POINT: u64 = 28;
+/// The planner per vertex of the range whose normals are being summed (3 × f64).
+pub const NORMAL_SUM_BYTES: u64 = 24;
 /// A tile job per tile point: the tile record, the accumulator and the tile's output.
 pub const TILE_BYTES_PER_POINT: u64 = 200;
 /// The merge per vertex of the range it assembles.
@@ -77,6 +78,13 @@ impl MemoryBudget {
             return Err(too_small(self.cap_bytes, need, &format!("the tile planner for {points} vertices")));
         }
         Ok(())
+    }
+
+    /// Vertices whose normals the planner sums in one pass over the faces (at least a tile's
+    /// worth, at most all).
+    pub fn normal_range(&self, points: u64, largest_photo_pixels: u64) -> u64 {
+        let free = self.cap_bytes.saturating_sub(self.plan_need(points, largest_photo_pixels));
+        (free / NORMAL_SUM_BYTES).clamp(MIN_TILE_POINTS, points.max(1))
     }
 
     /// Photos whose depth buffers the planner can draw in one pass over the faces.

@@ -215,8 +215,10 @@ pub fn check_tiled_params(params: &ProjectionParams) -> Result<()> {
 /// Progress of a long step: (what, done, total).
 pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
-/// Makes the tile folder `dir` for `inputs`: tiles of at most `tile_points` points (or as the
-/// budget allows), depth buffers, `plan.json` last (a folder without it is incomplete).
+/// Makes the tile folder `dir` for `inputs`: tiles of at most `tile_points` points (or as many
+/// as the budget allows a tile job), depth buffers, `plan.json` last (a folder without it is
+/// incomplete). The planner itself stays under the budget: 28 bytes a vertex, the normal sums
+/// of as many vertices as fit, and as many depth buffers at once as fit.
 pub fn plan_tiles(
     inputs: &TileInputs,
     params: &ProjectionParams,
@@ -242,8 +244,12 @@ pub fn plan_tiles(
     }
     let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     budget.check_plan(header.vertices as u64, largest)?;
-    let max_tile = budget.tile_points(largest)? as usize;
-    let tile_points = tile_points.unwrap_or(max_tile).clamp(1, max_tile.max(1));
+    // An explicit tile size is the caller's (a cluster's nodes may have more memory than this
+    // machine); otherwise the largest tile the cap holds.
+    let tile_points = match tile_points {
+        Some(t) => t.max(1),
+        None => budget.tile_points(largest)? as usize,
+    };
     progress("digest", 0, 1);
     let digest = digest(&resolved, params, depth16)?;
     std::fs::create_dir_all(dir.join("tiles")).map_err(|e| Error::io(dir, e))?;
@@ -281,37 +287,14 @@ pub fn plan_tiles(
     if !(bounds.diagonal() > 0.0) {
         return Err(Error::DegenerateCloud { what: "projection points".into(), reason: "all points are equal".into() });
     }
-    // Normals: the faces' cross products summed per vertex in file order, as
-    // `mesh::vertex_normals` sums them.
-    let mut sums = vec![Vector3::<f64>::zeros(); n];
-    let mut triangles = 0usize;
-    stream.read(
-        CHUNK,
-        None,
-        Some(&mut |faces| {
-            for f in faces {
-                let [a, b, c] = f.map(|i| Vector3::from(points[i as usize]));
-                let cross = (b - a).cross(&(c - a));
-                for &i in f {
-                    sums[i as usize] += cross;
-                }
-            }
-            triangles += faces.len();
-            progress("vertex normals", triangles, header.face_records);
-            Ok(())
-        }),
-    )?;
-    let normals: Vec<[f32; 3]> = sums
-        .iter()
-        .map(|s| {
-            let l = s.norm();
-            if l > 0.0 { [(s.x / l) as f32, (s.y / l) as f32, (s.z / l) as f32] } else { [0.0; 3] }
-        })
-        .collect();
-    drop(sums);
-
-    let tiles = write_tiles(dir, &points, &normals, &bounds, tile_points, progress)?;
-    drop(normals);
+    // Normals, on disk: the faces' cross products summed per vertex in file order, as
+    // `mesh::vertex_normals` sums them, over as many vertex ranges (one pass over the faces
+    // each) as the budget needs.
+    let normals_path = dir.join("normals.tmp");
+    let range = budget.normal_range(n as u64, largest) as usize;
+    let triangles = write_normals(&stream, &points, &normals_path, range, header.face_records, progress)?;
+    let tiles = write_tiles(dir, &points, &normals_path, &bounds, tile_points, progress)?;
+    std::fs::remove_file(&normals_path).ok();
     let depth_files = write_depth_buffers(dir, &stream, &points, &resolved.cameras, budget, progress)?;
 
     let double = points.iter().flatten().any(|c| c.abs() > 1e5);
@@ -334,6 +317,70 @@ pub fn plan_tiles(
     };
     plan.save(dir)?;
     Ok(plan)
+}
+
+/// Writes each vertex's unit normal (3 × f32, little-endian, in vertex order) to `path`,
+/// summing the faces' cross products for `range` vertices at a time; returns the triangle count.
+fn write_normals(
+    stream: &PlyStream,
+    points: &[[f64; 3]],
+    path: &Path,
+    range: usize,
+    face_records: usize,
+    progress: Progress,
+) -> Result<usize> {
+    let n = points.len();
+    let range = range.clamp(1, n.max(1));
+    let mut triangles = 0usize;
+    crate::io::atomic::write_atomic(path, |w| {
+        let mut failure = None;
+        for start in (0..n).step_by(range) {
+            let end = (start + range).min(n);
+            let mut sums = vec![Vector3::<f64>::zeros(); end - start];
+            triangles = 0;
+            let read = stream.read(
+                CHUNK,
+                None,
+                Some(&mut |faces| {
+                    for f in faces {
+                        if f.iter().all(|&i| (i as usize) < start || (i as usize) >= end) {
+                            continue;
+                        }
+                        let [a, b, c] = f.map(|i| Vector3::from(points[i as usize]));
+                        let cross = (b - a).cross(&(c - a));
+                        for &i in f {
+                            if let Some(s) = (i as usize).checked_sub(start).and_then(|j| sums.get_mut(j)) {
+                                *s += cross;
+                            }
+                        }
+                    }
+                    triangles += faces.len();
+                    progress(
+                        "vertex normals",
+                        start + (end - start) * triangles / face_records.max(triangles).max(1),
+                        n,
+                    );
+                    Ok(())
+                }),
+            );
+            if let Err(e) = read {
+                failure = Some(e);
+                break;
+            }
+            let mut buf = Vec::with_capacity(12 * sums.len());
+            for s in &sums {
+                let l = s.norm();
+                let unit = if l > 0.0 { [(s.x / l) as f32, (s.y / l) as f32, (s.z / l) as f32] } else { [0.0; 3] };
+                unit.iter().for_each(|c| buf.extend_from_slice(&c.to_le_bytes()));
+            }
+            std::io::Write::write_all(w, &buf)?;
+        }
+        match failure {
+            Some(e) => Err(std::io::Error::other(e.to_string())),
+            None => Ok(()),
+        }
+    })?;
+    Ok(triangles)
 }
 
 /// The Morton code of a point's cell in the 2^LEVEL grid over `bounds`.
@@ -359,7 +406,7 @@ fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
 fn write_tiles(
     dir: &Path,
     points: &[[f64; 3]],
-    normals: &[[f32; 3]],
+    normals: &Path,
     bounds: &crate::cloud::Bounds,
     tile_points: usize,
     progress: Progress,
@@ -397,12 +444,18 @@ fn write_tiles(
         let mut writers = (group..end)
             .map(|t| TileWriter::create(&dir.join(&entries[t].file), entries[t].points))
             .collect::<Result<Vec<_>>>()?;
+        let file = std::fs::File::open(normals).map_err(|e| Error::io(normals, e))?;
+        let mut normals_in = std::io::BufReader::with_capacity(1 << 20, file);
+        let mut rec = [0u8; 12];
         for (i, (&c, &p)) in cells.iter().zip(points).enumerate() {
+            std::io::Read::read_exact(&mut normals_in, &mut rec).map_err(|e| Error::io(normals, e))?;
             let t = cell_tile[c as usize] as usize;
             if t < group || t >= end {
                 continue;
             }
-            writers[t - group].push(i as u32, p, normals[i])?;
+            let normal: [f32; 3] =
+                std::array::from_fn(|k| f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4")));
+            writers[t - group].push(i as u32, p, normal)?;
             let e = &mut entries[t];
             for k in 0..3 {
                 e.min[k] = e.min[k].min(p[k]);
