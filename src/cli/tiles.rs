@@ -6,6 +6,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
+use photofuse::Result;
 use photofuse::colorize::ImageSource;
 use photofuse::projection::ProjectionParams;
 use photofuse::tiling::job::{TileState, colour_tile, tile_state};
@@ -13,7 +14,6 @@ use photofuse::tiling::memory::{MemoryBudget, format_bytes, parse_bytes};
 use photofuse::tiling::merge::merge_tiles;
 use photofuse::tiling::run::{TileEvent, colour_tiled};
 use photofuse::tiling::{TileInputs, TilePlan};
-use photofuse::{Error, Result};
 
 /// Memory and tiling options, shared by `colorize` and `tiles`.
 #[derive(clap::Args, Clone)]
@@ -158,7 +158,8 @@ pub struct PlanArgs {
     /// At most this many points a tile (default: as the memory cap allows).
     #[arg(long)]
     tile_points: Option<usize>,
-    /// The tile folder (created).
+    /// The tile folder (created; one that holds a plan for the same inputs is reused, one for
+    /// other inputs refused).
     #[arg(long)]
     dir: PathBuf,
 }
@@ -218,13 +219,7 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
             let params = ProjectionParams { best_k: a.best, ..Default::default() };
             let bar = bar(quiet);
             let progress = |step: &str, done: usize, total: usize| show(&bar, TileEvent::Plan { step, done, total });
-            if TilePlan::path(&a.dir).exists() {
-                return Err(Error::invalid_param(
-                    "dir",
-                    format!("{} already holds a tile plan; remove it or choose another folder", a.dir.display()),
-                ));
-            }
-            let plan = photofuse::tiling::plan::plan_tiles(
+            let (plan, reused) = photofuse::tiling::plan::plan_or_reuse(
                 &inputs,
                 &params,
                 a.depth16,
@@ -236,7 +231,8 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
             bar.finish_and_clear();
             let largest = plan.tiles.iter().map(|t| t.points).max().unwrap_or(0);
             println!(
-                "planned {} tiles (largest {largest} points) of {} points, {} photos, in {} (cap {})",
+                "{} {} tiles (largest {largest} points) of {} points, {} photos, in {} (cap {})",
+                if reused { "reusing the plan of" } else { "planned" },
                 plan.tiles.len(),
                 plan.points,
                 plan.photos.len(),

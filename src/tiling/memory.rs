@@ -84,7 +84,7 @@ impl MemoryBudget {
     /// worth, at most all).
     pub fn normal_range(&self, points: u64, largest_photo_pixels: u64) -> u64 {
         let free = self.cap_bytes.saturating_sub(self.plan_need(points, largest_photo_pixels));
-        (free / NORMAL_SUM_BYTES).clamp(MIN_TILE_POINTS, points.max(1))
+        (free / NORMAL_SUM_BYTES).max(MIN_TILE_POINTS).min(points.max(1))
     }
 
     /// Photos whose depth buffers the planner can draw in one pass over the faces.
@@ -172,5 +172,9 @@ mod tests {
         assert!(t > 10_000_000 && t < 40_000_000, "{t}");
         assert!(budget.check_plan(100_000_000, 20_000_000).is_ok());
         assert!(budget.check_plan(500_000_000, 20_000_000).is_err());
+        // Scans smaller than the smallest tile (a regression: this panicked).
+        assert_eq!(budget.normal_range(3721, 20_000), 3721);
+        assert_eq!(MemoryBudget { cap_bytes: 1, photos_in_flight: 1 }.normal_range(3721, 20_000), 3721);
+        assert_eq!(MemoryBudget { cap_bytes: 1, photos_in_flight: 1 }.normal_range(100_000, 20_000), MIN_TILE_POINTS);
     }
 }

@@ -383,6 +383,35 @@ fn write_normals(
     Ok(triangles)
 }
 
+/// [`plan_tiles`], unless `dir` already holds a plan for the same inputs and parameters: then
+/// that plan (and `true`). A plan made for other inputs is refused.
+pub fn plan_or_reuse(
+    inputs: &TileInputs,
+    params: &ProjectionParams,
+    depth16: bool,
+    dir: &Path,
+    budget: &MemoryBudget,
+    tile_points: Option<usize>,
+    progress: Progress,
+) -> Result<(TilePlan, bool)> {
+    if !TilePlan::path(dir).is_file() {
+        return Ok((plan_tiles(inputs, params, depth16, dir, budget, tile_points, progress)?, false));
+    }
+    let plan = TilePlan::load(dir)?;
+    check_tiled_params(params)?;
+    progress("digest", 0, 1);
+    if digest(&resolve(inputs)?, params, depth16)? != plan.digest {
+        return Err(Error::invalid_param(
+            "work-dir",
+            format!(
+                "{} holds tiles of other inputs (scan, cameras, photos or parameters differ); remove it or choose another folder",
+                dir.display()
+            ),
+        ));
+    }
+    Ok((plan, true))
+}
+
 /// The Morton code of a point's cell in the 2^LEVEL grid over `bounds`.
 fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
     let side = (1u32 << LEVEL) as f64;

@@ -6,8 +6,8 @@ use std::path::Path;
 use super::job::{TileState, colour_tile, tile_state};
 use super::memory::MemoryBudget;
 use super::merge::{MergeReport, merge_tiles};
-use super::plan::{TileInputs, TilePlan, digest, plan_tiles, resolve};
-use crate::error::{Error, Result};
+use super::plan::{TileInputs, plan_or_reuse};
+use crate::error::Result;
 use crate::projection::ProjectionParams;
 
 /// Where a tiled colouring is.
@@ -51,22 +51,7 @@ pub fn colour_tiled(
     progress: &(dyn Fn(TileEvent) + Sync),
 ) -> Result<TiledReport> {
     let plan_progress = |step: &str, done: usize, total: usize| progress(TileEvent::Plan { step, done, total });
-    let (plan, plan_reused) = if TilePlan::path(dir).is_file() {
-        let plan = TilePlan::load(dir)?;
-        let now = digest(&resolve(inputs)?, params, depth16)?;
-        if now != plan.digest {
-            return Err(Error::invalid_param(
-                "work-dir",
-                format!(
-                    "{} holds tiles of other inputs (scan, cameras, photos or parameters differ); remove it or choose another folder",
-                    dir.display()
-                ),
-            ));
-        }
-        (plan, true)
-    } else {
-        (plan_tiles(inputs, params, depth16, dir, budget, tile_points, &plan_progress)?, false)
-    };
+    let (plan, plan_reused) = plan_or_reuse(inputs, params, depth16, dir, budget, tile_points, &plan_progress)?;
     let tiles = plan.tiles.len();
     let mut resumed = 0;
     let mut decoded = 0;
