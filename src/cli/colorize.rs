@@ -202,12 +202,13 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
         eprintln!("photofuse: warning: {w}");
     }
     println!(
-        "coloured {} of {} points from {} photos into {} ({:.2} s)",
+        "coloured {} of {} points from {} photos into {} ({:.2} s{})",
         field.coloured(),
         field.len(),
         n_photos,
         args.out.display(),
-        start.elapsed().as_secs_f64()
+        start.elapsed().as_secs_f64(),
+        super::tiles::peak_memory()
     );
     Ok(())
 }

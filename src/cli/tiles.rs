@@ -104,14 +104,22 @@ pub fn colorize_tiled(
         report.photos_decoded
     );
     println!(
-        "coloured {} of {} points from {} photos into {} ({:.2} s)",
+        "coloured {} of {} points from {} photos into {} ({:.2} s{})",
         report.merge.coloured,
         report.merge.points,
         report.merge.photo_points.len(),
         out.display(),
-        start.elapsed().as_secs_f64()
+        start.elapsed().as_secs_f64(),
+        peak_memory()
     );
     Ok(())
+}
+
+/// `, peak memory 640 MiB` (empty where the system does not say).
+pub fn peak_memory() -> String {
+    photofuse::tiling::memory::peak_rss_bytes()
+        .map(|b| format!(", peak memory {}", format_bytes(b)))
+        .unwrap_or_default()
 }
 
 #[derive(clap::Subcommand)]

@@ -114,6 +114,14 @@ fn available_bytes() -> Option<u64> {
     Some(kib * 1024)
 }
 
+/// This process's peak resident set size so far (`VmHWM` in /proc/self/status), bytes.
+pub fn peak_rss_bytes() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = text.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
+}
+
 /// Parses `6GiB`, `6G`, `512MiB`, `512M`, `2.5GB` or a plain number of bytes (GB = GiB here:
 /// memory is counted in powers of two).
 pub fn parse_bytes(s: &str) -> Result<u64> {

@@ -1,0 +1,86 @@
+//! The tiled colouring stays under its memory cap, measured: the peak RSS `photofuse colorize`
+//! reports (its own VmHWM) on a scan whose in-memory colouring needs more than the cap.
+
+use photofuse::camera::CameraSet;
+use photofuse::io::cameras::write_camera_set;
+use photofuse::io::ply::{PlyData, read_ply, write_ply};
+use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
+use photofuse::tiling::memory::MemoryBudget;
+
+mod common;
+use common::{photofuse, s};
+
+/// The peak memory `photofuse colorize` reports (its VmHWM: the child's own, which getrusage of
+/// the children cannot give, as it counts this process's memory for a child until its exec).
+fn reported_peak(stdout: &str) -> u64 {
+    let at = stdout.find("peak memory ").unwrap_or_else(|| panic!("no peak memory in {stdout}")) + 12;
+    let rest = &stdout[at..];
+    let end = rest.find(')').unwrap();
+    photofuse::tiling::memory::parse_bytes(&rest[..end].replace(' ', "")).unwrap()
+}
+
+#[test]
+fn a_scan_larger_than_the_cap_is_coloured_under_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec {
+        n_theta: 1024,
+        n_z: 1000,
+        photos: 4,
+        width: 640,
+        height: 480,
+        supersample: 1,
+        ..Default::default()
+    });
+    let cameras: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    write_camera_set(&dir.path().join("model"), &CameraSet { cameras, points: None }).unwrap();
+    let photos = dir.path().join("photos");
+    std::fs::create_dir_all(&photos).unwrap();
+    for p in &scene.photos {
+        p.image.to_rgb8().save(photos.join(&p.camera.name)).unwrap();
+    }
+    let scan = dir.path().join("scan.ply");
+    let cloud = photofuse::PointCloud::from_points(scene.points.clone());
+    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
+    let (n, faces) = (scene.points.len() as u64, scene.faces.len() as u64);
+    drop(scene);
+
+    let cap: u64 = 160 << 20;
+    let budget = MemoryBudget::new(cap);
+    let need = budget.in_memory_need(n, faces, 640 * 480, false);
+    assert!(need > cap, "the scene must not fit: {need} bytes");
+    let model = dir.path().join("model");
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args = vec![
+            "colorize",
+            "--quiet",
+            "--scan",
+            s(&scan),
+            "--cameras",
+            s(&model),
+            "--images",
+            s(&photos),
+            "--no-correction",
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(extra);
+        let (ok, stdout, stderr) = photofuse(&args);
+        assert!(ok, "{stderr}");
+        stdout
+    };
+    let tiled = dir.path().join("tiled.ply");
+    let stdout = run(&tiled, &["--max-memory", "160MiB"]);
+    let tiled_peak = reported_peak(&stdout);
+    assert!(stdout.contains("tiled: "), "{stdout}");
+    if std::env::var_os("PF_KEEP").is_some() {
+        eprintln!("scene kept in {}", dir.keep().display());
+        return;
+    }
+    assert!(tiled_peak < cap, "peak RSS {tiled_peak} bytes over the cap {cap}");
+    let memory = dir.path().join("memory.ply");
+    let memory_peak = reported_peak(&run(&memory, &["--max-memory", "4GiB"]));
+    eprintln!("{stdout}peak RSS: tiled {} MiB (cap 160 MiB), in memory {} MiB", tiled_peak >> 20, memory_peak >> 20);
+    // The same scan in memory does not fit the cap.
+    assert!(memory_peak > cap, "the in-memory run stayed under the cap too: {memory_peak} bytes");
+    assert_eq!(read_ply(&tiled).unwrap(), read_ply(&memory).unwrap());
+}
