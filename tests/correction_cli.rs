@@ -12,7 +12,7 @@ use photofuse::synthetic::textured::{CameraErrors, TexturedScene, TexturedSceneS
 use photofuse::{Colors, PointCloud};
 
 mod common;
-use common::{photofuse, s};
+use common::{photofuse, s, write_masked_photos};
 
 fn write_scene(dir: &Path) -> TexturedScene {
     let scene = textured_scene(&TexturedSceneSpec { n_theta: 256, n_z: 192, photos: 12, ..Default::default() });
@@ -20,16 +20,7 @@ fn write_scene(dir: &Path) -> TexturedScene {
     let cameras = disturb_cameras(&truth, &CameraErrors::default());
     std::fs::create_dir_all(dir.join("model")).unwrap();
     write_camera_set(&dir.join("model"), &CameraSet { cameras, points: None }).unwrap();
-    std::fs::create_dir_all(dir.join("photos")).unwrap();
-    for p in &scene.photos {
-        let img = &p.image;
-        let mask = img.mask.as_ref().unwrap();
-        let out = image::RgbaImage::from_fn(img.width, img.height, |c, r| {
-            let [a, b, cc] = img.get(c, r).map(|v| (v * 255.0).round() as u8);
-            image::Rgba([a, b, cc, mask[(r * img.width + c) as usize]])
-        });
-        out.save(dir.join("photos").join(&p.camera.name)).unwrap();
-    }
+    write_masked_photos(&dir.join("photos"), &scene.photos);
     let mut cloud = PointCloud::from_points(scene.points.clone());
     cloud.normals = Some(scene.normals.clone());
     write_ply(&dir.join("scan.ply"), &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();

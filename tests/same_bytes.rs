@@ -17,6 +17,9 @@ use photofuse::synthetic::textured::{CameraErrors, TexturedSceneSpec, disturb_ca
 use photofuse::transform::Similarity;
 use photofuse::{Colors, PointCloud};
 
+mod common;
+use common::write_masked_photos;
+
 const THREADS: [&str; 3] = ["1", "2", "4"];
 
 /// Runs the binary with `RAYON_NUM_THREADS=threads`; panics with its stderr on failure.
@@ -115,16 +118,7 @@ fn register_colorize_and_run_write_the_same_bytes_on_1_2_and_4_threads() {
     write_transform(&transform, &TransformFile::from_similarity(&scan_from_sfm)).unwrap();
 
     let photos = d.join("photos");
-    std::fs::create_dir_all(&photos).unwrap();
-    for p in &scene.photos {
-        let img = &p.image;
-        let mask = img.mask.as_ref().unwrap();
-        let out = image::RgbaImage::from_fn(img.width, img.height, |c, r| {
-            let [a, b, cc] = img.get(c, r).map(|v| (v * 255.0).round() as u8);
-            image::Rgba([a, b, cc, mask[(r * img.width + c) as usize]])
-        });
-        out.save(photos.join(&p.camera.name)).unwrap();
-    }
+    write_masked_photos(&photos, &scene.photos);
     let mut cloud = PointCloud::from_points(scene.points.clone());
     cloud.normals = Some(scene.normals.clone());
     let scan = d.join("scan.ply");

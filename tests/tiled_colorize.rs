@@ -11,7 +11,7 @@ use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
 use photofuse::{Colors, PointCloud};
 
 mod common;
-use common::{photofuse, s};
+use common::{photofuse, s, write_masked_photos};
 
 /// The vase (an open tube, 12 288 vertices) and 8 photos with alpha masks, written to `dir`;
 /// `seed` changes the texture. Returns the scan, the cameras and the photo folder.
@@ -31,16 +31,7 @@ fn write_scene(dir: &Path, seed: u64) -> (PathBuf, PathBuf, PathBuf) {
     std::fs::create_dir_all(&model).unwrap();
     write_camera_set(&model, &CameraSet { cameras, points: None }).unwrap();
     let photos = dir.join("photos");
-    std::fs::create_dir_all(&photos).unwrap();
-    for p in &scene.photos {
-        let img = &p.image;
-        let mask = img.mask.as_ref().unwrap();
-        let out = image::RgbaImage::from_fn(img.width, img.height, |c, r| {
-            let [a, b, cc] = img.get(c, r).map(|v| (v * 255.0).round() as u8);
-            image::Rgba([a, b, cc, mask[(r * img.width + c) as usize]])
-        });
-        out.save(photos.join(&p.camera.name)).unwrap();
-    }
+    write_masked_photos(&photos, &scene.photos);
     // The scan carries a scalar field of its own, which the output must keep.
     let mut cloud = PointCloud::from_points(scene.points.clone());
     cloud.normals = Some(scene.normals.clone());

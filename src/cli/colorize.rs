@@ -15,24 +15,8 @@ use super::progress::load_points;
 
 #[derive(clap::Args)]
 pub struct ColorizeArgs {
-    /// The scan: a mesh (PLY with faces) or a point cloud (normals estimated when it has none).
-    #[arg(long)]
-    scan: PathBuf,
-    /// The cameras: Bundler .out (with list.txt), a COLMAP model folder, or a MeshLab .mlp.
-    #[arg(long)]
-    cameras: PathBuf,
-    /// The photos are in this folder (by the file names the camera file gives).
-    #[arg(long, conflicts_with = "image_list")]
-    images: Option<PathBuf>,
-    /// The photos, one path per line in camera order.
-    #[arg(long)]
-    image_list: Option<PathBuf>,
-    /// Background masks, one per photo with the photo's file stem (white = object).
-    #[arg(long)]
-    masks: Option<PathBuf>,
-    /// Move the cameras into the scan's frame with this transform (a `register` result).
-    #[arg(long)]
-    transform: Option<PathBuf>,
+    #[command(flatten)]
+    input: super::inputs::ScanInputArgs,
     /// Blend only the K best photos of each point (0: all that see it).
     #[arg(long, default_value_t = 0)]
     best: usize,
@@ -70,7 +54,7 @@ pub struct ColorizeArgs {
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
-    use photofuse::colorize::{self, ColorizeInputs, ImageSource};
+    use photofuse::colorize::{self, ColorizeInputs};
     let start = Instant::now();
     let mode = if args.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&args.correction)? };
     let correction = CorrectionParams {
@@ -83,13 +67,13 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     correction.validate()?;
     // An output that cannot be written fails now, not after the projection.
     photofuse::io::atomic::check_writable(&args.out)?;
-    let (cameras, warnings) = cameras::read_camera_set(&args.cameras)?;
+    let (cameras, warnings) = cameras::read_camera_set(&args.input.cameras)?;
     for w in &warnings {
         eprintln!("photofuse: warning: {w}");
     }
     // A scan that does not fit the memory cap is coloured tile by tile.
     let budget = args.tiling.budget()?;
-    let header = ply::PlyStream::open(&args.scan)?.header();
+    let header = ply::PlyStream::open(&args.input.scan)?.header();
     let largest = cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     let need =
         budget.in_memory_need(header.vertices as u64, header.face_records as u64, largest, mode != CorrectionMode::Off);
@@ -107,29 +91,19 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
                 photofuse::tiling::memory::format_bytes(budget.cap_bytes)
             );
         }
-        let inputs = photofuse::tiling::TileInputs {
-            scan: args.scan.clone(),
-            cameras: args.cameras.clone(),
-            images: super::tiles::image_source(&args.images, &args.image_list),
-            masks: args.masks.clone(),
-            transform: args.transform.clone(),
-        };
+        let inputs = args.input.tile_inputs();
         let params = photofuse::projection::ProjectionParams { best_k: args.best, correction, ..Default::default() };
         return super::tiles::colorize_tiled(&inputs, &params, args.depth16, &args.out, &args.tiling, &budget, quiet);
     }
-    let scan = load_points(&args.scan, quiet)?;
-    let images = match (&args.images, &args.image_list) {
-        (Some(dir), _) => ImageSource::Folder(dir.clone()),
-        (None, Some(list)) => ImageSource::List(list.clone()),
-        (None, None) => ImageSource::FromCameras,
-    };
-    let scan_from_cameras = args.transform.as_deref().map(transform_json::read_transform).transpose()?;
+    let scan = load_points(&args.input.scan, quiet)?;
+    let images = args.input.image_source();
+    let scan_from_cameras = args.input.transform.as_deref().map(transform_json::read_transform).transpose()?;
     let inputs = ColorizeInputs {
         scan,
         cameras,
-        cameras_path: args.cameras.clone(),
+        cameras_path: args.input.cameras.clone(),
         images,
-        masks: args.masks.clone(),
+        masks: args.input.masks.clone(),
         scan_from_cameras,
     };
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(inputs.cameras.cameras.len() as u64) };

@@ -4,6 +4,7 @@
 pub mod cameras;
 pub mod colorize;
 pub mod demo;
+pub mod inputs;
 pub mod preprocess;
 pub mod progress;
 pub mod register;

@@ -7,7 +7,6 @@ use std::time::Instant;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use photofuse::Result;
-use photofuse::colorize::ImageSource;
 use photofuse::projection::ProjectionParams;
 use photofuse::tiling::job::{TileState, colour_tile, tile_state};
 use photofuse::tiling::memory::{MemoryBudget, format_bytes, parse_bytes};
@@ -136,24 +135,8 @@ pub enum TilesCommand {
 
 #[derive(clap::Args)]
 pub struct PlanArgs {
-    /// The scan: a mesh (PLY with faces).
-    #[arg(long)]
-    scan: PathBuf,
-    /// The cameras: Bundler .out (with list.txt), a COLMAP model folder, or a MeshLab .mlp.
-    #[arg(long)]
-    cameras: PathBuf,
-    /// The photos are in this folder (by the file names the camera file gives).
-    #[arg(long, conflicts_with = "image_list")]
-    images: Option<PathBuf>,
-    /// The photos, one path per line in camera order.
-    #[arg(long)]
-    image_list: Option<PathBuf>,
-    /// Background masks, one per photo with the photo's file stem (white = object).
-    #[arg(long)]
-    masks: Option<PathBuf>,
-    /// Move the cameras into the scan's frame with this transform (a `register` result).
-    #[arg(long)]
-    transform: Option<PathBuf>,
+    #[command(flatten)]
+    input: super::inputs::ScanInputArgs,
     /// Blend only the K best photos of each point (0: all that see it).
     #[arg(long, default_value_t = 0)]
     best: usize,
@@ -205,25 +188,11 @@ pub struct StatusArgs {
     json: bool,
 }
 
-pub fn image_source(images: &Option<PathBuf>, list: &Option<PathBuf>) -> ImageSource {
-    match (images, list) {
-        (Some(dir), _) => ImageSource::Folder(dir.clone()),
-        (None, Some(list)) => ImageSource::List(list.clone()),
-        (None, None) => ImageSource::FromCameras,
-    }
-}
-
 pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
     match command {
         TilesCommand::Plan(a) => {
             let budget = TilingArgs { max_memory: a.max_memory.clone(), work_dir: None, tile_points: None }.budget()?;
-            let inputs = TileInputs {
-                scan: a.scan.clone(),
-                cameras: a.cameras.clone(),
-                images: image_source(&a.images, &a.image_list),
-                masks: a.masks.clone(),
-                transform: a.transform.clone(),
-            };
+            let inputs = a.input.tile_inputs();
             let params = ProjectionParams { best_k: a.best, ..Default::default() };
             let bar = bar(quiet);
             let progress = |step: &str, done: usize, total: usize| show(&bar, TileEvent::Plan { step, done, total });
