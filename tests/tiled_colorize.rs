@@ -16,6 +16,12 @@ use common::{photofuse, s, write_masked_photos};
 /// The vase (an open tube, 12 288 vertices) and 8 photos with alpha masks, written to `dir`;
 /// `seed` changes the texture. Returns the scan, the cameras and the photo folder.
 fn write_scene(dir: &Path, seed: u64) -> (PathBuf, PathBuf, PathBuf) {
+    write_scene_with(dir, seed, false)
+}
+
+/// As [`write_scene`]; `closed` closes the scan with caps at foot and mouth (a closed,
+/// outward-oriented mesh, which the in-memory projection draws with back faces culled).
+fn write_scene_with(dir: &Path, seed: u64, closed: bool) -> (PathBuf, PathBuf, PathBuf) {
     let scene = textured_scene(&TexturedSceneSpec {
         seed,
         n_theta: 128,
@@ -33,13 +39,17 @@ fn write_scene(dir: &Path, seed: u64) -> (PathBuf, PathBuf, PathBuf) {
     let photos = dir.join("photos");
     write_masked_photos(&photos, &scene.photos);
     // The scan carries a scalar field of its own, which the output must keep.
-    let mut cloud = PointCloud::from_points(scene.points.clone());
-    cloud.normals = Some(scene.normals.clone());
-    let n = scene.points.len();
+    let (points, faces) = if closed {
+        photofuse::synthetic::textured::closed_vase(&scene.points, &scene.faces, 128)
+    } else {
+        (scene.points.clone(), scene.faces.clone())
+    };
+    let n = points.len();
     let scalars =
         vec![ScalarField { name: "scanner_intensity".into(), values: (0..n).map(|i| i as f32 * 0.5).collect() }];
     let scan = dir.join("scan.ply");
-    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), scalars, ..Default::default() }).unwrap();
+    write_ply(&scan, &PlyData { cloud: PointCloud::from_points(points), faces, scalars, ..Default::default() })
+        .unwrap();
     (scan, model, photos)
 }
 
@@ -283,4 +293,19 @@ fn a_tight_cap_sums_normals_in_several_passes_and_draws_depth_in_batches() {
         let whole = photofuse::projection::visibility::DepthBuffer::rasterise_mesh(cam, &ply.cloud.points, &ply.faces);
         assert_eq!(depth, whole, "photo {k}");
     }
+}
+
+#[test]
+fn a_closed_mesh_tiled_equals_it_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos) = write_scene_with(dir.path(), 4, true);
+    let ply = read_ply(&scan).unwrap();
+    assert!(photofuse::projection::mesh::is_closed_outward(&ply.cloud.points, &ply.faces));
+    let memory = dir.path().join("memory.ply");
+    let (ok, _, err) = colorize(&scan, &model, &photos, &memory, &["--no-correction"]);
+    assert!(ok, "{err}");
+    let tiled = dir.path().join("tiled.ply");
+    let (ok, _, err) = colorize(&scan, &model, &photos, &tiled, &["--no-correction", "--tile-points", "2500"]);
+    assert!(ok, "{err}");
+    assert_same(&read_ply(&tiled).unwrap(), &read_ply(&memory).unwrap());
 }
