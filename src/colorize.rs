@@ -48,7 +48,7 @@ pub fn photo_paths(cameras: &CameraSet, cameras_path: &Path, images: &ImageSourc
     let camera_dir = if cameras_path.is_dir() { cameras_path.to_path_buf() } else { parent(cameras_path) };
     match images {
         ImageSource::FromCameras => {
-            Ok(cameras.cameras.iter().map(|c| crate::io::cameras::resolve_image_path(&camera_dir, &c.name)).collect())
+            Ok(cameras.cameras.iter().map(|c| crate::io::text::resolve_image_path(&camera_dir, &c.name)).collect())
         }
         ImageSource::Folder(dir) => {
             Ok(cameras.cameras.iter().map(|c| dir.join(Path::new(&c.name).file_name().unwrap_or_default())).collect())

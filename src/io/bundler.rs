@@ -22,7 +22,8 @@ use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRep
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::Staged;
-use crate::io::cameras::{Tokens, fmt_f64, image_size, name_relative_to, resolve_image_path};
+use crate::io::image_size::image_size;
+use crate::io::text::{Tokens, fmt_f64, name_relative_to, resolve_image_path};
 
 /// The first line of every Bundler file (vcglib checks its first 18 characters).
 const HEADER: &str = "# Bundle file v0.3";

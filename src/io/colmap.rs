@@ -31,7 +31,7 @@ use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRep
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::Staged;
-use crate::io::cameras::{fmt_f64, parse_f64};
+use crate::io::text::{fmt_f64, parse_f64};
 
 /// Which COLMAP files [`write_colmap`] writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

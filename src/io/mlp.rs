@@ -42,7 +42,7 @@ use quick_xml::events::{BytesStart, Event};
 use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
-use crate::io::cameras::{fmt_f64, name_relative_to, parse_f64};
+use crate::io::text::{fmt_f64, name_relative_to, parse_f64};
 
 /// A mesh layer of a project.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,6 +4,8 @@ pub mod atomic;
 pub mod bundler;
 pub mod cameras;
 pub mod colmap;
+pub mod image_size;
 pub mod mlp;
 pub mod ply;
+pub mod text;
 pub mod transform_json;

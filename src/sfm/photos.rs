@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::io::cameras::image_size;
+use crate::io::image_size::image_size;
 
 pub use crate::preprocess::PHOTO_EXTENSIONS;
 

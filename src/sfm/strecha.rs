@@ -14,7 +14,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use crate::camera::{Camera, Distortion, Intrinsics, Pose};
 use crate::error::{Error, Result};
-use crate::io::cameras::parse_f64;
+use crate::io::text::parse_f64;
 use crate::transform::{is_rotation, orthonormalize};
 
 /// The suffix of a Strecha camera file: `0000.jpg.camera` belongs to the photo `0000.jpg`.
