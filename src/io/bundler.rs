@@ -23,7 +23,7 @@ use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::Staged;
 use crate::io::image_size::image_size;
-use crate::io::text::{Tokens, fmt_f64, name_relative_to, resolve_image_path};
+use crate::io::text::{Tokens, fmt_f64, name_relative_to, resolve_image_path, text_of};
 
 /// The first line of every Bundler file (vcglib checks its first 18 characters).
 const HEADER: &str = "# Bundle file v0.3";
@@ -37,9 +37,24 @@ pub fn read_bundler(
     list_path: &Path,
     image_sizes: Option<&[(u32, u32)]>,
 ) -> Result<(CameraSet, Vec<String>)> {
-    let out_text = read_text(out_path)?;
-    let list_text = read_text(list_path)?;
-    let list = parse_list(&list_text);
+    let out_bytes = std::fs::read(out_path).map_err(|e| Error::io(out_path, e))?;
+    let list_bytes = std::fs::read(list_path).map_err(|e| Error::io(list_path, e))?;
+    parse_bundler(&out_bytes, out_path, &list_bytes, list_path, image_sizes)
+}
+
+/// [`read_bundler`] on the bytes of the two files; `out_path` and `list_path` are named in
+/// errors, and registered cameras' image sizes are read from the images beside `list_path` when
+/// `image_sizes` is `None`.
+pub fn parse_bundler(
+    out_bytes: &[u8],
+    out_path: &Path,
+    list_bytes: &[u8],
+    list_path: &Path,
+    image_sizes: Option<&[(u32, u32)]>,
+) -> Result<(CameraSet, Vec<String>)> {
+    let out_text = text_of(out_bytes, out_path)?;
+    let list_text = text_of(list_bytes, list_path)?;
+    let list = parse_list(list_text);
     let list_dir = list_path.parent().unwrap_or(Path::new(""));
     let sizes = |i: usize, line: usize, name: &str| -> Result<(u32, u32)> {
         match image_sizes {
@@ -55,7 +70,13 @@ pub fn read_bundler(
             format!("{} sizes given, but {} lists {} images", s.len(), list_path.display(), list.len()),
         ));
     }
-    parse_bundler(&out_text, out_path, &list, list_path, &sizes)
+    parse_bundler_text(out_text, out_path, &list, list_path, &sizes)
+}
+
+/// The number of images a Bundler image list names (its non-empty lines): the length
+/// [`parse_bundler`]'s `image_sizes` must have.
+pub fn list_len(list_text: &str) -> usize {
+    parse_list(list_text).len()
 }
 
 /// Writes `set` as a Bundler v0.3 file and its image list. Each camera must be one Bundler can
@@ -157,14 +178,6 @@ fn to_bundler(pose: &Pose) -> (Matrix3<f64>, Vector3<f64>) {
     flip_yz(&pose.rotation, &pose.translation)
 }
 
-fn read_text(path: &Path) -> Result<String> {
-    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    String::from_utf8(bytes).map_err(|e| {
-        let line = 1 + e.as_bytes()[..e.utf8_error().valid_up_to()].iter().filter(|&&b| b == b'\n').count();
-        Error::parse(path, format!("line {line}: not valid UTF-8 text"))
-    })
-}
-
 /// (1-based line, first token) of every non-empty line.
 fn parse_list(text: &str) -> Vec<(usize, String)> {
     text.lines().enumerate().filter_map(|(i, l)| l.split_whitespace().next().map(|t| (i + 1, t.to_string()))).collect()
@@ -188,7 +201,7 @@ fn listed_at(e: Error, list_path: &Path, line: usize) -> Error {
 
 type SizeOf<'a> = dyn Fn(usize, usize, &str) -> Result<(u32, u32)> + 'a;
 
-fn parse_bundler(
+fn parse_bundler_text(
     text: &str,
     path: &Path,
     list: &[(usize, String)],
@@ -359,7 +372,8 @@ mod tests {
                    0.5 0.25 -2\n10 20 30\n2 0 7 25 12.5 1 3 0 0\n";
         let list = [(1, "a.jpg".to_string()), (2, "b.jpg".to_string())];
         let sizes = |_: usize, _: usize, _: &str| Ok((640, 480));
-        let (set, warnings) = parse_bundler(out, Path::new("b.out"), &list, Path::new("list.txt"), &sizes).unwrap();
+        let (set, warnings) =
+            parse_bundler_text(out, Path::new("b.out"), &list, Path::new("list.txt"), &sizes).unwrap();
         assert_eq!(set.cameras.len(), 1);
         assert_eq!(warnings.len(), 2, "{warnings:?}");
         assert!(warnings[0].contains("b.jpg") && warnings[0].contains("f = 0"));

@@ -23,7 +23,7 @@
 
 use std::collections::HashMap;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
@@ -31,7 +31,7 @@ use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRep
 use crate::cloud::{Colors, PointCloud};
 use crate::error::{Error, Result};
 use crate::io::atomic::Staged;
-use crate::io::text::{fmt_f64, parse_f64};
+use crate::io::text::{fmt_f64, parse_f64, text_of};
 
 /// Which COLMAP files [`write_colmap`] writes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,27 +64,51 @@ const N_PARAMS: [usize; 5] = [3, 4, 4, 5, 8];
 /// `points3D` may be absent (then the set has no points, and a warning says so).
 pub fn read_colmap(dir: &Path) -> Result<(CameraSet, Vec<String>)> {
     let binary = dir.join("cameras.bin").is_file();
-    let ext = if binary { "bin" } else { "txt" };
+    let format = if binary { ColmapFormat::Binary } else { ColmapFormat::Text };
+    let (cams_path, imgs_path, pts_path) = model_paths(dir, format);
+    let read = |path: &Path| std::fs::read(path).map_err(|e| Error::io(path, e));
+    let points = match pts_path.is_file() {
+        true => Some(read(&pts_path)?),
+        false => None,
+    };
+    parse_colmap(&read(&cams_path)?, &read(&imgs_path)?, points.as_deref(), format, dir)
+}
+
+/// The paths of the three files of a model in `dir`: cameras, images, points3D.
+fn model_paths(dir: &Path, format: ColmapFormat) -> (PathBuf, PathBuf, PathBuf) {
+    let ext = match format {
+        ColmapFormat::Binary => "bin",
+        ColmapFormat::Text => "txt",
+    };
     let file = |name: &str| dir.join(format!("{name}.{ext}"));
-    let (cams_path, imgs_path, pts_path) = (file("cameras"), file("images"), file("points3D"));
+    (file("cameras"), file("images"), file("points3D"))
+}
+
+/// [`read_colmap`] on the bytes of the three files (`points3D` may be absent); errors name the
+/// files as they would be in `dir`.
+pub fn parse_colmap(
+    cameras: &[u8],
+    images: &[u8],
+    points3d: Option<&[u8]>,
+    format: ColmapFormat,
+    dir: &Path,
+) -> Result<(CameraSet, Vec<String>)> {
+    let (cams_path, imgs_path, pts_path) = model_paths(dir, format);
     let mut warnings = Vec::new();
     let mut rotations = RotationRepairs::default();
-    let (cams, images, points) = if binary {
-        let cams = parse_cameras_bin(&read_bytes(&cams_path)?, &cams_path)?;
-        let images = parse_images_bin(&read_bytes(&imgs_path)?, &imgs_path, &mut rotations)?;
-        let points = match pts_path.is_file() {
-            true => Some(parse_points_bin(&read_bytes(&pts_path)?, &pts_path)?),
-            false => None,
-        };
-        (cams, images, points)
-    } else {
-        let cams = parse_cameras_txt(&read_string(&cams_path)?, &cams_path)?;
-        let images = parse_images_txt(&read_string(&imgs_path)?, &imgs_path, &mut rotations)?;
-        let points = match pts_path.is_file() {
-            true => Some(parse_points_txt(&read_string(&pts_path)?, &pts_path)?),
-            false => None,
-        };
-        (cams, images, points)
+    let (cams, images, points) = match format {
+        ColmapFormat::Binary => {
+            let cams = parse_cameras_bin(cameras, &cams_path)?;
+            let images = parse_images_bin(images, &imgs_path, &mut rotations)?;
+            let points = points3d.map(|p| parse_points_bin(p, &pts_path)).transpose()?;
+            (cams, images, points)
+        }
+        ColmapFormat::Text => {
+            let cams = parse_cameras_txt(text_of(cameras, &cams_path)?, &cams_path)?;
+            let images = parse_images_txt(text_of(images, &imgs_path)?, &imgs_path, &mut rotations)?;
+            let points = points3d.map(|p| parse_points_txt(text_of(p, &pts_path)?, &pts_path)).transpose()?;
+            (cams, images, points)
+        }
     };
     warnings.extend(rotations.warning(&imgs_path));
     if points.is_none() {
@@ -160,17 +184,6 @@ struct ColmapPoint {
     rgb: [u8; 3],
     track: Vec<(i64, u64)>,
     at: String,
-}
-
-fn read_bytes(path: &Path) -> Result<Vec<u8>> {
-    std::fs::read(path).map_err(|e| Error::io(path, e))
-}
-
-fn read_string(path: &Path) -> Result<String> {
-    String::from_utf8(read_bytes(path)?).map_err(|e| {
-        let line = 1 + e.as_bytes()[..e.utf8_error().valid_up_to()].iter().filter(|&&b| b == b'\n').count();
-        Error::parse(path, format!("line {line}: not valid UTF-8 text"))
-    })
 }
 
 /// Intrinsics and distortion from a model id and its parameters.

@@ -184,8 +184,14 @@ impl VcgCamera {
 /// warnings (ignored lens distortion, empty matrices, rasters without an image).
 pub fn read_mlp(path: &Path) -> Result<(MlpProject, Vec<String>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let text = String::from_utf8(bytes).map_err(|_| Error::parse(path, "not UTF-8 text"))?;
-    parse_mlp(&text, path)
+    parse_mlp(&bytes, path)
+}
+
+/// [`read_mlp`] on the bytes of the file; `path` is named in errors, and relative raster and
+/// mesh names stay relative to its folder.
+pub fn parse_mlp(bytes: &[u8], path: &Path) -> Result<(MlpProject, Vec<String>)> {
+    let text = std::str::from_utf8(bytes).map_err(|_| Error::parse(path, "not UTF-8 text"))?;
+    parse_mlp_text(text, path)
 }
 
 /// Writes a MeshLab project: `<MLMesh>` entries with their matrices, and one `<MLRaster>` per
@@ -317,7 +323,7 @@ struct RasterBuilder {
     plane: Option<String>,
 }
 
-fn parse_mlp(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
+fn parse_mlp_text(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
     let mut reader = quick_xml::Reader::from_str(text);
     reader.config_mut().trim_text(true);
     let mut project = MlpProject::default();
@@ -732,7 +738,7 @@ mod tests {
             b64(&vp),
             b64(&f32s(&[320.0, 240.0])),
         );
-        let (p, w) = parse_mlp(&xml, Path::new("p.mlb")).unwrap();
+        let (p, w) = parse_mlp_text(&xml, Path::new("p.mlb")).unwrap();
         assert!(w.is_empty(), "{w:?}");
         assert_eq!(p.meshes[0].matrix[0], 2.0);
         let c = &p.rasters[0].camera;

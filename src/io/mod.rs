@@ -4,6 +4,7 @@ pub mod atomic;
 pub mod bundler;
 pub mod cameras;
 pub mod colmap;
+pub mod image_decode;
 pub mod image_size;
 pub mod mlp;
 pub mod ply;

@@ -21,6 +21,14 @@ pub(crate) fn fmt_f64(x: f64) -> String {
     }
 }
 
+/// The bytes of a text file as UTF-8; the error names the file and the line of the first bad byte.
+pub(crate) fn text_of<'a>(bytes: &'a [u8], path: &Path) -> Result<&'a str> {
+    std::str::from_utf8(bytes).map_err(|e| {
+        let line = 1 + bytes[..e.valid_up_to()].iter().filter(|&&b| b == b'\n').count();
+        Error::parse(path, format!("line {line}: not valid UTF-8 text"))
+    })
+}
+
 /// Parses a finite number, or explains what was expected.
 pub(crate) fn parse_f64(tok: &str) -> Option<f64> {
     tok.parse::<f64>().ok().filter(|v| v.is_finite())

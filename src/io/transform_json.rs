@@ -68,8 +68,13 @@ impl TransformFile {
 /// Reads a transform; the error names the file and what is wrong.
 pub fn read_transform(path: &Path) -> Result<Similarity> {
     let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    parse_transform(&text, path)
+}
+
+/// [`read_transform`] on the text of the file; `path` is named in errors.
+pub fn parse_transform(text: &str, path: &Path) -> Result<Similarity> {
     let file: TransformFile =
-        serde_json::from_str(&text).map_err(|e| Error::parse(path, format!("not a transform JSON file: {e}")))?;
+        serde_json::from_str(text).map_err(|e| Error::parse(path, format!("not a transform JSON file: {e}")))?;
     Similarity::from_parts_row_major(file.scale, &file.rotation, &file.translation).ok_or_else(|| {
         Error::parse(
             path,

@@ -65,9 +65,7 @@ pub fn list_photos(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Decodes a photo (PNG, JPEG, TIFF; 8 or 16 bit); errors name the file.
 pub fn decode_photo(path: &Path) -> Result<DynamicImage> {
-    let reader = ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
-    reader.decode().map_err(|e| Error::parse(path, format!("cannot decode image: {e}")))
+    crate::io::image_decode::decode_file(path)
 }
 
 /// What a photo carries besides its pixels, copied into the files written from it.
@@ -84,9 +82,20 @@ pub struct PhotoMetadata {
 /// carried over with the EXIF block).
 pub fn decode_photo_with_metadata(path: &Path) -> Result<(DynamicImage, PhotoMetadata)> {
     let reader = ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
-    let bad = |e: image::ImageError| Error::parse(path, format!("cannot decode image: {e}"));
-    let mut decoder = reader.into_decoder().map_err(bad)?;
+    decode_with_metadata(reader, path)
+}
+
+/// [`decode_photo_with_metadata`] on a photo held in memory; `path` is named in errors.
+pub fn parse_photo_with_metadata(bytes: &[u8], path: &Path) -> Result<(DynamicImage, PhotoMetadata)> {
+    decode_with_metadata(ImageReader::new(std::io::Cursor::new(bytes)), path)
+}
+
+fn decode_with_metadata<R: std::io::BufRead + std::io::Seek>(
+    reader: ImageReader<R>,
+    path: &Path,
+) -> Result<(DynamicImage, PhotoMetadata)> {
+    let bad = |e: image::ImageError| crate::io::image_decode::cannot_decode(path, e);
+    let mut decoder = crate::io::image_decode::open_decoder(reader, path)?;
     // Metadata that cannot be read is dropped, not fatal: the pixels are what matters.
     let exif = decoder.exif_metadata().ok().flatten().filter(|e| !e.is_empty());
     let icc = decoder.icc_profile().ok().flatten().filter(|e| !e.is_empty());

@@ -10,10 +10,11 @@
 
 use std::path::Path;
 
-use image::{DynamicImage, ImageReader};
+use image::DynamicImage;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+use crate::io::image_decode::{decode_bytes, decode_file};
 
 /// Interleaved R, G, B values, row-major, three per pixel.
 #[derive(Debug, Clone, PartialEq)]
@@ -209,7 +210,15 @@ impl PhotoImage {
     /// Decodes an image file (PNG, JPEG or TIFF; 8 or 16 bit, or float). An alpha channel becomes
     /// the mask. Errors name the file.
     pub fn load(path: &Path) -> Result<PhotoImage> {
-        let img = decode(path)?;
+        Ok(PhotoImage::from_decoded(decode_file(path)?))
+    }
+
+    /// [`PhotoImage::load`] on an image file held in memory; `path` is named in errors.
+    pub fn parse(bytes: &[u8], path: &Path) -> Result<PhotoImage> {
+        Ok(PhotoImage::from_decoded(decode_bytes(bytes, path)?))
+    }
+
+    fn from_decoded(img: DynamicImage) -> PhotoImage {
         let (width, height) = (img.width(), img.height());
         let has_alpha = img.color().has_alpha();
         let bits = img.color().bits_per_pixel() / u16::from(img.color().channel_count());
@@ -235,27 +244,29 @@ impl PhotoImage {
                 (Pixels::F32(rgb), take_alpha(buf.pixels().map(|p| mask_byte(p[3])).collect()))
             }
         };
-        Ok(PhotoImage { width, height, pixels, mask })
+        PhotoImage { width, height, pixels, mask }
     }
 }
 
 /// Reads a mask file (any format the image loader reads; its luminance, or alpha when it has
 /// one, as 8-bit values, white = object).
 pub fn load_mask(path: &Path) -> Result<(u32, u32, Vec<u8>)> {
-    let img = decode(path)?;
+    Ok(mask_of(decode_file(path)?))
+}
+
+/// [`load_mask`] on a mask file held in memory; `path` is named in errors.
+pub fn parse_mask(bytes: &[u8], path: &Path) -> Result<(u32, u32, Vec<u8>)> {
+    Ok(mask_of(decode_bytes(bytes, path)?))
+}
+
+fn mask_of(img: DynamicImage) -> (u32, u32, Vec<u8>) {
     let (w, h) = (img.width(), img.height());
     let vals: Vec<u8> = match img {
         DynamicImage::ImageLuma8(buf) => buf.into_raw(),
         img if img.color().has_alpha() => img.to_luma_alpha32f().pixels().map(|p| mask_byte(p[1])).collect(),
         img => img.to_luma32f().pixels().map(|p| mask_byte(p[0])).collect(),
     };
-    Ok((w, h, vals))
-}
-
-fn decode(path: &Path) -> Result<DynamicImage> {
-    let reader = ImageReader::open(path).map_err(|e| Error::io(path, e))?;
-    let reader = reader.with_guessed_format().map_err(|e| Error::io(path, e))?;
-    reader.decode().map_err(|e| Error::parse(path, format!("cannot decode image: {e}")))
+    (w, h, vals)
 }
 
 /// The four taps and weights of a bilinear sample (clamp-to-edge).
