@@ -7,6 +7,8 @@
  *    call on this thread, valid until the next pf_ call on the same thread.
  *  - Inputs are borrowed for the duration of the call only; the library copies what it keeps.
  *  - Out-params are written only on success.
+ *  - A handle is freed exactly once with its _free; _free(NULL) is a no-op. Freeing a handle
+ *    twice, or using it after its _free, is undefined behaviour (not detected).
  *  - Enum inputs are passed as uint32_t and checked (PF_STATUS_INVALID_ENUM).
  *  - Matrices are row-major. Transforms are named by frames: target_from_source maps
  *    source points into the target frame, x_t = scale * R * x_s + t.
@@ -553,7 +555,8 @@ pf_status pf_camera_set_new_from_file(const char *path, struct pf_camera_set **o
  * Frees a camera set and everything its accessors returned. NULL is a no-op.
  *
  * # Safety
- * `set` is NULL or a handle from `pf_camera_set_new_from_file` not freed before.
+ * `set` is NULL or a handle from `pf_camera_set_new_from_file` not freed before (freeing twice, or
+ * using the handle after this call, is undefined behaviour: it is not detected).
  */
 void pf_camera_set_free(struct pf_camera_set *set);
 
@@ -691,7 +694,8 @@ pf_status pf_photo_set_new(struct pf_photo_set **out);
  * Frees a photo set. NULL is a no-op.
  *
  * # Safety
- * `set` is NULL or a handle from `pf_photo_set_new` not freed before.
+ * `set` is NULL or a handle from `pf_photo_set_new` not freed before (freeing twice, or
+ * using the handle after this call, is undefined behaviour: it is not detected).
  */
 void pf_photo_set_free(struct pf_photo_set *set);
 

@@ -187,7 +187,8 @@ pub unsafe extern "C" fn pf_camera_set_new_from_file(path: *const c_char, out: *
 /// Frees a camera set and everything its accessors returned. NULL is a no-op.
 ///
 /// # Safety
-/// `set` is NULL or a handle from `pf_camera_set_new_from_file` not freed before.
+/// `set` is NULL or a handle from `pf_camera_set_new_from_file` not freed before (freeing twice, or
+/// using the handle after this call, is undefined behaviour: it is not detected).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pf_camera_set_free(set: *mut pf_camera_set) {
     // SAFETY: the caller's contract.

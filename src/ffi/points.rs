@@ -54,21 +54,29 @@ pub(crate) unsafe fn read_points(view: &pf_points, name: &'static str) -> Result
             view.count, view.stride_bytes
         )));
     }
+    // A count no real buffer can have (the caller's contract cannot hold) must not abort the
+    // host on an allocation failure: reserve fallibly and say so.
+    let mut points: Vec<[f64; 3]> = Vec::new();
+    points.try_reserve_exact(view.count).map_err(|_| {
+        FfiError::Invalid(format!(
+            "`{name}`: count {} is more points than memory can hold ({} bytes as f64)",
+            view.count,
+            view.count as u128 * 24
+        ))
+    })?;
     let base = view.data.cast::<u8>();
-    let points = (0..view.count)
-        .map(|i| {
-            // SAFETY: in bounds by the caller's contract and the checks above; unaligned reads
-            // because a stride need not keep alignment.
-            unsafe {
-                let p = base.add(i * view.stride_bytes);
-                if scalar == 4 {
-                    let v = p.cast::<[f32; 3]>().read_unaligned();
-                    [v[0] as f64, v[1] as f64, v[2] as f64]
-                } else {
-                    p.cast::<[f64; 3]>().read_unaligned()
-                }
+    points.extend((0..view.count).map(|i| {
+        // SAFETY: in bounds by the caller's contract and the checks above; unaligned reads
+        // because a stride need not keep alignment.
+        unsafe {
+            let p = base.add(i * view.stride_bytes);
+            if scalar == 4 {
+                let v = p.cast::<[f32; 3]>().read_unaligned();
+                [v[0] as f64, v[1] as f64, v[2] as f64]
+            } else {
+                p.cast::<[f64; 3]>().read_unaligned()
             }
-        })
-        .collect();
+        }
+    }));
     Ok(points)
 }

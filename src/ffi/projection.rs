@@ -221,7 +221,8 @@ pub unsafe extern "C" fn pf_photo_set_new(out: *mut *mut pf_photo_set) -> pf_sta
 /// Frees a photo set. NULL is a no-op.
 ///
 /// # Safety
-/// `set` is NULL or a handle from `pf_photo_set_new` not freed before.
+/// `set` is NULL or a handle from `pf_photo_set_new` not freed before (freeing twice, or
+/// using the handle after this call, is undefined behaviour: it is not detected).
 #[unsafe(no_mangle)]
 pub unsafe extern "C" fn pf_photo_set_free(set: *mut pf_photo_set) {
     // SAFETY: the caller's contract.
@@ -549,6 +550,9 @@ pub unsafe extern "C" fn pf_project_colors(
         } else {
             if faces_or_null.is_null() {
                 return Err(FfiError::Null("faces_or_null"));
+            }
+            if !faces_or_null.is_aligned() {
+                return Err(FfiError::Invalid("`faces_or_null` is not aligned for uint32_t".into()));
             }
             let len = face_count
                 .checked_mul(3)
