@@ -11,6 +11,14 @@ cmake_minimum_required(VERSION 3.25)
 project(photofuse_host C CXX)
 
 option(PF_LINK_STATIC "Link against photofuse::photofuse_static (libphotofuse.a)" OFF)
+# AddressSanitizer + UndefinedBehaviorSanitizer on everything this project compiles (the host,
+# its tests, the C consumer); the Rust library is linked as cargo built it. Run by
+# cpp_host/run_sanitizers.sh, with the suppressions it documents.
+option(PHOTOFUSE_SANITIZE "Build with -fsanitize=address,undefined" OFF)
+if(PHOTOFUSE_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
@@ -89,14 +97,21 @@ add_executable(error_paths tests/error_paths.cpp)
 target_compile_options(error_paths PRIVATE ${PF_WARNINGS} -Werror)
 target_link_libraries(error_paths PRIVATE photofuse_cpp Threads::Threads)
 
+# The C consumer of tests/consumer (which package_relocatable builds as an outside project), here
+# built with this project's flags, so that the sanitizers and valgrind see a plain C caller.
+add_executable(consumer_c tests/consumer/consumer.c)
+set_target_properties(consumer_c PROPERTIES C_STANDARD 11 C_STANDARD_REQUIRED ON)
+target_compile_definitions(consumer_c PRIVATE PF_EXPECT_VERSION="${photofuse_VERSION}")
+target_link_libraries(consumer_c PRIVATE ${PF_LIB} m)
+
 foreach(t bridge_roundtrip gt_json e2e_registration cameras_colmap colorize_synthetic)
   add_executable(${t} tests/${t}.cpp)
   target_compile_options(${t} PRIVATE ${PF_WARNINGS})
   target_link_libraries(${t} PRIVATE photofuse_host_core)
 endforeach()
 
-foreach(t header_c11 header_cxx17 double_include abi_check error_paths bridge_roundtrip gt_json cameras_colmap
-         colorize_synthetic)
+foreach(t header_c11 header_cxx17 double_include abi_check error_paths consumer_c bridge_roundtrip gt_json
+         cameras_colmap colorize_synthetic)
   add_test(NAME ${t} COMMAND ${t} WORKING_DIRECTORY ${PF_TEST_DIR})
   set_tests_properties(${t} PROPERTIES TIMEOUT 60)
 endforeach()
