@@ -48,6 +48,9 @@ pub fn sniff_image_size<R: Read + Seek>(r: &mut R) -> std::io::Result<Option<(u3
         return jpeg_size(r).map(Some);
     }
     if sig.starts_with(b"II*\0") || sig.starts_with(b"MM\0*") {
+        if sig.len() < 8 {
+            return Err(std::io::Error::new(std::io::ErrorKind::UnexpectedEof, "TIFF: header shorter than 8 bytes"));
+        }
         return tiff_size(r, sig[0] == b'I', u32_at(sig, 4, sig[0] == b'I')).map(Some);
     }
     Ok(None)
@@ -197,5 +200,11 @@ mod tests {
         assert_eq!(sniff_image_size(&mut Cursor::new(b"GIF89a....".to_vec())).unwrap(), None);
         let e = sniff_image_size(&mut Cursor::new(vec![0xFF, 0xD8, 0xFF, 0xC0, 0, 17])).unwrap_err();
         assert_eq!(e.kind(), std::io::ErrorKind::UnexpectedEof);
+        // Found by fuzzing (fuzz/regressions/photo/): a TIFF signature in a file of fewer than 8
+        // bytes indexed past the header read.
+        for short in [&b"MM\0*\x89P"[..], b"II*\0", b"II*\0\x08\0\0"] {
+            let e = sniff_image_size(&mut Cursor::new(short.to_vec())).unwrap_err();
+            assert_eq!(e.kind(), std::io::ErrorKind::UnexpectedEof, "{short:?}");
+        }
     }
 }

@@ -302,7 +302,9 @@ fn line_at(text: &str, pos: usize) -> usize {
 }
 
 fn element(e: &BytesStart<'_>, text: &str, end: usize, path: &Path) -> Result<Element> {
-    let start = text[..end.min(text.len())].rfind('<').unwrap_or(0);
+    // `end` is a byte offset from the XML reader and may fall inside a multi-byte character
+    // (a BOM, a name in UTF-8): search the bytes, never slice the str.
+    let start = text.as_bytes()[..end.min(text.len())].iter().rposition(|&b| b == b'<').unwrap_or(0);
     let line = line_at(text, start);
     let name = e.name().into_inner().to_string();
     let mut attrs = Vec::new();
@@ -707,6 +709,21 @@ mod tests {
             let a = vcg_project(&v2, x).unwrap();
             assert!((a[0] - 100.0).abs() < 1e-9 && (a[1] - 200.0).abs() < 1e-9, "{a:?}");
         }
+    }
+
+    #[test]
+    fn a_byte_offset_inside_a_multibyte_character_is_not_a_panic() {
+        // Found by fuzzing (fuzz/regressions/mlp/): a BOM, then elements; the reader's byte
+        // offset fell inside the BOM and slicing the text there panicked.
+        assert!(parse_mlp("\u{feff}<>+<]>a".as_bytes(), Path::new("p.mlp")).is_err());
+        let (p, _) =
+            parse_mlp("\u{feff}<MeshLabProject><MeshGroup/></MeshLabProject>".as_bytes(), Path::new("p.mlp")).unwrap();
+        assert!(p.meshes.is_empty() && p.rasters.is_empty());
+        let e = parse_mlp(
+            "<MeshLabProject>\n <MLRaster label=\"é\"><VCGCamera x=\"1\"/></MLRaster>\n</MeshLabProject>".as_bytes(),
+            Path::new("p.mlp"),
+        );
+        assert!(e.is_err(), "{e:?}");
     }
 
     #[test]
