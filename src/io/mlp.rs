@@ -42,7 +42,7 @@ use quick_xml::events::{BytesStart, Event};
 use crate::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, RotationRepairs};
 use crate::error::{Error, Result};
 use crate::io::atomic::write_atomic;
-use crate::io::cameras::{fmt_f64, name_relative_to, parse_f64};
+use crate::io::text::{fmt_f64, name_relative_to, parse_f64};
 
 /// A mesh layer of a project.
 #[derive(Debug, Clone, PartialEq)]
@@ -184,8 +184,14 @@ impl VcgCamera {
 /// warnings (ignored lens distortion, empty matrices, rasters without an image).
 pub fn read_mlp(path: &Path) -> Result<(MlpProject, Vec<String>)> {
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    let text = String::from_utf8(bytes).map_err(|_| Error::parse(path, "not UTF-8 text"))?;
-    parse_mlp(&text, path)
+    parse_mlp(&bytes, path)
+}
+
+/// [`read_mlp`] on the bytes of the file; `path` is named in errors, and relative raster and
+/// mesh names stay relative to its folder.
+pub fn parse_mlp(bytes: &[u8], path: &Path) -> Result<(MlpProject, Vec<String>)> {
+    let text = std::str::from_utf8(bytes).map_err(|_| Error::parse(path, "not UTF-8 text"))?;
+    parse_mlp_text(text, path)
 }
 
 /// Writes a MeshLab project: `<MLMesh>` entries with their matrices, and one `<MLRaster>` per
@@ -296,7 +302,9 @@ fn line_at(text: &str, pos: usize) -> usize {
 }
 
 fn element(e: &BytesStart<'_>, text: &str, end: usize, path: &Path) -> Result<Element> {
-    let start = text[..end.min(text.len())].rfind('<').unwrap_or(0);
+    // `end` is a byte offset from the XML reader and may fall inside a multi-byte character
+    // (a BOM, a name in UTF-8): search the bytes, never slice the str.
+    let start = text.as_bytes()[..end.min(text.len())].iter().rposition(|&b| b == b'<').unwrap_or(0);
     let line = line_at(text, start);
     let name = e.name().into_inner().to_string();
     let mut attrs = Vec::new();
@@ -317,7 +325,7 @@ struct RasterBuilder {
     plane: Option<String>,
 }
 
-fn parse_mlp(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
+fn parse_mlp_text(text: &str, path: &Path) -> Result<(MlpProject, Vec<String>)> {
     let mut reader = quick_xml::Reader::from_str(text);
     reader.config_mut().trim_text(true);
     let mut project = MlpProject::default();
@@ -704,6 +712,21 @@ mod tests {
     }
 
     #[test]
+    fn a_byte_offset_inside_a_multibyte_character_is_not_a_panic() {
+        // Found by fuzzing (fuzz/regressions/mlp/): a BOM, then elements; the reader's byte
+        // offset fell inside the BOM and slicing the text there panicked.
+        assert!(parse_mlp("\u{feff}<>+<]>a".as_bytes(), Path::new("p.mlp")).is_err());
+        let (p, _) =
+            parse_mlp("\u{feff}<MeshLabProject><MeshGroup/></MeshLabProject>".as_bytes(), Path::new("p.mlp")).unwrap();
+        assert!(p.meshes.is_empty() && p.rasters.is_empty());
+        let e = parse_mlp(
+            "<MeshLabProject>\n <MLRaster label=\"é\"><VCGCamera x=\"1\"/></MLRaster>\n</MeshLabProject>".as_bytes(),
+            Path::new("p.mlp"),
+        );
+        assert!(e.is_err(), "{e:?}");
+    }
+
+    #[test]
     fn binary_camera_attributes() {
         let mut rng = Rng::new(4);
         let r = rng.rotation();
@@ -732,7 +755,7 @@ mod tests {
             b64(&vp),
             b64(&f32s(&[320.0, 240.0])),
         );
-        let (p, w) = parse_mlp(&xml, Path::new("p.mlb")).unwrap();
+        let (p, w) = parse_mlp_text(&xml, Path::new("p.mlb")).unwrap();
         assert!(w.is_empty(), "{w:?}");
         assert_eq!(p.meshes[0].matrix[0], 2.0);
         let c = &p.rasters[0].camera;
