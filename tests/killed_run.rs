@@ -5,13 +5,10 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use photofuse::camera::CameraSet;
-use photofuse::io::cameras::write_camera_set;
-use photofuse::io::ply::{PlyData, write_ply};
 use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
 
 mod common;
-use common::s;
+use common::{s, write_plain_scene};
 
 #[test]
 fn sigkill_at_any_moment_leaves_the_previous_output_or_none() {
@@ -26,17 +23,7 @@ fn sigkill_at_any_moment_leaves_the_previous_output_or_none() {
         supersample: 1,
         ..Default::default()
     });
-    let cameras: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let model = dir.path().join("model");
-    write_camera_set(&model, &CameraSet { cameras, points: None }).unwrap();
-    let photos = dir.path().join("photos");
-    std::fs::create_dir_all(&photos).unwrap();
-    for p in &scene.photos {
-        p.image.to_rgb8().save(photos.join(&p.camera.name)).unwrap();
-    }
-    let scan = dir.path().join("scan.ply");
-    let cloud = photofuse::PointCloud::from_points(scene.points.clone());
-    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
+    let (scan, model, photos) = write_plain_scene(dir.path(), &scene);
     let out = dir.path().join("coloured.ply");
     let args = |out: &Path| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_photofuse"));

@@ -1,14 +1,12 @@
 //! The tiled colouring stays under its memory cap, measured: the peak RSS `photofuse colorize`
 //! reports (its own VmHWM) on a scan whose in-memory colouring needs more than the cap.
 
-use photofuse::camera::CameraSet;
-use photofuse::io::cameras::write_camera_set;
-use photofuse::io::ply::{PlyData, read_ply, write_ply};
+use photofuse::io::ply::read_ply;
 use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
 use photofuse::tiling::memory::MemoryBudget;
 
 mod common;
-use common::{photofuse, s};
+use common::{photofuse, s, write_plain_scene};
 
 /// The peak memory `photofuse colorize` reports (its VmHWM: the child's own, which getrusage of
 /// the children cannot give, as it counts this process's memory for a child until its exec).
@@ -31,16 +29,7 @@ fn a_scan_larger_than_the_cap_is_coloured_under_it() {
         supersample: 1,
         ..Default::default()
     });
-    let cameras: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    write_camera_set(&dir.path().join("model"), &CameraSet { cameras, points: None }).unwrap();
-    let photos = dir.path().join("photos");
-    std::fs::create_dir_all(&photos).unwrap();
-    for p in &scene.photos {
-        p.image.to_rgb8().save(photos.join(&p.camera.name)).unwrap();
-    }
-    let scan = dir.path().join("scan.ply");
-    let cloud = photofuse::PointCloud::from_points(scene.points.clone());
-    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
+    let (scan, model, photos) = write_plain_scene(dir.path(), &scene);
     let (n, faces) = (scene.points.len() as u64, scene.faces.len() as u64);
     drop(scene);
 
@@ -48,7 +37,6 @@ fn a_scan_larger_than_the_cap_is_coloured_under_it() {
     let budget = MemoryBudget::new(cap);
     let need = budget.in_memory_need(n, faces, 640 * 480, false);
     assert!(need > cap, "the scene must not fit: {need} bytes");
-    let model = dir.path().join("model");
     let run = |out: &std::path::Path, extra: &[&str]| {
         let mut args = vec![
             "colorize",

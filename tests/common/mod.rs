@@ -33,3 +33,25 @@ pub fn write_masked_photos(dir: &Path, photos: &[photofuse::projection::Photo]) 
         out.save(dir.join(&p.camera.name)).unwrap();
     }
 }
+
+/// Writes a `synthetic::textured` scene as `colorize` reads it: `dir/model` (COLMAP), the photos
+/// as 8-bit PNGs without masks in `dir/photos`, the mesh as `dir/scan.ply`. Returns (scan,
+/// model, photos).
+pub fn write_plain_scene(
+    dir: &Path,
+    scene: &photofuse::synthetic::textured::TexturedScene,
+) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    use photofuse::io::ply::{PlyData, write_ply};
+    let cameras: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let model = dir.join("model");
+    photofuse::io::cameras::write_camera_set(&model, &photofuse::camera::CameraSet { cameras, points: None }).unwrap();
+    let photos = dir.join("photos");
+    std::fs::create_dir_all(&photos).unwrap();
+    for p in &scene.photos {
+        p.image.to_rgb8().save(photos.join(&p.camera.name)).unwrap();
+    }
+    let scan = dir.join("scan.ply");
+    let cloud = photofuse::PointCloud::from_points(scene.points.clone());
+    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
+    (scan, model, photos)
+}
