@@ -104,6 +104,7 @@ fn tiles_give_the_in_memory_result_and_resume_without_redoing_work() {
         "tiles",
         "plan",
         "--quiet",
+        "--no-correction",
         "--scan",
         s(&scan),
         "--cameras",
@@ -210,10 +211,6 @@ fn foreign_tiles_and_impossible_requests_are_refused() {
     // A cap below one tile and the photos in flight: refused up front with the figure.
     let (ok, _, err) = colorize(&scan_b, &model_b, &photos_b, &other, &["--no-correction", "--max-memory", "20MiB"]);
     assert!(!ok && err.contains("max-memory") && err.contains("at least"), "{err}");
-    // The correction does not run tiled yet: said, with what to do.
-    let (ok, _, err) =
-        colorize(&scan_b, &model_b, &photos_b, &other, &["--tile-points", "3000", "--work-dir", s(&b.join("w2"))]);
-    assert!(!ok && err.contains("--correction off"), "{err}");
     // A cloud: no faces for the depth buffers.
     let cloud = read_ply(&scan_b).unwrap();
     let cloud_path = b.join("cloud.ply");

@@ -69,10 +69,12 @@ def tile_status(work_dir, exe: Optional[str] = None) -> dict:
 
 def plan_tiles(scan, cameras, work_dir, images=None, image_list=None, masks=None, transform=None,
                tile_points: Optional[int] = None, max_memory: Optional[str] = None, best: int = 0,
-               depth16: bool = False, exe: Optional[str] = None) -> str:
-    """``photofuse tiles plan``: tiles and depth buffers in ``work_dir`` (its summary line)."""
+               depth16: bool = False, correction: str = "consensus", exe: Optional[str] = None) -> str:
+    """``photofuse tiles plan``: tiles and depth buffers in ``work_dir``, and with
+    ``correction="consensus"`` the correction's fields fitted once for every tile (its summary
+    line). ``correction`` is ``"consensus"``, ``"paper"`` or ``"off"``, as for ``colorize``."""
     args = [cli(exe), "tiles", "plan", "--quiet", "--scan", scan, "--cameras", cameras, "--dir", work_dir,
-            "--best", str(best)]
+            "--best", str(best), "--correction", correction]
     for flag, value in (("--images", images), ("--image-list", image_list), ("--masks", masks),
                         ("--transform", transform), ("--tile-points", tile_points), ("--max-memory", max_memory)):
         if value is not None:
@@ -130,12 +132,13 @@ def merge_tiles(work_dir, out, max_memory: Optional[str] = None, exe: Optional[s
 
 def colour_tiled(scan, cameras, out, work_dir, client, images=None, image_list=None, masks=None, transform=None,
                  tile_points: Optional[int] = None, max_memory: Optional[str] = None, best: int = 0,
-                 depth16: bool = False, exe: Optional[str] = None, threads_per_job: Optional[int] = None,
-                 retries: int = 1) -> TiledResult:
+                 depth16: bool = False, correction: str = "consensus", exe: Optional[str] = None,
+                 threads_per_job: Optional[int] = None, retries: int = 1) -> TiledResult:
     """Plan (or reuse ``work_dir``'s plan when it was made for the same inputs; one made for other
     inputs is refused), colour every tile not done on the cluster, merge into ``out``."""
     plan_tiles(scan, cameras, work_dir, images=images, image_list=image_list, masks=masks, transform=transform,
-               tile_points=tile_points, max_memory=max_memory, best=best, depth16=depth16, exe=exe)
+               tile_points=tile_points, max_memory=max_memory, best=best, depth16=depth16, correction=correction,
+               exe=exe)
     result = colour_tiles(work_dir, client, exe=exe, threads_per_job=threads_per_job, retries=retries)
     result.merge = merge_tiles(work_dir, out, max_memory=max_memory, exe=exe)
     return result

@@ -27,13 +27,15 @@ def client():
 
 
 def test_tiles_on_dask_equal_the_in_memory_colouring(tmp_path, cli, client):
+    # With the default consensus correction: its fields fitted once by the plan, applied by
+    # every tile job.
     s = make_plane_scene(tmp_path, n_cams=3, masks=True)
     v, f = plane_mesh(61)
     scan = tmp_path / "mesh.ply"
     write_ply(scan, v, f)
     memory = tmp_path / "memory.ply"
     cli("colorize", "--quiet", "--scan", scan, "--cameras", s["model"], "--images", s["photos"], "--masks",
-        s["mask_dir"], "--no-correction", "--out", memory)
+        s["mask_dir"], "--out", memory)
     out = tmp_path / "tiled.ply"
     work = tmp_path / "work"
     exe = str(cli_path())

@@ -20,6 +20,27 @@ pub struct ColorizeArgs {
     /// Blend only the K best photos of each point (0: all that see it).
     #[arg(long, default_value_t = 0)]
     best: usize,
+    #[command(flatten)]
+    correction: CorrectionArgs,
+    /// Write before/after crops of the most corrected regions here (PNG).
+    #[arg(long)]
+    report: Option<PathBuf>,
+    /// Write 16-bit colours (ushort red green blue).
+    #[arg(long)]
+    depth16: bool,
+    /// Write each photo's weight mask as a PNG here.
+    #[arg(long)]
+    debug_masks: Option<PathBuf>,
+    /// The coloured PLY.
+    #[arg(long)]
+    out: PathBuf,
+    #[command(flatten)]
+    tiling: super::tiles::TilingArgs,
+}
+
+/// The local correction's options, shared by `colorize` and `tiles plan`.
+#[derive(clap::Args, Clone)]
+pub struct CorrectionArgs {
     /// Blending only, without the local error correction (the same as `--correction off`).
     #[arg(long, conflicts_with = "correction")]
     no_correction: bool,
@@ -37,34 +58,33 @@ pub struct ColorizeArgs {
     /// Photos per point the correction matches and re-blends (0: 3 for paper, 6 for consensus).
     #[arg(long, default_value_t = 0)]
     correction_photos: usize,
-    /// Write before/after crops of the most corrected regions here (PNG).
-    #[arg(long)]
-    report: Option<PathBuf>,
-    /// Write 16-bit colours (ushort red green blue).
-    #[arg(long)]
-    depth16: bool,
-    /// Write each photo's weight mask as a PNG here.
-    #[arg(long)]
-    debug_masks: Option<PathBuf>,
-    /// The coloured PLY.
-    #[arg(long)]
-    out: PathBuf,
-    #[command(flatten)]
-    tiling: super::tiles::TilingArgs,
+    /// Tile by tile, consensus: the scan's vertices its one global fit samples, at most (0: 16
+    /// times the anchors, 192 000; a scan this small is fitted on every vertex, as in memory).
+    #[arg(long, default_value_t = 0)]
+    fit_points: usize,
+}
+
+impl CorrectionArgs {
+    pub fn params(&self) -> Result<CorrectionParams> {
+        let mode = if self.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&self.correction)? };
+        let correction = CorrectionParams {
+            mode,
+            block_px: self.block,
+            search_px: self.search,
+            max_photos: self.correction_photos,
+            fit_points: self.fit_points,
+            ..Default::default()
+        };
+        correction.validate()?;
+        Ok(correction)
+    }
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     use photofuse::colorize::{self, ColorizeInputs};
     let start = Instant::now();
-    let mode = if args.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&args.correction)? };
-    let correction = CorrectionParams {
-        mode,
-        block_px: args.block,
-        search_px: args.search,
-        max_photos: args.correction_photos,
-        ..Default::default()
-    };
-    correction.validate()?;
+    let correction = args.correction.params()?;
+    let mode = correction.mode;
     // An output that cannot be written fails now, not after the projection.
     photofuse::io::atomic::check_writable(&args.out)?;
     let (cameras, warnings) = cameras::read_camera_set(&args.input.cameras)?;

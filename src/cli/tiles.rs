@@ -91,8 +91,27 @@ pub fn colorize_tiled(
     let bar = bar(quiet);
     let report = colour_tiled(inputs, params, depth16, &dir, out, budget, tiling.tile_points, &|e| show(&bar, e))?;
     bar.finish_and_clear();
-    for w in &report.merge.warnings {
+    for w in
+        report.merge.warnings.iter().map(|w| w.to_string()).chain(report.fit.iter().flat_map(|f| f.warnings.clone()))
+    {
         eprintln!("photofuse: warning: {w}");
+    }
+    if let (Some(fit), Some(sizes)) = (&report.fit, report.fit.as_ref().and_then(|f| f.sizes)) {
+        let silhouettes = match fit.silhouette_samples {
+            Some(s) => format!("{s} silhouette samples"),
+            None => "no silhouettes (the open border did not fit the cap)".into(),
+        };
+        println!(
+            "correction consensus, fitted once on {} of {} vertices: {} matches, {silhouettes}, block {} px, search {:.0} px",
+            fit.points,
+            report.merge.points,
+            fit.matches,
+            2 * sizes.half_block + 1,
+            sizes.search_px
+        );
+        for line in photofuse::correction::summary::describe(&fit.photos, &report.photo_names, sizes.search_px) {
+            println!("  {line}");
+        }
     }
     println!(
         "tiled: {} tiles in {} ({} kept from an earlier run{}), {} photo decodes",
@@ -140,6 +159,8 @@ pub struct PlanArgs {
     /// Blend only the K best photos of each point (0: all that see it).
     #[arg(long, default_value_t = 0)]
     best: usize,
+    #[command(flatten)]
+    correction: super::colorize::CorrectionArgs,
     /// Write 16-bit colours (ushort red green blue).
     #[arg(long)]
     depth16: bool,
@@ -193,7 +214,7 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
         TilesCommand::Plan(a) => {
             let budget = TilingArgs { max_memory: a.max_memory.clone(), work_dir: None, tile_points: None }.budget()?;
             let inputs = a.input.tile_inputs();
-            let params = ProjectionParams { best_k: a.best, ..Default::default() };
+            let params = ProjectionParams { best_k: a.best, correction: a.correction.params()?, ..Default::default() };
             let bar = bar(quiet);
             let progress = |step: &str, done: usize, total: usize| show(&bar, TileEvent::Plan { step, done, total });
             let (plan, reused) = photofuse::tiling::plan::plan_or_reuse(

@@ -216,13 +216,8 @@ pub(crate) fn correct_consensus(
     let t_blend = Instant::now();
     // What is applied: field plus local grid, never beyond the search limit (the fit may
     // extrapolate where no match reached).
-    let applied = |o: &super::Observation| {
-        let (k, u) = (o.photo as usize, [o.pixel[0] as f64, o.pixel[1] as f64]);
-        let (a, b) = (fields[k].eval(u), locals[k].eval(u));
-        let d = [a[0] + b[0], a[1] + b[1]];
-        let norm = d[0].hypot(d[1]);
-        if norm > sizes.search_px { d.map(|v| v * sizes.search_px / norm) } else { d }
-    };
+    let applied =
+        |o: &super::Observation| applied_shift(&fields[o.photo as usize], &locals[o.photo as usize], o, sizes);
     let results: Vec<([f32; 3], f32)> =
         (0..n).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).collect();
     let (colors, displacement_px) = results.into_iter().unzip();
@@ -262,6 +257,31 @@ pub(crate) fn correct_consensus(
         timings,
         photos,
     }
+}
+
+/// The displacement applied to observation `o` of a photo with `field` and `local`: their sum,
+/// never beyond the search limit (the fit may extrapolate where no match reached).
+fn applied_shift(field: &PhotoField, local: &LocalField, o: &super::Observation, sizes: ResolvedSizes) -> [f64; 2] {
+    let u = [o.pixel[0] as f64, o.pixel[1] as f64];
+    let (a, b) = (field.eval(u), local.eval(u));
+    let d = [a[0] + b[0], a[1] + b[1]];
+    let norm = d[0].hypot(d[1]);
+    if norm > sizes.search_px { d.map(|v| v * sizes.search_px / norm) } else { d }
+}
+
+/// Every point of `input` re-blended with fields fitted elsewhere (`photos`, one per photo of
+/// `input`: the tiled colouring fits them once on a sample and applies them tile by tile), as
+/// [`correct_consensus`] applies its own: (colours, weighted mean displacement applied).
+pub fn apply_fitted(
+    input: &CorrectionInput<'_>,
+    photos: &[PhotoCorrection],
+    sizes: ResolvedSizes,
+) -> (Vec<[f32; 3]>, Vec<f32>) {
+    let applied = |o: &super::Observation| {
+        let p = &photos[o.photo as usize];
+        applied_shift(&p.field, &p.local, o, sizes)
+    };
+    (0..input.points.len()).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).unzip()
 }
 
 /// A photo's local field and its check.

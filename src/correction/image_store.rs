@@ -157,6 +157,19 @@ impl StoredPhoto {
         StoredPhoto { levels }
     }
 
+    /// A photo of which nothing is stored (one no point of a tile sees): sampling it finds
+    /// nothing.
+    pub fn empty() -> StoredPhoto {
+        StoredPhoto {
+            levels: vec![Some(StoredImage {
+                width: 0,
+                height: 0,
+                origin: [0, 0],
+                planes: Planes::U8([Vec::new(), Vec::new(), Vec::new()]),
+            })],
+        }
+    }
+
     /// Level `l`, if kept.
     pub fn level(&self, l: usize) -> Option<&StoredImage> {
         self.levels.get(l).and_then(|x| x.as_ref())

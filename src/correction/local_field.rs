@@ -20,7 +20,7 @@ const SMOOTHNESS: f64 = 0.15;
 const HUBER_PX: f64 = 1.0;
 
 /// A displacement field on a grid of `nx` × `ny` nodes `spacing` pixels apart from `origin`.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct LocalField {
     pub origin: [f64; 2],
     pub spacing: f64,

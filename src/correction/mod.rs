@@ -87,6 +87,11 @@ pub struct CorrectionParams {
     pub max_anchors: usize,
     /// Consensus: use the masks' outlines against the scan's projected outline.
     pub silhouettes: bool,
+    /// Consensus, tiled colouring: the scan's vertices the global fit samples, at most
+    /// (every ⌈n / fit_points⌉-th); 0: 16 × `max_anchors`. Scans this small are fitted on every
+    /// vertex, as in memory.
+    #[serde(default)]
+    pub fit_points: usize,
 }
 
 impl Default for CorrectionParams {
@@ -99,12 +104,13 @@ impl Default for CorrectionParams {
             flat_std: 0.01,
             max_anchors: 12_000,
             silhouettes: true,
+            fit_points: 0,
         }
     }
 }
 
 /// The sizes in use for photos of a given diagonal.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ResolvedSizes {
     pub half_block: usize,
     pub search_px: f64,
@@ -143,6 +149,11 @@ impl CorrectionParams {
             return Err(Error::invalid_param("max_anchors", "must be at least 1"));
         }
         Ok(())
+    }
+
+    /// The vertices the tiled colouring's global fit samples, at most.
+    pub fn fit_points(&self) -> usize {
+        if self.fit_points > 0 { self.fit_points } else { 16 * self.max_anchors }
     }
 
     /// Photos kept per point.
@@ -210,7 +221,7 @@ pub struct Correction {
 }
 
 /// One photo's part in the consensus correction.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhotoCorrection {
     /// The field applied: the fitted one, or zero when the check rejected it.
     pub field: PhotoField,

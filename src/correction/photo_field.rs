@@ -21,7 +21,7 @@ use nalgebra::{DMatrix, DVector};
 pub const FIELD_PARAMS: usize = 8;
 
 /// One photo's displacement field (pixels).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhotoField {
     pub centre: [f64; 2],
     pub scale: f64,

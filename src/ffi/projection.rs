@@ -179,6 +179,7 @@ impl TryFrom<&pf_projection_params> for ProjectionParams {
                 flat_std: p.correction_flat_std as f32,
                 max_anchors: p.correction_max_anchors,
                 silhouettes: p.correction_silhouettes,
+                ..CorrectionParams::default()
             },
         })
     }

@@ -140,6 +140,18 @@ struct Model<'a> {
     bounds: crate::cloud::Bounds,
     spacing: Option<Vec<f64>>,
     tolerance: f64,
+    /// Depth buffers drawn elsewhere (the tiled path's, from the whole mesh), by photo index:
+    /// used instead of drawing them from `points`.
+    stored_depth: Option<&'a (dyn Fn(usize) -> Result<DepthBuffer> + Sync)>,
+    /// The scan's open border when `points` are not the mesh's vertices (a sample of them).
+    border: Option<OpenBorder<'a>>,
+}
+
+/// The boundary edges of a mesh (edges of one face only) with the positions they index.
+#[derive(Debug, Clone, Copy)]
+pub struct OpenBorder<'a> {
+    pub points: &'a [[f64; 3]],
+    pub edges: &'a [[u32; 2]],
 }
 
 impl<'a> Model<'a> {
@@ -172,7 +184,26 @@ impl<'a> Model<'a> {
         let raster =
             faces.filter(|f| mesh::SpatialMesh::is_worthwhile(points, f)).map(|f| mesh::SpatialMesh::new(points, f));
         let closed = faces.is_some_and(|f| mesh::is_closed_outward(points, f));
-        Ok(Model { points, normals, faces, raster, closed, bounds, spacing, tolerance: params.depth_tolerance * diag })
+        Ok(Model {
+            points,
+            normals,
+            faces,
+            raster,
+            closed,
+            bounds,
+            spacing,
+            tolerance: params.depth_tolerance * diag,
+            stored_depth: None,
+            border: None,
+        })
+    }
+
+    /// Photo `i`'s depth buffer: the stored one, or drawn from the model.
+    fn depth_of(&self, i: usize, photo: &Photo, params: &ProjectionParams) -> Result<DepthBuffer> {
+        match self.stored_depth {
+            Some(stored) => stored(i),
+            None => Ok(self.depth(photo, params)),
+        }
     }
 
     fn depth(&self, photo: &Photo, params: &ProjectionParams) -> DepthBuffer {
@@ -283,6 +314,47 @@ pub fn project_colors_streaming_timed(
 ) -> Result<(ColorField, ProjectionTimings)> {
     check_inputs(points, normals, params)?;
     let model = Model::new(points, normals, faces, params)?;
+    let get = |i: usize| {
+        let p = load(i)?;
+        p.validate()?;
+        Ok(Cow::Owned(p))
+    };
+    project_impl(&model, normals, n_photos, &get, params)
+}
+
+/// [`project_colors_streaming_timed`] on a sample of a mesh's vertices (`points`, `normals`)
+/// whose depth buffers were drawn from the whole mesh: `depth(i)` gives photo `i`'s, `tolerance`
+/// is the whole mesh's depth tolerance (model units) and `border` its open border (silhouettes
+/// are left out without it). The tiled colouring fits the correction's fields and the exposure
+/// gains this way, on every vertex or a regular sample of them.
+#[allow(clippy::too_many_arguments)]
+pub fn project_sample_with_depth(
+    points: &[[f64; 3]],
+    normals: &[[f32; 3]],
+    tolerance: f64,
+    n_photos: usize,
+    load: &(dyn Fn(usize) -> Result<Photo> + Sync),
+    depth: &(dyn Fn(usize) -> Result<DepthBuffer> + Sync),
+    border: Option<OpenBorder<'_>>,
+    params: &ProjectionParams,
+) -> Result<(ColorField, ProjectionTimings)> {
+    check_inputs(points, normals, params)?;
+    if points.is_empty() {
+        return Err(Error::TooFewPoints { what: "projection".into(), found: 0, required: 1 });
+    }
+    crate::cloud::validate_finite(points, "projection points")?;
+    let model = Model {
+        points,
+        normals: (normals.len() == points.len()).then_some(normals),
+        faces: None,
+        raster: None,
+        closed: false,
+        bounds: crate::cloud::bounds_of(points).expect("non-empty"),
+        spacing: None,
+        tolerance,
+        stored_depth: Some(depth),
+        border,
+    };
     let get = |i: usize| {
         let p = load(i)?;
         p.validate()?;
@@ -448,9 +520,15 @@ fn project_pass<'p>(
     let keep_levels = correction::levels_to_keep(&params.correction);
     // Silhouettes need a mesh: its boundary edges say where the projected outline is the open
     // scan's border rather than a contour (a cloud has no such border: no silhouettes).
-    let open_edges = match (correcting && params.correction.silhouettes, model.faces) {
-        (true, Some(f)) => Some(mesh::boundary_edges(f)),
-        _ => None,
+    let owned_edges: Vec<[u32; 2]>;
+    let border = match (correcting && params.correction.silhouettes, model.border, model.faces) {
+        (false, _, _) => None,
+        (true, Some(b), _) => Some(b),
+        (true, None, Some(f)) => {
+            owned_edges = mesh::boundary_edges(f);
+            Some(OpenBorder { points, edges: &owned_edges })
+        }
+        (true, None, None) => None,
     };
     // Prepare as many photos at once as there are threads; then add them one by one, in order,
     // and drop them before the next group is loaded.
@@ -467,7 +545,7 @@ fn project_pass<'p>(
                 let depth = if excluded[i] {
                     DepthBuffer::new(photo.camera.width, photo.camera.height)
                 } else {
-                    model.depth(&photo, params)
+                    model.depth_of(i, &photo, params)?
                 };
                 let t2 = Instant::now();
                 let maps = PhotoMaps::new(&photo, depth, params);
@@ -562,10 +640,15 @@ fn project_pass<'p>(
                 .map(|(photo, m)| {
                     let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
                     let sizes = params.correction.sizes(diag);
-                    let outline = match (&photo.image.mask, &open_edges) {
-                        (Some(mask), Some(edges)) => {
-                            let band = (!edges.is_empty()).then(|| {
-                                correction::silhouette::open_border_band(&photo.camera, points, edges, OPEN_BORDER_PX)
+                    let outline = match (&photo.image.mask, border) {
+                        (Some(mask), Some(b)) => {
+                            let band = (!b.edges.is_empty()).then(|| {
+                                correction::silhouette::open_border_band(
+                                    &photo.camera,
+                                    b.points,
+                                    b.edges,
+                                    OPEN_BORDER_PX,
+                                )
                             });
                             correction::silhouette::silhouette_samples(
                                 &m.depth,

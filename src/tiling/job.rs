@@ -8,9 +8,11 @@ use serde::{Deserialize, Serialize};
 
 use super::digest::file_hash;
 use super::files::read_tile;
+use super::fit::{GlobalFit, needs_fit};
 use super::plan::TilePlan;
 use crate::camera::Camera;
 use crate::cloud::{Colors, PointCloud};
+use crate::correction::{CorrectionInput, CorrectionMode, Observation, Observations, StoredPhoto};
 use crate::error::{Error, Result};
 use crate::io::ply::{PlyData, ScalarField, read_ply, write_ply};
 use crate::projection::blend::{Accumulator, ColorField};
@@ -42,6 +44,30 @@ pub enum TileState {
 
 fn in_tile(plan: &TilePlan, dir: &Path, tile: usize, e: Error) -> Error {
     Error::Tile { tile, file: plan.tile_file(dir, tile), source: Box::new(e) }
+}
+
+/// A pixel box [x0, y0, x1, y1] (inclusive), empty when x0 > x1.
+const EMPTY_BOX: [f64; 4] = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+
+fn union(a: [f64; 4], b: [f64; 4]) -> [f64; 4] {
+    [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
+}
+
+/// The window `[x0, y0, x1, y1)` of `photo` the correction may read for points seen in `bbox`:
+/// the box grown by the search limit, a block and the sampling's margin (as the in-memory
+/// path grows the model's coverage).
+fn reach_window(photo: &Photo, bbox: [f64; 4], params: &crate::projection::ProjectionParams) -> [u32; 4] {
+    let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
+    let sizes = params.correction.sizes(diag);
+    let reach = sizes.search_px + sizes.half_block as f64 + 8.0;
+    let clamp = |v: f64, hi: u32| v.clamp(0.0, hi as f64) as u32;
+    let (w, h) = (photo.image.width, photo.image.height);
+    [
+        clamp((bbox[0] - reach).floor(), w),
+        clamp((bbox[1] - reach).floor(), h),
+        clamp((bbox[2] + reach).ceil() + 1.0, w),
+        clamp((bbox[3] + reach).ceil() + 1.0, h),
+    ]
 }
 
 /// Whether any of `points` projects into the camera's image.
@@ -78,9 +104,29 @@ pub fn colour_tile(
         let cameras = plan.cameras()?;
         let params = &plan.params;
         let n = pts.len();
-        let seen: Vec<usize> = (0..cameras.cameras.len()).filter(|&k| sees(&cameras.cameras[k], &pts.points)).collect();
+        let n_photos = cameras.cameras.len();
+        let fit = if needs_fit(params) { Some(GlobalFit::load(dir)?) } else { None };
+        if let Some(f) = &fit
+            && (f.gains.len() != n_photos || (!f.photos.is_empty() && f.photos.len() != n_photos))
+        {
+            return Err(Error::parse(GlobalFit::path(dir), format!("not for this plan's {n_photos} photos")));
+        }
+        let compensate = params.exposure_iterations > 0;
+        let gains = fit.as_ref().map_or_else(|| vec![1.0f32; n_photos], |f| f.gains.clone());
+        // A photo the global fit found with a wrong pose is left out, as in memory.
+        let seen: Vec<usize> = (0..n_photos)
+            .filter(|&k| !fit.as_ref().is_some_and(|f| f.wrong_pose(k)) && sees(&cameras.cameras[k], &pts.points))
+            .collect();
         let mut acc = vec![Accumulator::default(); n];
-        let mut photo_points = vec![0usize; cameras.cameras.len()];
+        let mut photo_points = vec![0usize; n_photos];
+        // With correction: each point's best photos and compact copies of the part of each
+        // photo the tile's points reach.
+        let correcting = params.correction.mode != CorrectionMode::Off;
+        let mut observations = Observations::new(if correcting { n } else { 0 }, params.correction.per_point());
+        let mut stored: Vec<StoredPhoto> = Vec::new();
+        if correcting {
+            stored.resize_with(n_photos, StoredPhoto::empty);
+        }
         let in_flight = rayon::current_num_threads().max(1);
         let mut done = 0;
         progress(0, seen.len());
@@ -103,21 +149,58 @@ pub fn colour_tile(
             for (&k, r) in group.iter().zip(prepared) {
                 let (photo, maps) = r?;
                 let centre = photo.camera.centre();
-                photo_points[k] = acc
-                    .par_iter_mut()
-                    .with_min_len(1024)
-                    .enumerate()
-                    .map(|(i, a)| {
-                        let normal = if params.use_angle { pts.normals[i] } else { [0.0; 3] };
-                        match point_contribution(&photo, &maps, centre, pts.points[i], normal, plan.tolerance, params) {
+                let contribution = |i: usize| {
+                    let normal = if params.use_angle { pts.normals[i] } else { [0.0; 3] };
+                    point_contribution(&photo, &maps, centre, pts.points[i], normal, plan.tolerance, params)
+                };
+                // With exposure compensation the in-memory path keeps weights as f32 and adds
+                // colours times the photo's gain: the same here.
+                let g = gains[k];
+                let add = |a: &mut Accumulator, w: f64, rgb: [f32; 3]| {
+                    if compensate {
+                        a.add(w as f32 as f64, rgb.map(|v| v * g), params.best_k)
+                    } else {
+                        a.add(w, rgb, params.best_k)
+                    }
+                };
+                if correcting {
+                    let (count, bbox) = acc
+                        .par_iter_mut()
+                        .zip(observations.par_slots_mut())
+                        .with_min_len(1024)
+                        .enumerate()
+                        .map(|(i, (a, slots))| match contribution(i) {
+                            Some((w, rgb, uv)) => {
+                                add(a, w, rgb);
+                                let o = Observation {
+                                    photo: k as u16,
+                                    weight: w as f32,
+                                    pixel: [uv[0] as f32, uv[1] as f32],
+                                };
+                                crate::correction::observations::insert(slots, o);
+                                (1, [uv[0], uv[1], uv[0], uv[1]])
+                            }
+                            None => (0, EMPTY_BOX),
+                        })
+                        .reduce(|| (0, EMPTY_BOX), |x, y| (x.0 + y.0, union(x.1, y.1)));
+                    photo_points[k] = count;
+                    if count > 0 {
+                        stored[k] = StoredPhoto::new_window(&photo.image, &[], reach_window(&photo, bbox, params));
+                    }
+                } else {
+                    photo_points[k] = acc
+                        .par_iter_mut()
+                        .with_min_len(1024)
+                        .enumerate()
+                        .map(|(i, a)| match contribution(i) {
                             Some((w, rgb, _)) => {
-                                a.add(w, rgb, params.best_k);
+                                add(a, w, rgb);
                                 1
                             }
                             None => 0,
-                        }
-                    })
-                    .sum();
+                        })
+                        .sum();
+                }
                 done += 1;
                 progress(done, seen.len());
             }
@@ -130,6 +213,38 @@ pub fn colour_tile(
             field.n_photos.push(k);
         }
         drop(acc);
+        if correcting {
+            observations.finish();
+            let input = CorrectionInput {
+                points: &pts.points,
+                normals: &pts.normals,
+                cameras: &cameras.cameras,
+                photos: &stored,
+                observations: &observations,
+                silhouettes: &[],
+                gains: &gains,
+                blended: &field.colors,
+            };
+            let (corrected, displacement) = match (&fit, params.correction.mode) {
+                (Some(f), CorrectionMode::Consensus) => {
+                    let sizes = f.sizes.ok_or_else(|| Error::parse(GlobalFit::path(dir), "no correction sizes"))?;
+                    crate::correction::consensus::apply_fitted(&input, &f.photos, sizes)
+                }
+                _ => {
+                    let c = crate::correction::correct(&input, &params.correction)?;
+                    (c.colors, c.displacement_px)
+                }
+            };
+            drop(stored);
+            field.colors = field
+                .colors
+                .iter()
+                .zip(&corrected)
+                .zip(&field.n_photos)
+                .map(|((b, c), &k)| if k > 0 { *c } else { *b })
+                .collect();
+            field.displacement_px = displacement;
+        }
         let colors =
             if plan.depth16 { Colors::Rgb16(field.to_rgb16([0; 3])) } else { Colors::Rgb8(field.to_rgb8([0; 3])) };
         let ply = PlyData {
@@ -145,6 +260,10 @@ pub fn colour_tile(
                 },
             ],
         };
+        let mut ply = ply;
+        if field.displacement_px.len() == n {
+            ply.scalars.push(ScalarField { name: "scalar_displacement_px".into(), values: field.displacement_px });
+        }
         let out = TilePlan::output_file(dir, tile);
         write_ply(&out, &ply)?;
         let record = TileDone {

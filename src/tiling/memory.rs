@@ -19,6 +19,12 @@ pub const PLAN_BYTES_PER_POINT: u64 = 28;
 pub const NORMAL_SUM_BYTES: u64 = 24;
 /// A tile job per tile point: the tile record, the accumulator and the tile's output.
 pub const TILE_BYTES_PER_POINT: u64 = 200;
+/// A tile job per tile point with the local correction: besides the above, each point's best
+/// photos (observations), its blended and corrected colours, and the photos' compact copies of
+/// the part the tile covers, amortised.
+pub const TILE_CORRECTION_BYTES_PER_POINT: u64 = 700;
+/// The correction's global fit per stored photo pixel: the 8-bit planes and the coarse levels.
+pub const FIT_BYTES_PER_PHOTO_PIXEL: u64 = 4;
 /// The merge per vertex of the range it assembles.
 pub const MERGE_BYTES_PER_POINT: u64 = 64;
 /// Fixed overhead of a process: code, allocator, buffers.
@@ -62,13 +68,40 @@ impl MemoryBudget {
 
     /// The largest tile a tile job can hold under the cap with its photos in flight, or an
     /// error with the figure needed for the smallest tile.
-    pub fn tile_points(&self, largest_photo_pixels: u64) -> Result<u64> {
+    pub fn tile_points(&self, largest_photo_pixels: u64, correcting: bool) -> Result<u64> {
         let fixed = BASE_BYTES + self.photo_bytes(largest_photo_pixels);
-        let need = fixed + MIN_TILE_POINTS * TILE_BYTES_PER_POINT;
+        let per_point = if correcting { TILE_CORRECTION_BYTES_PER_POINT } else { TILE_BYTES_PER_POINT };
+        let need = fixed + MIN_TILE_POINTS * per_point;
         if self.cap_bytes < need {
             return Err(too_small(self.cap_bytes, need, "one tile and the photos prepared at once"));
         }
-        Ok((self.cap_bytes - fixed) / TILE_BYTES_PER_POINT)
+        Ok((self.cap_bytes - fixed) / per_point)
+    }
+
+    /// The correction's global fit, made by the planner: its per-vertex arrays, the sampled
+    /// vertices as the in-memory correction holds them, compact copies of every photo
+    /// (`photo_pixels` in all) and the photos prepared at once.
+    pub fn fit_need(&self, points: u64, sampled: u64, photo_pixels: u64, largest_photo_pixels: u64) -> u64 {
+        BASE_BYTES
+            + points * PLAN_BYTES_PER_POINT
+            + sampled * CORRECTION_BYTES_PER_POINT
+            + photo_pixels * FIT_BYTES_PER_PHOTO_PIXEL
+            + self.photo_bytes(largest_photo_pixels)
+    }
+
+    /// Checks the global fit fits under the cap.
+    pub fn check_fit(&self, points: u64, sampled: u64, photo_pixels: u64, largest_photo_pixels: u64) -> Result<()> {
+        let need = self.fit_need(points, sampled, photo_pixels, largest_photo_pixels);
+        if self.cap_bytes < need {
+            return Err(too_small(
+                self.cap_bytes,
+                need,
+                &format!(
+                    "the correction's global fit ({sampled} sampled vertices and compact copies of the photos, {photo_pixels} pixels; `--correction paper` or `off` need no fit)"
+                ),
+            ));
+        }
+        Ok(())
     }
 
     /// Checks the planner fits under the cap.
@@ -173,10 +206,10 @@ mod tests {
     fn a_cap_too_small_for_one_tile_names_the_figure() {
         let budget = MemoryBudget { cap_bytes: 200 << 20, photos_in_flight: 2 };
         // Two 20 MP photos in flight need about 480 MB.
-        let e = budget.tile_points(20_000_000).unwrap_err().to_string();
+        let e = budget.tile_points(20_000_000, false).unwrap_err().to_string();
         assert!(e.contains("at least") && e.contains("MiB"), "{e}");
         let budget = MemoryBudget { cap_bytes: 6 << 30, photos_in_flight: 2 };
-        let t = budget.tile_points(20_000_000).unwrap();
+        let t = budget.tile_points(20_000_000, false).unwrap();
         assert!(t > 10_000_000 && t < 40_000_000, "{t}");
         assert!(budget.check_plan(100_000_000, 20_000_000).is_ok());
         assert!(budget.check_plan(500_000_000, 20_000_000).is_err());

@@ -36,10 +36,18 @@ struct Range {
     rgb16: Vec<[u16; 3]>,
     weight: Vec<f32>,
     n_photos: Vec<f32>,
+    /// With correction (else empty).
+    displacement: Vec<f32>,
 }
 
 /// The names of the fields photofuse writes (a scan's own fields of these names are replaced).
 const OURS: [&str; 3] = ["quality", "scalar_weight_sum", "scalar_n_photos"];
+/// Written (and a scan's own field of the name replaced) with the correction.
+const DISPLACEMENT: &str = "scalar_displacement_px";
+
+fn correcting(plan: &TilePlan) -> bool {
+    plan.params.correction.mode != crate::correction::CorrectionMode::Off
+}
 
 fn load_range(dir: &Path, plan: &TilePlan, start: usize, len: usize) -> Result<Range> {
     let mut r = Range {
@@ -49,6 +57,7 @@ fn load_range(dir: &Path, plan: &TilePlan, start: usize, len: usize) -> Result<R
         rgb16: if plan.depth16 { vec![[0; 3]; len] } else { Vec::new() },
         weight: vec![0.0; len],
         n_photos: vec![0.0; len],
+        displacement: if correcting(plan) { vec![0.0; len] } else { Vec::new() },
     };
     let mut filled = vec![false; len];
     for t in 0..plan.tiles.len() {
@@ -62,6 +71,7 @@ fn load_range(dir: &Path, plan: &TilePlan, start: usize, len: usize) -> Result<R
                 .ok_or_else(|| Error::parse(TilePlan::output_file(dir, t), format!("no `{name}` property")))
         };
         let (weight, n_photos) = (field("scalar_weight_sum")?, field("scalar_n_photos")?);
+        let displacement = if correcting(plan) { Some(field(DISPLACEMENT)?) } else { None };
         let normals = out.cloud.normals.as_ref();
         if out.cloud.points.len() != tile.len() || normals.map(Vec::len) != Some(tile.len()) {
             return Err(Error::parse(TilePlan::output_file(dir, t), "its points are not the tile's"));
@@ -84,6 +94,9 @@ fn load_range(dir: &Path, plan: &TilePlan, start: usize, len: usize) -> Result<R
             }
             r.weight[j] = weight[k];
             r.n_photos[j] = n_photos[k];
+            if let Some(d) = displacement {
+                r.displacement[j] = d[k];
+            }
         }
     }
     if let Some(j) = filled.iter().position(|f| !f) {
@@ -151,8 +164,13 @@ pub fn merge_tiles(
     let range_len = ((free as usize) / CHUNK).max(1) * CHUNK;
 
     // The header's properties: the scan's own scalar fields, then ours.
-    let mut names: Vec<String> = stream.scalar_names().into_iter().filter(|n| !OURS.contains(&n.as_str())).collect();
+    let corrected = correcting(plan);
+    let ours = |name: &str| OURS.contains(&name) || (corrected && name == DISPLACEMENT);
+    let mut names: Vec<String> = stream.scalar_names().into_iter().filter(|n| !ours(n)).collect();
     names.extend(OURS.iter().map(|s| s.to_string()));
+    if corrected {
+        names.push(DISPLACEMENT.into());
+    }
     let template = PlyData {
         cloud: PointCloud {
             points: Vec::new(),
@@ -185,11 +203,14 @@ pub fn merge_tiles(
                 let at = first - r.start;
                 let part = at..at + len;
                 coloured += r.n_photos[part.clone()].iter().filter(|&&k| k > 0.0).count();
-                let mut scalars: Vec<ScalarField> =
-                    chunk.scalars.into_iter().filter(|s| !OURS.contains(&s.name.as_str())).collect();
+                let mut scalars: Vec<ScalarField> = chunk.scalars.into_iter().filter(|s| !ours(&s.name)).collect();
                 scalars.push(ScalarField { name: OURS[0].into(), values: r.weight[part.clone()].to_vec() });
                 scalars.push(ScalarField { name: OURS[1].into(), values: r.weight[part.clone()].to_vec() });
                 scalars.push(ScalarField { name: OURS[2].into(), values: r.n_photos[part.clone()].to_vec() });
+                if corrected {
+                    scalars
+                        .push(ScalarField { name: DISPLACEMENT.into(), values: r.displacement[part.clone()].to_vec() });
+                }
                 let colors = if plan.depth16 {
                     Colors::Rgb16(r.rgb16[part.clone()].to_vec())
                 } else {
@@ -224,10 +245,12 @@ pub fn merge_tiles(
     }
     written?;
     let cameras = plan.cameras()?;
+    // Photos the global fit left out for a wrong pose are named by the fit, not here.
+    let fit = if super::fit::needs_fit(&plan.params) { Some(super::fit::GlobalFit::load(dir)?) } else { None };
     let warnings = photo_points
         .iter()
         .enumerate()
-        .filter(|(_, c)| **c == 0)
+        .filter(|(k, c)| **c == 0 && !fit.as_ref().is_some_and(|f| f.wrong_pose(*k)))
         .map(|(k, _)| ProjectionWarning::PhotoSeesNoPoint { photo: k, name: cameras.cameras[k].name.clone() })
         .collect();
     Ok(MergeReport { points: plan.points, triangles: plan.triangles, coloured, photo_points, warnings })

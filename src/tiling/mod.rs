@@ -19,6 +19,7 @@
 
 pub mod digest;
 pub mod files;
+pub mod fit;
 pub mod job;
 pub mod memory;
 pub mod merge;

@@ -9,6 +9,7 @@ use serde::{Deserialize, Serialize};
 
 use super::digest::InputDigest;
 use super::files::{TileWriter, write_depth};
+use super::fit::{FitInputs, GlobalFit, fit_global, needs_fit};
 use super::memory::MemoryBudget;
 use crate::camera::CameraSet;
 use crate::colorize::{ImageSource, mask_path, photo_paths};
@@ -191,25 +192,10 @@ pub fn digest(r: &Resolved, params: &ProjectionParams, depth16: bool) -> Result<
     Ok(d.finish())
 }
 
-/// What the tiled path cannot do (yet): refused with the reason before any work.
+/// Checks the parameters before any tiled work (the local correction indexes at most
+/// `Observation::NONE - 1` photos, as in memory).
 pub fn check_tiled_params(params: &ProjectionParams) -> Result<()> {
-    params.validate()?;
-    if params.correction.mode != CorrectionMode::Off {
-        return Err(Error::invalid_param(
-            "correction",
-            format!(
-                "`{}`: the local correction does not run tile by tile yet; colour tiled with `--correction off`, or raise --max-memory so the scan is coloured in memory",
-                params.correction.mode.name()
-            ),
-        ));
-    }
-    if params.exposure_iterations > 0 {
-        return Err(Error::invalid_param(
-            "exposure_iterations",
-            "exposure compensation needs every photo's contributions at once: not available tile by tile",
-        ));
-    }
-    Ok(())
+    params.validate()
 }
 
 /// Progress of a long step: (what, done, total).
@@ -248,7 +234,7 @@ pub fn plan_tiles(
     // machine); otherwise the largest tile the cap holds.
     let tile_points = match tile_points {
         Some(t) => t.max(1),
-        None => budget.tile_points(largest)? as usize,
+        None => budget.tile_points(largest, params.correction.mode != CorrectionMode::Off)? as usize,
     };
     progress("digest", 0, 1);
     let digest = digest(&resolved, params, depth16)?;
@@ -294,8 +280,25 @@ pub fn plan_tiles(
     let range = budget.normal_range(n as u64, largest) as usize;
     let triangles = write_normals(&stream, &points, &normals_path, range, header.face_records, progress)?;
     let tiles = write_tiles(dir, &points, &normals_path, &bounds, tile_points, progress)?;
-    std::fs::remove_file(&normals_path).ok();
     let depth_files = write_depth_buffers(dir, &stream, &points, &resolved.cameras, budget, progress)?;
+    let tolerance = params.depth_tolerance * bounds.diagonal();
+    // The correction's fields and the exposure gains, once for the whole scan.
+    std::fs::remove_file(GlobalFit::path(dir)).ok();
+    if needs_fit(params) {
+        let depth = |k: usize| dir.join(&depth_files[k]);
+        let inputs = FitInputs {
+            stream: &stream,
+            points: &points,
+            normals: &normals_path,
+            cameras: &resolved.cameras,
+            photos: &resolved.photos,
+            masks: resolved.masks.as_deref(),
+            depth: &depth,
+            tolerance,
+        };
+        fit_global(dir, &inputs, params, budget, progress)?;
+    }
+    std::fs::remove_file(&normals_path).ok();
 
     let double = points.iter().flatten().any(|c| c.abs() > 1e5);
     let plan = TilePlan {
@@ -310,7 +313,7 @@ pub fn plan_tiles(
         depth16,
         points: n,
         triangles,
-        tolerance: params.depth_tolerance * bounds.diagonal(),
+        tolerance,
         double,
         tiles,
         depth_files,

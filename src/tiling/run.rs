@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use super::fit::{GlobalFit, needs_fit};
 use super::job::{TileState, colour_tile, tile_state};
 use super::memory::MemoryBudget;
 use super::merge::{MergeReport, merge_tiles};
@@ -34,6 +35,11 @@ pub struct TiledReport {
     /// Photo decodes over the tiles coloured now.
     pub photos_decoded: usize,
     pub merge: MergeReport,
+    /// The correction's fields and the exposure gains fitted once for all tiles, when the
+    /// parameters ask for them.
+    pub fit: Option<GlobalFit>,
+    /// The photos' names (their cameras').
+    pub photo_names: Vec<String>,
 }
 
 /// Colours `inputs` tile by tile in `dir` and writes the coloured scan to `out`. A `dir` with a
@@ -70,5 +76,7 @@ pub fn colour_tiled(
         }
     }
     let merge = merge_tiles(dir, &plan, out, budget, &|done, total| progress(TileEvent::Merge { done, total }))?;
-    Ok(TiledReport { plan_reused, tiles, tiles_resumed: resumed, photos_decoded: decoded, merge })
+    let fit = if needs_fit(&plan.params) { Some(GlobalFit::load(dir)?) } else { None };
+    let photo_names = plan.cameras()?.cameras.into_iter().map(|c| c.name).collect();
+    Ok(TiledReport { plan_reused, tiles, tiles_resumed: resumed, photos_decoded: decoded, merge, fit, photo_names })
 }

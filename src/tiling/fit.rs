@@ -1,0 +1,229 @@
+//! What the tiled colouring decides once for the whole scan before the tiles: the consensus
+//! correction's per-photo fields (parametric field and local grid, which photos were rejected
+//! or have a wrong pose) and the exposure gains, fitted on a regular sample of the scan's
+//! vertices with depth buffers of the whole mesh, then applied tile by tile (`fit.json`).
+//!
+//! A scan of at most [`CorrectionParams::fit_points`] vertices is fitted on every vertex: the
+//! same anchors, matches and fields as in memory, so the tiled result equals the in-memory one.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::files::read_depth;
+use super::memory::MemoryBudget;
+use super::plan::Progress;
+use crate::camera::CameraSet;
+use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
+use crate::error::{Error, Result};
+use crate::io::ply::PlyStream;
+use crate::projection::{OpenBorder, Photo, ProjectionParams, project_sample_with_depth};
+
+const FORMAT: &str = "photofuse-fit-1";
+
+/// `fit.json`: the global decisions every tile applies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GlobalFit {
+    pub format: String,
+    /// Every `stride`-th vertex of the scan was sampled; `points` of them.
+    pub stride: usize,
+    pub points: usize,
+    /// Per photo, its exposure gain (all 1 without compensation).
+    pub gains: Vec<f32>,
+    /// Consensus: per photo, its fields and verdicts (empty otherwise).
+    pub photos: Vec<PhotoCorrection>,
+    pub sizes: Option<ResolvedSizes>,
+    /// Block matches that fed the fit.
+    pub matches: usize,
+    /// Silhouette samples used; `None` when the scan's open border was not computed (too
+    /// large for the cap), so silhouettes were left out.
+    pub silhouette_samples: Option<usize>,
+    /// The fit's warnings (wrong poses, masks without an edge), as the in-memory path gives them.
+    pub warnings: Vec<String>,
+}
+
+impl GlobalFit {
+    pub fn path(dir: &Path) -> PathBuf {
+        dir.join("fit.json")
+    }
+
+    pub fn load(dir: &Path) -> Result<GlobalFit> {
+        let path = Self::path(dir);
+        let text = std::fs::read_to_string(&path).map_err(|e| Error::io(&path, e))?;
+        let fit: GlobalFit = serde_json::from_str(&text).map_err(|e| Error::parse(&path, e.to_string()))?;
+        if fit.format != FORMAT {
+            return Err(Error::parse(&path, format!("format `{}`, expected `{FORMAT}`", fit.format)));
+        }
+        Ok(fit)
+    }
+
+    fn save(&self, dir: &Path) -> Result<()> {
+        let text = serde_json::to_string_pretty(self).map_err(|e| Error::invalid_param("fit", e.to_string()))?;
+        crate::io::atomic::write_atomic(&Self::path(dir), |w| std::io::Write::write_all(w, text.as_bytes()))
+    }
+
+    /// Photos whose pose the fit found wrong (left out of every tile).
+    pub fn wrong_pose(&self, photo: usize) -> bool {
+        self.photos.get(photo).is_some_and(|p| p.wrong_pose)
+    }
+}
+
+/// Whether the parameters need a global fit (the consensus correction, exposure compensation);
+/// the paper's correction is per point and runs inside each tile.
+pub fn needs_fit(params: &ProjectionParams) -> bool {
+    params.correction.mode == CorrectionMode::Consensus || params.exposure_iterations > 0
+}
+
+/// What the fit reads, all made by the planner.
+pub struct FitInputs<'a> {
+    pub stream: &'a PlyStream,
+    /// Every vertex of the scan.
+    pub points: &'a [[f64; 3]],
+    /// The vertex normals file (3 × f32 a vertex, in vertex order).
+    pub normals: &'a Path,
+    pub cameras: &'a CameraSet,
+    pub photos: &'a [PathBuf],
+    pub masks: Option<&'a [PathBuf]>,
+    /// Photo k's stored depth buffer.
+    pub depth: &'a (dyn Fn(usize) -> PathBuf + Sync),
+    pub tolerance: f64,
+}
+
+/// Fits the global decisions on every ⌈n / fit_points⌉-th vertex and writes `fit.json` in `dir`.
+pub fn fit_global(
+    dir: &Path,
+    inputs: &FitInputs<'_>,
+    params: &ProjectionParams,
+    budget: &MemoryBudget,
+    progress: Progress,
+) -> Result<GlobalFit> {
+    let n = inputs.points.len();
+    let fit_points = params.correction.fit_points().max(1);
+    let stride = n.div_ceil(fit_points).max(1);
+    let cams = &inputs.cameras.cameras;
+    let total_pixels: u64 = cams.iter().map(|c| c.width as u64 * c.height as u64).sum();
+    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
+    let sampled: Vec<usize> = (0..n).step_by(stride).collect();
+    let correcting = params.correction.mode == CorrectionMode::Consensus;
+    if correcting {
+        budget.check_fit(n as u64, sampled.len() as u64, total_pixels, largest)?;
+    }
+    let points: Vec<[f64; 3]> = sampled.iter().map(|&i| inputs.points[i]).collect();
+    let normals = sampled_normals(inputs.normals, n, stride)?;
+    // The open border, for silhouettes: boundary edges of the whole mesh, found in as many
+    // passes over the faces as the cap needs.
+    let border = if correcting && params.correction.silhouettes {
+        Some(open_border(inputs.stream, inputs.points, budget, progress)?)
+    } else {
+        None
+    };
+    let border_ref = border.as_ref().map(|(p, e)| OpenBorder { points: p, edges: e });
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let load = |k: usize| -> Result<Photo> {
+        let mut photo = Photo::load(cams[k].clone(), &inputs.photos[k])?;
+        if let Some(masks) = inputs.masks {
+            photo.load_mask(&masks[k])?;
+        }
+        progress("global fit: photos", done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, cams.len());
+        Ok(photo)
+    };
+    let depth = |k: usize| read_depth(&(inputs.depth)(k), cams[k].width, cams[k].height);
+    let (field, _) =
+        project_sample_with_depth(&points, &normals, inputs.tolerance, cams.len(), &load, &depth, border_ref, params)?;
+    let warnings = field
+        .warnings
+        .iter()
+        .filter(|w| !matches!(w, crate::projection::ProjectionWarning::PhotoSeesNoPoint { .. }))
+        .map(|w| w.to_string())
+        .collect();
+    let summary = field.correction.as_ref();
+    let fit = GlobalFit {
+        format: FORMAT.into(),
+        stride,
+        points: points.len(),
+        gains: field.photo_gains.clone(),
+        photos: summary.map(|c| c.photos.clone()).unwrap_or_default(),
+        sizes: summary.map(|c| c.sizes),
+        matches: summary.map_or(0, |c| c.matches),
+        silhouette_samples: summary.filter(|_| border.is_some()).map(|c| c.silhouette_samples),
+        warnings,
+    };
+    fit.save(dir)?;
+    Ok(fit)
+}
+
+/// The unit normals of every `stride`-th vertex, read from the planner's normals file.
+fn sampled_normals(path: &Path, n: usize, stride: usize) -> Result<Vec<[f32; 3]>> {
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut r = std::io::BufReader::with_capacity(1 << 20, file);
+    let mut out = Vec::with_capacity(n.div_ceil(stride));
+    let mut rec = [0u8; 12];
+    for i in 0..n {
+        r.read_exact(&mut rec).map_err(|e| Error::io(path, e))?;
+        if i % stride == 0 {
+            let c = |k: usize| f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4 bytes"));
+            out.push([c(0), c(1), c(2)]);
+        }
+    }
+    Ok(out)
+}
+
+/// Bytes per vertex of a range whose edges are collected in one pass: about three edges have
+/// their smaller end at each vertex, 8 bytes each, and the sort's room.
+const EDGE_BYTES_PER_VERTEX: u64 = 48;
+
+/// The mesh's boundary edges (those of one face only, as [`crate::projection::mesh::boundary_edges`]
+/// finds them), with their end points renumbered into a compact list of positions. The faces
+/// are streamed once per range of smaller end vertex that fits the cap.
+fn open_border(
+    stream: &PlyStream,
+    points: &[[f64; 3]],
+    budget: &MemoryBudget,
+    progress: Progress,
+) -> Result<(Vec<[f64; 3]>, Vec<[u32; 2]>)> {
+    let n = points.len();
+    let free = budget.cap_bytes.saturating_sub(budget.plan_need(n as u64, 0));
+    let range = ((free / EDGE_BYTES_PER_VERTEX) as usize).clamp(super::memory::MIN_TILE_POINTS as usize, n.max(1));
+    let mut edges: Vec<[u32; 2]> = Vec::new();
+    for start in (0..n).step_by(range) {
+        let end = (start + range).min(n);
+        let mut keys: Vec<u64> = Vec::new();
+        stream.read(
+            1 << 16,
+            None,
+            Some(&mut |faces| {
+                for f in faces {
+                    for k in 0..3 {
+                        let (a, b) = (f[k], f[(k + 1) % 3]);
+                        let lo = a.min(b) as usize;
+                        if lo >= start && lo < end {
+                            keys.push(u64::from(a.min(b)) << 32 | u64::from(a.max(b)));
+                        }
+                    }
+                }
+                Ok(())
+            }),
+        )?;
+        keys.sort_unstable();
+        let mut i = 0;
+        while i < keys.len() {
+            let mut j = i + 1;
+            while j < keys.len() && keys[j] == keys[i] {
+                j += 1;
+            }
+            if j - i == 1 {
+                edges.push([(keys[i] >> 32) as u32, keys[i] as u32]);
+            }
+            i = j;
+        }
+        progress("global fit: open border", end, n);
+    }
+    // Compact positions of the border's vertices.
+    let mut ids: Vec<u32> = edges.iter().flatten().copied().collect();
+    ids.sort_unstable();
+    ids.dedup();
+    let compact = |v: u32| ids.binary_search(&v).expect("collected") as u32;
+    let renumbered = edges.iter().map(|e| [compact(e[0]), compact(e[1])]).collect();
+    Ok((ids.iter().map(|&v| points[v as usize]).collect(), renumbered))
+}
