@@ -184,7 +184,8 @@ fn open_border(
 ) -> Result<(Vec<[f64; 3]>, Vec<[u32; 2]>)> {
     let n = points.len();
     let free = budget.cap_bytes.saturating_sub(budget.plan_need(n as u64, 0));
-    let range = ((free / EDGE_BYTES_PER_VERTEX) as usize).clamp(super::memory::MIN_TILE_POINTS as usize, n.max(1));
+    // At least a tile's worth of vertices a pass, at most all (a scan may be smaller than that).
+    let range = ((free / EDGE_BYTES_PER_VERTEX) as usize).max(super::memory::MIN_TILE_POINTS as usize).min(n.max(1));
     let mut edges: Vec<[u32; 2]> = Vec::new();
     for start in (0..n).step_by(range) {
         let end = (start + range).min(n);
@@ -226,4 +227,56 @@ fn open_border(
     let compact = |v: u32| ids.binary_search(&v).expect("collected") as u32;
     let renumbered = edges.iter().map(|e| [compact(e[0]), compact(e[1])]).collect();
     Ok((ids.iter().map(|&v| points[v as usize]).collect(), renumbered))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::ply::{PlyData, write_ply};
+
+    /// A w × h grid of vertices, two triangles a cell, with the cells in `holes` left out.
+    fn grid(w: usize, h: usize, holes: &[(usize, usize)]) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+        let points = (0..w * h).map(|i| [(i % w) as f64, (i / w) as f64, 0.0]).collect();
+        let mut faces = Vec::new();
+        for y in 0..h - 1 {
+            for x in 0..w - 1 {
+                if holes.contains(&(x, y)) {
+                    continue;
+                }
+                let v = |dx: usize, dy: usize| ((y + dy) * w + x + dx) as u32;
+                faces.push([v(0, 0), v(1, 0), v(1, 1)]);
+                faces.push([v(0, 0), v(1, 1), v(0, 1)]);
+            }
+        }
+        (points, faces)
+    }
+
+    #[test]
+    fn the_streamed_open_border_is_the_in_memory_one_in_one_pass_or_many() {
+        let dir = tempfile::tempdir().unwrap();
+        // Smaller than a pass's minimum (the regression: a clamp with min > max), and larger.
+        for (w, h) in [(9, 7), (120, 90)] {
+            let (points, faces) = grid(w, h, &[(3, 3), (4, 3), (5, 5)]);
+            let path = dir.path().join(format!("grid_{w}.ply"));
+            let ply = PlyData { cloud: crate::cloud::PointCloud::from_points(points.clone()), faces, ..Default::default() };
+            write_ply(&path, &ply).unwrap();
+            let want = crate::projection::mesh::boundary_edges(&ply.faces);
+            assert!(want.len() > 2 * (w + h), "{} boundary edges", want.len());
+            let stream = PlyStream::open(&path).unwrap();
+            // A cap that fits every vertex in one pass, and one that needs several (for the
+            // larger grid: 10 800 vertices, passes of 4 096).
+            for cap in [1u64 << 32, budget_for_one_pass_of(4096, points.len())] {
+                let (positions, edges) = open_border(&stream, &points, &MemoryBudget::new(cap), &|_, _, _| {}).unwrap();
+                let got: Vec<[[f64; 3]; 2]> =
+                    edges.iter().map(|e| [positions[e[0] as usize], positions[e[1] as usize]]).collect();
+                let expected: Vec<[[f64; 3]; 2]> =
+                    want.iter().map(|e| [points[e[0] as usize], points[e[1] as usize]]).collect();
+                assert_eq!(got, expected, "grid {w} × {h}, cap {cap}");
+            }
+        }
+    }
+
+    fn budget_for_one_pass_of(vertices: u64, n: usize) -> u64 {
+        MemoryBudget::new(0).plan_need(n as u64, 0) + vertices * EDGE_BYTES_PER_VERTEX
+    }
 }
