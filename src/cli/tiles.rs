@@ -143,7 +143,7 @@ pub fn peak_memory() -> String {
 #[derive(clap::Subcommand)]
 pub enum TilesCommand {
     /// Split a scan into tiles and draw every photo's depth buffer (the first step on a cluster).
-    Plan(PlanArgs),
+    Plan(Box<PlanArgs>),
     /// Colour one tile (a job: any machine that mounts the tile folder and the photos).
     Colour(ColourArgs),
     /// Check every tile's output and write the coloured scan.

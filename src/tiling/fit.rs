@@ -169,6 +169,9 @@ fn sampled_normals(path: &Path, n: usize, stride: usize) -> Result<Vec<[f32; 3]>
     Ok(out)
 }
 
+/// Boundary edges (indices into the positions) and the positions of their end points.
+type BorderEdges = (Vec<[f64; 3]>, Vec<[u32; 2]>);
+
 /// Bytes per vertex of a range whose edges are collected in one pass: about three edges have
 /// their smaller end at each vertex, 8 bytes each, and the sort's room.
 const EDGE_BYTES_PER_VERTEX: u64 = 48;
@@ -181,7 +184,7 @@ fn open_border(
     points: &[[f64; 3]],
     budget: &MemoryBudget,
     progress: Progress,
-) -> Result<(Vec<[f64; 3]>, Vec<[u32; 2]>)> {
+) -> Result<BorderEdges> {
     let n = points.len();
     let free = budget.cap_bytes.saturating_sub(budget.plan_need(n as u64, 0));
     // At least a tile's worth of vertices a pass, at most all (a scan may be smaller than that).
