@@ -710,10 +710,12 @@ size_t pf_photo_set_len(const struct pf_photo_set *set);
 /**
  * Appends a photo: camera `camera_index` of `cameras` (copied) and the image file at
  * `image_path` (NUL-terminated UTF-8; PNG, JPEG or TIFF, 8 or 16 bit; an alpha channel
- * becomes the mask). The image's size must equal the camera's. Errors: PF_STATUS_IO (missing
- * or unreadable file), PF_STATUS_PARSE (undecodable, or a size other than the camera's: the
- * message names the file and both sizes), PF_STATUS_INVALID_ARGUMENT (bad index). On failure
- * the set is unchanged.
+ * becomes the mask). The image's size must equal the camera's. Only the header is read now;
+ * the pixels are decoded by `pf_project_colors` when it reaches the photo and dropped after, so
+ * the file must stay in place until then (an error there names it). Errors: PF_STATUS_IO
+ * (missing or unreadable file), PF_STATUS_PARSE (an undecodable header, a size over the decode
+ * limit, or a size other than the camera's: the message names the file and both sizes),
+ * PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged.
  *
  * # Safety
  * `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -747,7 +749,8 @@ pf_status pf_photo_set_add_image(struct pf_photo_set *set,
  * scale; grey, RGB or an alpha channel, 8 or 16 bit), replacing any mask it had, as
  * `photofuse colorize --masks` does. The mask's size must equal the photo's, else
  * PF_STATUS_PARSE naming both sizes; PF_STATUS_IO for a missing or unreadable file;
- * PF_STATUS_INVALID_ARGUMENT for a bad index. On failure the set is unchanged.
+ * PF_STATUS_INVALID_ARGUMENT for a bad index. For a photo added from a file the mask's header is
+ * checked now and its pixels read when the photo is decoded. On failure the set is unchanged.
  *
  * # Safety
  * `set` is NULL or a live handle no other call is using; `mask_path` is NULL or a

@@ -543,3 +543,77 @@ fn contract() {
     );
     assert_eq!(written, 3 * n);
 }
+
+/// A photo added from a file is decoded by the projection, not when added: the same colours as
+/// its pixels given as a view, its masks (file or bytes, set after adding) applied at decoding,
+/// and a file removed after adding named by the projection's error.
+#[test]
+fn photo_files_are_decoded_when_the_projection_needs_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let (xyz, faces) = plane(41);
+    let png = dir.path().join("photo.png");
+    let pixels: Vec<u8> = bgr_image(3 * W as usize).chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
+    image::RgbImage::from_raw(W, H, pixels).unwrap().save(&png).unwrap();
+    let c = CString::new(png.to_str().unwrap()).unwrap();
+    let from_file = || {
+        let photos = new_photos();
+        assert_eq!(
+            unsafe { pf_photo_set_add_file(photos.0, cams.0, 0, c.as_ptr()) },
+            pf_status::Ok,
+            "{}",
+            last_message()
+        );
+        photos
+    };
+    let viewed = project(&view(&xyz), &faces, &photos_from_bgr_view(dir.path(), 3 * W as usize));
+    let decoded = project(&view(&xyz), &faces, &from_file());
+    assert_eq!(decoded.rgb, viewed.rgb);
+    assert_eq!(decoded.n_photos, viewed.n_photos);
+
+    // Masks on the file's photo, from a file and from bytes: the right half loses its colour.
+    let mask_png = dir.path().join("mask.png");
+    image::GrayImage::from_fn(W, H, |x, _| image::Luma([if x < W / 2 { 255 } else { 0 }])).save(&mask_png).unwrap();
+    let m = CString::new(mask_png.to_str().unwrap()).unwrap();
+    let by_file = from_file();
+    assert_eq!(unsafe { pf_photo_set_set_mask_file(by_file.0, 0, m.as_ptr()) }, pf_status::Ok, "{}", last_message());
+    let bytes: Vec<u8> = (0..W * H).map(|i| if i % W < W / 2 { 255 } else { 0 }).collect();
+    let by_bytes = from_file();
+    let status = unsafe { pf_photo_set_set_mask(by_bytes.0, 0, bytes.as_ptr(), W, H, W as usize) };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    let (a, b) = (project(&view(&xyz), &faces, &by_file), project(&view(&xyz), &faces, &by_bytes));
+    assert_eq!(a.n_photos, b.n_photos);
+    assert_eq!(a.rgb, b.rgb);
+    let masked = a.n_photos.iter().zip(&viewed.n_photos).filter(|(m, v)| **m == 0 && **v > 0).count();
+    assert!(masked > xyz.len() / 3 / 4, "{masked} points masked out");
+    // A mask of another size is refused when set, naming both sizes.
+    let small = dir.path().join("small.png");
+    image::GrayImage::new(5, 4).save(&small).unwrap();
+    let s = CString::new(small.to_str().unwrap()).unwrap();
+    assert_eq!(unsafe { pf_photo_set_set_mask_file(by_file.0, 0, s.as_ptr()) }, pf_status::Parse);
+    assert!(last_message().contains("5x4"), "{}", last_message());
+
+    // The file gone before the projection: its error names the file.
+    let photos = from_file();
+    std::fs::remove_file(&png).unwrap();
+    let n = xyz.len() / 3;
+    let (mut rgb, mut written) = (vec![0.0f32; 3 * n], 0usize);
+    let status = unsafe {
+        pf_project_colors(
+            &view(&xyz),
+            null(),
+            faces.as_ptr(),
+            faces.len() / 3,
+            photos.0,
+            null(),
+            rgb.as_mut_ptr(),
+            rgb.len(),
+            null_mut(),
+            null_mut(),
+            null_mut(),
+            &mut written,
+        )
+    };
+    assert_eq!(status, pf_status::Io, "{}", last_message());
+    assert!(last_message().contains("photo.png"), "{}", last_message());
+}

@@ -1,9 +1,12 @@
 //! `pf_photo_set` and `pf_project_colors`: colour projection through the C ABI. Photos are a
-//! camera of a `pf_camera_set` (copied) and an image, decoded from a file or copied from a
+//! camera of a `pf_camera_set` (copied) and an image: a file, whose header is checked when it is
+//! added and which is decoded only while `pf_project_colors` needs it (the set holds paths, so
+//! memory holds the photos in flight, as `photofuse colorize` does), or pixels copied from a
 //! borrowed `pf_image_view` (a `cv::Mat` passes as it is: data, cols, rows, step, BGR8).
 
+use std::borrow::Cow;
 use std::ffi::{CStr, c_char};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use super::cameras::pf_camera_set;
 use super::handles::{borrow_handle, borrow_handle_mut, free_handle, into_handle};
@@ -12,7 +15,7 @@ use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
 use crate::correction::{CorrectionMode, CorrectionParams};
-use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh, project_colors};
+use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh, project_colors_from};
 
 /// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
 const NORMAL_NEIGHBOURS: usize = 16;
@@ -194,7 +197,46 @@ pub extern "C" fn pf_projection_params_default() -> pf_projection_params {
 /// An opaque, ordered set of photos (camera + image) for `pf_project_colors`. Made by
 /// `pf_photo_set_new`, freed by `pf_photo_set_free`.
 pub struct pf_photo_set {
-    photos: Vec<Photo>,
+    photos: Vec<PhotoEntry>,
+}
+
+/// One photo of a set: pixels the caller gave (copied in), or a file decoded only while a
+/// projection needs it (as `photofuse colorize` does: peak memory holds the photos in flight,
+/// not the set).
+enum PhotoEntry {
+    Decoded(Photo),
+    File { camera: Camera, path: PathBuf, mask: Option<MaskSource> },
+}
+
+/// A mask given for a photo file, applied when the photo is decoded.
+enum MaskSource {
+    File(PathBuf),
+    Bytes(Vec<u8>),
+}
+
+impl PhotoEntry {
+    fn camera(&self) -> &Camera {
+        match self {
+            PhotoEntry::Decoded(p) => &p.camera,
+            PhotoEntry::File { camera, .. } => camera,
+        }
+    }
+
+    /// The photo with its mask, decoding a file (checked as `Photo::load` checks it).
+    fn photo(&self) -> crate::error::Result<Cow<'_, Photo>> {
+        match self {
+            PhotoEntry::Decoded(p) => Ok(Cow::Borrowed(p)),
+            PhotoEntry::File { camera, path, mask } => {
+                let mut photo = Photo::load(camera.clone(), path)?;
+                match mask {
+                    Some(MaskSource::File(m)) => photo.load_mask(m)?,
+                    Some(MaskSource::Bytes(b)) => photo.image.mask = Some(b.clone()),
+                    None => {}
+                }
+                Ok(Cow::Owned(photo))
+            }
+        }
+    }
 }
 
 /// Makes an empty photo set. On success `*out` is a new handle, to be freed with
@@ -250,10 +292,12 @@ fn camera_of(cameras: &pf_camera_set, index: usize) -> Result<Camera, FfiError> 
 
 /// Appends a photo: camera `camera_index` of `cameras` (copied) and the image file at
 /// `image_path` (NUL-terminated UTF-8; PNG, JPEG or TIFF, 8 or 16 bit; an alpha channel
-/// becomes the mask). The image's size must equal the camera's. Errors: PF_STATUS_IO (missing
-/// or unreadable file), PF_STATUS_PARSE (undecodable, or a size other than the camera's: the
-/// message names the file and both sizes), PF_STATUS_INVALID_ARGUMENT (bad index). On failure
-/// the set is unchanged.
+/// becomes the mask). The image's size must equal the camera's. Only the header is read now;
+/// the pixels are decoded by `pf_project_colors` when it reaches the photo and dropped after, so
+/// the file must stay in place until then (an error there names it). Errors: PF_STATUS_IO
+/// (missing or unreadable file), PF_STATUS_PARSE (an undecodable header, a size over the decode
+/// limit, or a size other than the camera's: the message names the file and both sizes),
+/// PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged.
 ///
 /// # Safety
 /// `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -278,8 +322,18 @@ pub unsafe extern "C" fn pf_photo_set_add_file(
         }
         // SAFETY: a live handle (borrowed above).
         let camera = camera_of(cameras_ref, camera_index)?;
-        let photo = Photo::load(camera, Path::new(path))?;
-        set.photos.push(photo);
+        // Checked now from the header (missing, undecodable header, too large, another size
+        // than the camera's); decoded when a projection needs it.
+        let path = Path::new(path);
+        let (w, h) = crate::io::image_decode::header_size(path)?;
+        if (w, h) != (camera.width, camera.height) {
+            return Err(crate::error::Error::parse(
+                path,
+                format!("image is {w}x{h} but camera `{}` is {}x{}", camera.name, camera.width, camera.height),
+            )
+            .into());
+        }
+        set.photos.push(PhotoEntry::File { camera, path: path.to_path_buf(), mask: None });
         Ok(())
     })
 }
@@ -388,13 +442,13 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
         // SAFETY: the caller's contract for the pixel data.
         let image = unsafe { read_image(view)? };
         let photo = Photo::new(camera, image)?;
-        set.photos.push(photo);
+        set.photos.push(PhotoEntry::Decoded(photo));
         Ok(())
     })
 }
 
 /// Photo `photo_index` of the set, for the mask setters.
-fn photo_mut(set: &mut pf_photo_set, photo_index: usize) -> Result<&mut Photo, FfiError> {
+fn photo_mut(set: &mut pf_photo_set, photo_index: usize) -> Result<&mut PhotoEntry, FfiError> {
     let n = set.photos.len();
     set.photos.get_mut(photo_index).ok_or_else(|| {
         FfiError::Invalid(format!("`photo_index` {photo_index} is out of range: the photo set has {n} photos"))
@@ -406,7 +460,8 @@ fn photo_mut(set: &mut pf_photo_set, photo_index: usize) -> Result<&mut Photo, F
 /// scale; grey, RGB or an alpha channel, 8 or 16 bit), replacing any mask it had, as
 /// `photofuse colorize --masks` does. The mask's size must equal the photo's, else
 /// PF_STATUS_PARSE naming both sizes; PF_STATUS_IO for a missing or unreadable file;
-/// PF_STATUS_INVALID_ARGUMENT for a bad index. On failure the set is unchanged.
+/// PF_STATUS_INVALID_ARGUMENT for a bad index. For a photo added from a file the mask's header is
+/// checked now and its pixels read when the photo is decoded. On failure the set is unchanged.
 ///
 /// # Safety
 /// `set` is NULL or a live handle no other call is using; `mask_path` is NULL or a
@@ -427,7 +482,22 @@ pub unsafe extern "C" fn pf_photo_set_set_mask_file(
         if path.is_empty() {
             return Err(FfiError::Invalid("`mask_path` is empty".into()));
         }
-        photo_mut(set, photo_index)?.load_mask(Path::new(path))?;
+        match photo_mut(set, photo_index)? {
+            PhotoEntry::Decoded(photo) => photo.load_mask(Path::new(path))?,
+            PhotoEntry::File { camera, mask, .. } => {
+                // Checked now from the header, read when the photo is decoded.
+                let path = Path::new(path);
+                let (w, h) = crate::io::image_decode::header_size(path)?;
+                if (w, h) != (camera.width, camera.height) {
+                    return Err(crate::error::Error::parse(
+                        path,
+                        format!("mask is {w}x{h} but photo `{}` is {}x{}", camera.name, camera.width, camera.height),
+                    )
+                    .into());
+                }
+                *mask = Some(MaskSource::File(path.to_path_buf()));
+            }
+        }
         Ok(())
     })
 }
@@ -454,10 +524,11 @@ pub unsafe extern "C" fn pf_photo_set_set_mask(
         // SAFETY: the caller's contract.
         let set = unsafe { borrow_handle_mut(set, "set")? };
         let photo = photo_mut(set, photo_index)?;
-        if width != photo.image.width || height != photo.image.height {
+        let camera = photo.camera();
+        if width != camera.width || height != camera.height {
             return Err(FfiError::Invalid(format!(
                 "the mask is {width}x{height} but photo {photo_index} (`{}`) is {}x{}",
-                photo.camera.name, photo.image.width, photo.image.height
+                camera.name, camera.width, camera.height
             )));
         }
         if data.is_null() {
@@ -477,7 +548,10 @@ pub unsafe extern "C" fn pf_photo_set_set_mask(
             // SAFETY: row y lies within the caller's buffer by the contract and the checks above.
             mask.extend_from_slice(unsafe { std::slice::from_raw_parts(data.add(y * row_stride_bytes), w) });
         }
-        photo.image.mask = Some(mask);
+        match photo {
+            PhotoEntry::Decoded(p) => p.image.mask = Some(mask),
+            PhotoEntry::File { mask: m, .. } => *m = Some(MaskSource::Bytes(mask)),
+        }
         Ok(())
     })
 }
@@ -600,7 +674,19 @@ pub unsafe extern "C" fn pf_project_colors(
                 }
             },
         };
-        let field = project_colors(&world, &normals, faces.as_deref(), &photos.photos, &params)?;
+        // Photo files are decoded as the projection reaches them and dropped after.
+        let field = project_colors_from(
+            &world,
+            &normals,
+            faces.as_deref(),
+            photos.photos.len(),
+            &|i| {
+                let p = photos.photos[i].photo()?;
+                p.validate()?;
+                Ok(p)
+            },
+            &params,
+        )?;
         if needed > 0 {
             if out_rgb.is_null() {
                 return Err(FfiError::Null("out_rgb"));

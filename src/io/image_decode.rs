@@ -36,6 +36,13 @@ pub fn open_decoder<'a, R: BufRead + Seek + 'a>(reader: ImageReader<R>, path: &P
     Ok(decoder)
 }
 
+/// The (width, height) of the image file at `path`, from its header as the decoder reads it,
+/// checked as [`open_decoder`] checks it; no pixel is decoded. Errors name the file.
+pub fn header_size(path: &Path) -> Result<(u32, u32)> {
+    let reader = ImageReader::open(path).map_err(|e| Error::io(path, e))?;
+    Ok(open_decoder(reader, path)?.dimensions())
+}
+
 /// Decodes the image file at `path`; errors name the file.
 pub fn decode_file(path: &Path) -> Result<DynamicImage> {
     let reader = ImageReader::open(path).map_err(|e| Error::io(path, e))?;

@@ -262,6 +262,22 @@ pub fn project_colors(
     project_impl(&model, normals, photos.len(), &|i| Ok(Cow::Borrowed(&photos[i])), params).map(|(f, _)| f)
 }
 
+/// Like [`project_colors`], but photo `i` of `n_photos` comes from `get(i)` when the projection
+/// reaches it: borrowed (kept by the caller) or owned (decoded for the call and dropped after,
+/// as in [`project_colors_streaming`]); `get` validates what it gives. The same results.
+pub fn project_colors_from<'p>(
+    points: &[[f64; 3]],
+    normals: &[[f32; 3]],
+    faces: Option<&[[u32; 3]]>,
+    n_photos: usize,
+    get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
+    params: &ProjectionParams,
+) -> Result<ColorField> {
+    check_inputs(points, normals, params)?;
+    let model = Model::new(points, normals, faces, params)?;
+    project_impl(&model, normals, n_photos, get, params).map(|(f, _)| f)
+}
+
 /// Wall and thread time of a streaming projection's stages, in seconds.
 ///
 /// `load`, `visibility` and `weights` are summed over the threads that ran them (thread-seconds:

@@ -261,7 +261,8 @@ mod tests {
         for (w, h) in [(9, 7), (120, 90)] {
             let (points, faces) = grid(w, h, &[(3, 3), (4, 3), (5, 5)]);
             let path = dir.path().join(format!("grid_{w}.ply"));
-            let ply = PlyData { cloud: crate::cloud::PointCloud::from_points(points.clone()), faces, ..Default::default() };
+            let ply =
+                PlyData { cloud: crate::cloud::PointCloud::from_points(points.clone()), faces, ..Default::default() };
             write_ply(&path, &ply).unwrap();
             let want = crate::projection::mesh::boundary_edges(&ply.faces);
             assert!(want.len() > 2 * (w + h), "{} boundary edges", want.len());
