@@ -433,6 +433,14 @@ typedef struct pf_image_view {
 } pf_image_view;
 
 /**
+ * Progress of a long call: `stage` (NUL-terminated UTF-8, valid during the call only), `done`
+ * of `total` steps, and the `user_data` given with it. Called from the library's worker
+ * threads, one call at a time (never two at once), in increasing order of `done` within a
+ * stage; it must return normally (no exception or longjmp through the library).
+ */
+typedef void (*pf_progress_fn)(void *user_data, const char *stage, size_t done, size_t total);
+
+/**
  * Registration parameters; start from `pf_icp_params_default()`. Distances are in target
  * units and not squared; 0 means automatic where noted.
  */
@@ -815,6 +823,31 @@ pf_status pf_project_colors(const struct pf_points *points,
                             uint16_t *out_n_photos,
                             float *out_displacement_px,
                             size_t *written);
+
+/**
+ * [`pf_project_colors`] that reports progress: `progress_or_null(user_data, "photos", k, n)`
+ * as the k-th of the n photos is reached (decoded, for photo files), and with the stage
+ * "photos (second pass)" when the correction leaves out a photo of a wrong pose and the
+ * projection runs again. NULL: no progress (exactly `pf_project_colors`).
+ *
+ * # Safety
+ * As for `pf_project_colors`; `progress_or_null` is NULL or a function as `pf_progress_fn`
+ * states, and `user_data` is whatever it expects.
+ */
+pf_status pf_project_colors_with_progress(const struct pf_points *points,
+                                          const struct pf_points *normals_or_null,
+                                          const uint32_t *faces_or_null,
+                                          size_t face_count,
+                                          const struct pf_photo_set *photos,
+                                          const struct pf_projection_params *params_or_null,
+                                          float *out_rgb,
+                                          size_t capacity_floats,
+                                          float *out_weight_sum,
+                                          uint16_t *out_n_photos,
+                                          float *out_displacement_px,
+                                          size_t *written,
+                                          pf_progress_fn progress_or_null,
+                                          void *user_data);
 
 /**
  * The default parameters (automatic distances, scale bounds and coarse alignment).

@@ -581,6 +581,24 @@ fn photo_set_set_mask(c: &mut Checks) {
 }
 
 fn project_colors(c: &mut Checks) {
+    project_colors_via(c, false);
+}
+
+fn project_colors_with_progress(c: &mut Checks) {
+    project_colors_via(c, true);
+}
+
+/// Counts the progress calls it gets (user data: an `AtomicUsize`).
+unsafe extern "C" fn count_progress(user: *mut std::ffi::c_void, stage: *const c_char, done: usize, total: usize) {
+    assert!(!stage.is_null() && done >= 1 && done <= total);
+    unsafe { &*(user as *const std::sync::atomic::AtomicUsize) }.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+}
+
+/// The misuse checks of `pf_project_colors`, or of `pf_project_colors_with_progress` with a
+/// counting callback (which must then have been called).
+fn project_colors_via(c: &mut Checks, with_progress: bool) {
+    let calls = std::sync::atomic::AtomicUsize::new(0);
+    let user = &calls as *const std::sync::atomic::AtomicUsize as *mut std::ffi::c_void;
     let m = Model::new();
     let cams = m.cameras();
     let photos = m.photos(cams);
@@ -595,21 +613,26 @@ fn project_colors(c: &mut Checks) {
     let mut nph = vec![0xabcdu16; n];
     let mut disp = vec![-5.0f32; n];
     let mut written = SENTINEL_LEN;
-    #[allow(clippy::too_many_arguments)]
-    fn call(
-        p: *const pf_points,
-        nr: *const pf_points,
-        f: *const u32,
-        fc: usize,
-        ph: *const pf_photo_set,
-        prm: *const pf_projection_params,
-        rgb: *mut f32,
-        cap: usize,
-        outs: (*mut f32, *mut u16, *mut f32),
-        w: *mut usize,
-    ) -> pf_status {
-        unsafe { pf_project_colors(p, nr, f, fc, ph, prm, rgb, cap, outs.0, outs.1, outs.2, w) }
-    }
+    let call = |p: *const pf_points,
+                nr: *const pf_points,
+                f: *const u32,
+                fc: usize,
+                ph: *const pf_photo_set,
+                prm: *const pf_projection_params,
+                rgb: *mut f32,
+                cap: usize,
+                outs: (*mut f32, *mut u16, *mut f32),
+                w: *mut usize|
+     -> pf_status {
+        if with_progress {
+            let cb: pf_progress_fn = Some(count_progress);
+            unsafe {
+                pf_project_colors_with_progress(p, nr, f, fc, ph, prm, rgb, cap, outs.0, outs.1, outs.2, w, cb, user)
+            }
+        } else {
+            unsafe { pf_project_colors(p, nr, f, fc, ph, prm, rgb, cap, outs.0, outs.1, outs.2, w) }
+        }
+    };
     let cap = rgb.len();
     let outs = (wsum.as_mut_ptr(), nph.as_mut_ptr(), disp.as_mut_ptr());
     let (r, f) = (rgb.as_mut_ptr(), faces.as_ptr());
@@ -710,6 +733,30 @@ fn project_colors(c: &mut Checks) {
     c.nullable(&nullable, call(&good, null(), f, 2, photos, null(), r, cap, none, &mut written));
     c.ok("project", call(&good, &nview, null(), 0, photos, null(), r, cap, outs, &mut written));
     c.check(written == 3 * n && nph.contains(&1), "the plane is seen");
+    if with_progress {
+        c.check(calls.load(std::sync::atomic::Ordering::Relaxed) > 0, "the progress callback was never called");
+        // NULL callback and user data: no progress, the same call.
+        let (o0, o1, o2) = outs;
+        let got = unsafe {
+            pf_project_colors_with_progress(
+                &good,
+                &nview,
+                null(),
+                0,
+                photos,
+                null(),
+                r,
+                cap,
+                o0,
+                o1,
+                o2,
+                &mut written,
+                None,
+                null_mut(),
+            )
+        };
+        c.nullable(&["user_data"], got);
+    }
     unsafe { pf_photo_set_free(photos) };
     unsafe { pf_camera_set_free(cams) };
 }
@@ -803,6 +850,7 @@ const TABLE: &[Row] = &[
     ("pf_photo_set_set_mask_file", photo_set_set_mask_file),
     ("pf_photo_set_set_mask", photo_set_set_mask),
     ("pf_project_colors", project_colors),
+    ("pf_project_colors_with_progress", project_colors_with_progress),
     ("pf_icp_params_default", icp_params_default),
     ("pf_register", register),
     ("pf_status_str", status_str),

@@ -595,6 +595,86 @@ pub unsafe extern "C" fn pf_project_colors(
     out_displacement_px: *mut f32,
     written: *mut usize,
 ) -> pf_status {
+    // SAFETY: the caller's contract, passed on unchanged; no progress.
+    unsafe {
+        pf_project_colors_with_progress(
+            points,
+            normals_or_null,
+            faces_or_null,
+            face_count,
+            photos,
+            params_or_null,
+            out_rgb,
+            capacity_floats,
+            out_weight_sum,
+            out_n_photos,
+            out_displacement_px,
+            written,
+            None,
+            std::ptr::null_mut(),
+        )
+    }
+}
+
+/// Progress of a long call: `stage` (NUL-terminated UTF-8, valid during the call only), `done`
+/// of `total` steps, and the `user_data` given with it. Called from the library's worker
+/// threads, one call at a time (never two at once), in increasing order of `done` within a
+/// stage; it must return normally (no exception or longjmp through the library).
+pub type pf_progress_fn =
+    Option<unsafe extern "C" fn(user_data: *mut std::ffi::c_void, stage: *const c_char, done: usize, total: usize)>;
+
+/// A progress callback and its user data, callable from any thread, one call at a time.
+struct ProgressSink {
+    callback: pf_progress_fn,
+    user_data: *mut std::ffi::c_void,
+    calls: std::sync::Mutex<usize>,
+}
+
+// SAFETY: the callback's contract (pf_progress_fn) lets it run on any thread; calls are
+// serialised by the mutex, and `user_data` is only handed back to it.
+unsafe impl Sync for ProgressSink {}
+
+impl ProgressSink {
+    /// One more photo reached: stage "photos" for the first pass over the `n` photos, "photos
+    /// (second pass)" for the pass without photos of a wrong pose.
+    fn photo(&self, n: usize) {
+        let Some(cb) = self.callback else { return };
+        let mut calls = self.calls.lock().unwrap_or_else(|e| e.into_inner());
+        let (pass, done) = (*calls / n.max(1), *calls % n.max(1) + 1);
+        *calls += 1;
+        let stage: &std::ffi::CStr = if pass == 0 { c"photos" } else { c"photos (second pass)" };
+        // SAFETY: the callback's contract; `stage` outlives the call.
+        unsafe { cb(self.user_data, stage.as_ptr(), done, n) };
+    }
+}
+
+/// [`pf_project_colors`] that reports progress: `progress_or_null(user_data, "photos", k, n)`
+/// as the k-th of the n photos is reached (decoded, for photo files), and with the stage
+/// "photos (second pass)" when the correction leaves out a photo of a wrong pose and the
+/// projection runs again. NULL: no progress (exactly `pf_project_colors`).
+///
+/// # Safety
+/// As for `pf_project_colors`; `progress_or_null` is NULL or a function as `pf_progress_fn`
+/// states, and `user_data` is whatever it expects.
+#[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn pf_project_colors_with_progress(
+    points: *const pf_points,
+    normals_or_null: *const pf_points,
+    faces_or_null: *const u32,
+    face_count: usize,
+    photos: *const pf_photo_set,
+    params_or_null: *const pf_projection_params,
+    out_rgb: *mut f32,
+    capacity_floats: usize,
+    out_weight_sum: *mut f32,
+    out_n_photos: *mut u16,
+    out_displacement_px: *mut f32,
+    written: *mut usize,
+    progress_or_null: pf_progress_fn,
+    user_data: *mut std::ffi::c_void,
+) -> pf_status {
+    let sink = ProgressSink { callback: progress_or_null, user_data, calls: std::sync::Mutex::new(0) };
     boundary(|| {
         // SAFETY: the caller's contract for each pointer.
         let view = unsafe { non_null(points, "points")? };
@@ -683,6 +763,7 @@ pub unsafe extern "C" fn pf_project_colors(
             &|i| {
                 let p = photos.photos[i].photo()?;
                 p.validate()?;
+                sink.photo(photos.photos.len());
                 Ok(p)
             },
             &params,
