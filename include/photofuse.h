@@ -434,11 +434,13 @@ typedef struct pf_image_view {
 
 /**
  * Progress of a long call: `stage` (NUL-terminated UTF-8, valid during the call only), `done`
- * of `total` steps, and the `user_data` given with it. Called from the library's worker
- * threads, one call at a time (never two at once), in increasing order of `done` within a
- * stage; it must return normally (no exception or longjmp through the library).
+ * of `total` steps, and the `user_data` given with it. Returns 0 to go on; any other value
+ * cancels the call, which then returns PF_STATUS_CANCELLED at its next step (nothing is
+ * written to its outputs). Called from the library's worker threads, one call at a time
+ * (never two at once), in increasing order of `done` within a stage; it must return normally
+ * (no exception or longjmp through the library).
  */
-typedef void (*pf_progress_fn)(void *user_data, const char *stage, size_t done, size_t total);
+typedef int32_t (*pf_progress_fn)(void *user_data, const char *stage, size_t done, size_t total);
 
 /**
  * Registration parameters; start from `pf_icp_params_default()`. Distances are in target
@@ -828,7 +830,8 @@ pf_status pf_project_colors(const struct pf_points *points,
  * [`pf_project_colors`] that reports progress: `progress_or_null(user_data, "photos", k, n)`
  * as the k-th of the n photos is reached (decoded, for photo files), and with the stage
  * "photos (second pass)" when the correction leaves out a photo of a wrong pose and the
- * projection runs again. NULL: no progress (exactly `pf_project_colors`).
+ * projection runs again; a non-zero answer cancels the call (PF_STATUS_CANCELLED, outputs
+ * untouched). NULL: no progress (exactly `pf_project_colors`).
  *
  * # Safety
  * As for `pf_project_colors`; `progress_or_null` is NULL or a function as `pf_progress_fn`

@@ -589,9 +589,15 @@ fn project_colors_with_progress(c: &mut Checks) {
 }
 
 /// Counts the progress calls it gets (user data: an `AtomicUsize`).
-unsafe extern "C" fn count_progress(user: *mut std::ffi::c_void, stage: *const c_char, done: usize, total: usize) {
+unsafe extern "C" fn count_progress(
+    user: *mut std::ffi::c_void,
+    stage: *const c_char,
+    done: usize,
+    total: usize,
+) -> i32 {
     assert!(!stage.is_null() && done >= 1 && done <= total);
     unsafe { &*(user as *const std::sync::atomic::AtomicUsize) }.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    0
 }
 
 /// The misuse checks of `pf_project_colors`, or of `pf_project_colors_with_progress` with a

@@ -617,3 +617,79 @@ fn photo_files_are_decoded_when_the_projection_needs_them() {
     assert_eq!(status, pf_status::Io, "{}", last_message());
     assert!(last_message().contains("photo.png"), "{}", last_message());
 }
+
+/// What the progress callback of `pf_project_colors_with_progress` records (user data).
+#[derive(Default)]
+struct Recorded {
+    calls: std::sync::Mutex<Vec<(String, usize, usize)>>,
+    cancel_at: usize,
+}
+
+unsafe extern "C" fn record_progress(
+    user: *mut std::ffi::c_void,
+    stage: *const std::ffi::c_char,
+    done: usize,
+    total: usize,
+) -> i32 {
+    let r = unsafe { &*(user as *const Recorded) };
+    let stage = unsafe { std::ffi::CStr::from_ptr(stage) }.to_string_lossy().into_owned();
+    let mut calls = r.calls.lock().unwrap();
+    calls.push((stage, done, total));
+    i32::from(done == r.cancel_at)
+}
+
+/// Progress: each photo reached once, in order, from any thread; the same colours as without
+/// progress; a non-zero answer cancels with PF_STATUS_CANCELLED and leaves the outputs as they were.
+#[test]
+fn progress_reports_each_photo_and_can_cancel() {
+    let dir = tempfile::tempdir().unwrap();
+    let cams = load_cameras(dir.path());
+    let png = dir.path().join("photo.png");
+    let pixels: Vec<u8> = bgr_image(3 * W as usize).chunks_exact(3).flat_map(|p| [p[2], p[1], p[0]]).collect();
+    image::RgbImage::from_raw(W, H, pixels).unwrap().save(&png).unwrap();
+    let c = CString::new(png.to_str().unwrap()).unwrap();
+    let photos = new_photos();
+    for _ in 0..4 {
+        assert_eq!(
+            unsafe { pf_photo_set_add_file(photos.0, cams.0, 0, c.as_ptr()) },
+            pf_status::Ok,
+            "{}",
+            last_message()
+        );
+    }
+    let (xyz, faces) = plane(41);
+    let plain = project(&view(&xyz), &faces, &photos);
+    let n = xyz.len() / 3;
+    let run = |cancel_at: usize| {
+        let rec = Recorded { cancel_at, ..Default::default() };
+        let (mut rgb, mut written) = (vec![-1.0f32; 3 * n], 0usize);
+        let status = unsafe {
+            pf_project_colors_with_progress(
+                &view(&xyz),
+                null(),
+                faces.as_ptr(),
+                faces.len() / 3,
+                photos.0,
+                null(),
+                rgb.as_mut_ptr(),
+                rgb.len(),
+                null_mut(),
+                null_mut(),
+                null_mut(),
+                &mut written,
+                Some(record_progress),
+                &rec as *const Recorded as *mut std::ffi::c_void,
+            )
+        };
+        (status, rgb, rec.calls.into_inner().unwrap())
+    };
+    let (status, rgb, calls) = run(0);
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    assert_eq!(rgb, plain.rgb);
+    let want: Vec<_> = (1..=4).map(|k| ("photos".to_string(), k, 4)).collect();
+    assert_eq!(calls, want);
+    let (status, rgb, calls) = run(2);
+    assert_eq!(status, pf_status::Cancelled, "{}", last_message());
+    assert!(rgb.iter().all(|&v| v == -1.0), "a cancelled call wrote colours");
+    assert_eq!(calls.len(), 2, "{calls:?}");
+}

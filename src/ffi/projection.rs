@@ -617,17 +617,21 @@ pub unsafe extern "C" fn pf_project_colors(
 }
 
 /// Progress of a long call: `stage` (NUL-terminated UTF-8, valid during the call only), `done`
-/// of `total` steps, and the `user_data` given with it. Called from the library's worker
-/// threads, one call at a time (never two at once), in increasing order of `done` within a
-/// stage; it must return normally (no exception or longjmp through the library).
-pub type pf_progress_fn =
-    Option<unsafe extern "C" fn(user_data: *mut std::ffi::c_void, stage: *const c_char, done: usize, total: usize)>;
+/// of `total` steps, and the `user_data` given with it. Returns 0 to go on; any other value
+/// cancels the call, which then returns PF_STATUS_CANCELLED at its next step (nothing is
+/// written to its outputs). Called from the library's worker threads, one call at a time
+/// (never two at once), in increasing order of `done` within a stage; it must return normally
+/// (no exception or longjmp through the library).
+pub type pf_progress_fn = Option<
+    unsafe extern "C" fn(user_data: *mut std::ffi::c_void, stage: *const c_char, done: usize, total: usize) -> i32,
+>;
 
 /// A progress callback and its user data, callable from any thread, one call at a time.
 struct ProgressSink {
     callback: pf_progress_fn,
     user_data: *mut std::ffi::c_void,
-    calls: std::sync::Mutex<usize>,
+    /// Calls made; `None` once the callback cancelled.
+    calls: std::sync::Mutex<Option<usize>>,
 }
 
 // SAFETY: the callback's contract (pf_progress_fn) lets it run on any thread; calls are
@@ -637,21 +641,25 @@ unsafe impl Sync for ProgressSink {}
 impl ProgressSink {
     /// One more photo reached: stage "photos" for the first pass over the `n` photos, "photos
     /// (second pass)" for the pass without photos of a wrong pose.
-    fn photo(&self, n: usize) {
-        let Some(cb) = self.callback else { return };
+    /// `Error::Cancelled` once the callback asked to stop.
+    fn photo(&self, n: usize) -> crate::error::Result<()> {
+        let Some(cb) = self.callback else { return Ok(()) };
         let mut calls = self.calls.lock().unwrap_or_else(|e| e.into_inner());
-        let (pass, done) = (*calls / n.max(1), *calls % n.max(1) + 1);
-        *calls += 1;
+        let Some(made) = *calls else { return Err(crate::error::Error::Cancelled) };
+        let (pass, done) = (made / n.max(1), made % n.max(1) + 1);
         let stage: &std::ffi::CStr = if pass == 0 { c"photos" } else { c"photos (second pass)" };
         // SAFETY: the callback's contract; `stage` outlives the call.
-        unsafe { cb(self.user_data, stage.as_ptr(), done, n) };
+        let answer = unsafe { cb(self.user_data, stage.as_ptr(), done, n) };
+        *calls = (answer == 0).then_some(made + 1);
+        if answer == 0 { Ok(()) } else { Err(crate::error::Error::Cancelled) }
     }
 }
 
 /// [`pf_project_colors`] that reports progress: `progress_or_null(user_data, "photos", k, n)`
 /// as the k-th of the n photos is reached (decoded, for photo files), and with the stage
 /// "photos (second pass)" when the correction leaves out a photo of a wrong pose and the
-/// projection runs again. NULL: no progress (exactly `pf_project_colors`).
+/// projection runs again; a non-zero answer cancels the call (PF_STATUS_CANCELLED, outputs
+/// untouched). NULL: no progress (exactly `pf_project_colors`).
 ///
 /// # Safety
 /// As for `pf_project_colors`; `progress_or_null` is NULL or a function as `pf_progress_fn`
@@ -674,7 +682,7 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
     progress_or_null: pf_progress_fn,
     user_data: *mut std::ffi::c_void,
 ) -> pf_status {
-    let sink = ProgressSink { callback: progress_or_null, user_data, calls: std::sync::Mutex::new(0) };
+    let sink = ProgressSink { callback: progress_or_null, user_data, calls: std::sync::Mutex::new(Some(0)) };
     boundary(|| {
         // SAFETY: the caller's contract for each pointer.
         let view = unsafe { non_null(points, "points")? };
@@ -763,7 +771,7 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
             &|i| {
                 let p = photos.photos[i].photo()?;
                 p.validate()?;
-                sink.photo(photos.photos.len());
+                sink.photo(photos.photos.len())?;
                 Ok(p)
             },
             &params,
