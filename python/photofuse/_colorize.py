@@ -22,6 +22,7 @@ from ._lib import (
     PIXEL_RGBA8,
     lib,
     pf_image_view,
+    pf_progress_fn,
     pf_projection_params,
 )
 
@@ -217,9 +218,12 @@ def colorize(
             per point (0: follow the photos' resolution; ``--block``, ``--search``,
             ``--correction-photos``).
         depth: 8 or 16, the bit depth of ``colors``.
-        progress: called as ``progress(stage, done, total)``: ``"photos"`` after each photo is
-            decoded or copied, ``"project"`` before (0, 1) and after (1, 1) the projection,
-            which is one library call without progress of its own. Stages are also logged on
+        progress: called as ``progress(stage, done, total)``: ``"project"`` (0, 1) before the
+            projection, then from inside it ``"photos"`` as the k-th of the n photos is reached
+            (a photo file is decoded only then; ``"photos (second pass)"`` when the correction
+            leaves out a photo of a wrong pose and projects again), and ``"project"`` (1, 1)
+            after. It runs on the library's worker threads, one call at a time; an exception it
+            raises cancels the projection and is raised from here. Stages are also logged on
             the ``"photofuse"`` logger.
         **params: any other field of ``pf_projection_params`` by name.
 
@@ -306,8 +310,6 @@ def colorize(
                 m = _mask_bytes(mask, f"masks[{i}]")
                 check(lib.pf_photo_set_set_mask(photo_set._handle, i, m.ctypes.data, m.shape[1], m.shape[0], m.strides[0]))
         log.debug("photo %d/%d added", i + 1, n_cams)
-        if progress is not None:
-            progress("photos", i + 1, n_cams)
 
     rgb = np.empty((n, 3), dtype=np.float32)
     weight = np.empty(n, dtype=np.float32)
@@ -317,23 +319,43 @@ def colorize(
     if progress is not None:
         progress("project", 0, 1)
     log.info("projecting %d photos onto %d points (correction %s)", n_cams, n, correction)
-    check(
-        lib.pf_project_colors(
-            ctypes.byref(point_view),
-            ctypes.byref(normal_view) if normal_view is not None else None,
-            face_arr.ctypes.data if face_arr is not None and face_arr.size else None,
-            0 if face_arr is None else face_arr.shape[0],
-            photo_set._handle,
-            ctypes.byref(p),
-            rgb.ctypes.data if n else None,
-            rgb.size,
-            weight.ctypes.data if n else None,
-            n_photos.ctypes.data if n else None,
-            disp.ctypes.data if n else None,
-            ctypes.byref(written),
+    # The library calls back from its worker threads; ctypes takes the GIL for each call. An
+    # exception there cancels the projection (a non-zero answer) and is raised once it returns.
+    raised: List[BaseException] = []
+
+    def on_progress(_user: Any, stage: bytes, done: int, total: int) -> int:
+        name = stage.decode("utf-8", "replace")
+        log.debug("%s %d/%d", name, done, total)
+        if progress is None:
+            return 0
+        try:
+            progress(name, done, total)
+            return 0
+        except BaseException as e:  # noqa: BLE001 - handed back to the caller below
+            raised.append(e)
+            return 1
+
+    callback = pf_progress_fn(on_progress)
+    status = lib.pf_project_colors_with_progress(
+        ctypes.byref(point_view),
+        ctypes.byref(normal_view) if normal_view is not None else None,
+        face_arr.ctypes.data if face_arr is not None and face_arr.size else None,
+        0 if face_arr is None else face_arr.shape[0],
+        photo_set._handle,
+        ctypes.byref(p),
+        rgb.ctypes.data if n else None,
+        rgb.size,
+        weight.ctypes.data if n else None,
+        n_photos.ctypes.data if n else None,
+        disp.ctypes.data if n else None,
+        ctypes.byref(written),
+        callback,
+        None,
         )
-    )
-    del point_keep, normal_keep
+    if raised:
+        raise raised[0]
+    check(status)
+    del point_keep, normal_keep, callback
     if progress is not None:
         progress("project", 1, 1)
     seen = n_photos > 0

@@ -10,7 +10,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from ctypes import POINTER, c_bool, c_char_p, c_double, c_size_t, c_uint32, c_void_p
+from ctypes import CFUNCTYPE, POINTER, c_bool, c_char_p, c_double, c_int32, c_size_t, c_uint32, c_void_p
 from typing import Optional
 
 #: The ABI version this package was written against (``PF_ABI_VERSION`` of ``include/photofuse.h``).
@@ -143,6 +143,9 @@ _handle = c_void_p
 _status = c_uint32
 
 #: name -> (restype, argtypes), in the header's order.
+#: ``pf_progress_fn``: (user_data, stage, done, total) -> 0 to go on, non-zero to cancel.
+pf_progress_fn = CFUNCTYPE(c_int32, c_void_p, c_char_p, c_size_t, c_size_t)
+
 SIGNATURES = {
     "pf_camera_set_new_from_file": (_status, [c_char_p, POINTER(_handle)]),
     "pf_camera_set_clone": (_status, [_handle, POINTER(_handle)]),
@@ -182,6 +185,25 @@ SIGNATURES = {
             c_void_p,
             c_void_p,
             POINTER(c_size_t),
+        ],
+    ),
+    "pf_project_colors_with_progress": (
+        _status,
+        [
+            POINTER(pf_points),
+            POINTER(pf_points),
+            c_void_p,
+            c_size_t,
+            _handle,
+            POINTER(pf_projection_params),
+            c_void_p,
+            c_size_t,
+            c_void_p,
+            c_void_p,
+            c_void_p,
+            POINTER(c_size_t),
+            pf_progress_fn,
+            c_void_p,
         ],
     ),
     "pf_icp_params_default": (pf_icp_params, []),

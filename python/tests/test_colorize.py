@@ -136,17 +136,24 @@ def test_progress_and_a_callback_that_raises(scene):
     seen = []
     pf.colorize(scene["vertices"], scene["faces"], cameras=scene["model"], photos=scene["paths"],
                 correction="off", progress=lambda stage, done, total: seen.append((stage, done, total)))
-    assert seen == [("photos", 1, 3), ("photos", 2, 3), ("photos", 3, 3), ("project", 0, 1), ("project", 1, 1)]
+    # The photos are reached (and decoded) inside the one library call, which reports them.
+    assert seen == [("project", 0, 1), ("photos", 1, 3), ("photos", 2, 3), ("photos", 3, 3), ("project", 1, 1)]
 
     class Stop(Exception):
         pass
 
+    # Raising in the callback cancels the library call (PF_STATUS_CANCELLED inside) and the
+    # exception comes out of colorize itself.
+    calls = []
+
     def stop(stage, done, total):
-        if done == 2:
+        calls.append((stage, done))
+        if stage == "photos" and done == 2:
             raise Stop("user stop")
 
-    with pytest.raises(Stop):
+    with pytest.raises(Stop, match="user stop"):
         pf.colorize(scene["vertices"], scene["faces"], cameras=scene["model"], photos=scene["paths"], progress=stop)
+    assert calls == [("project", 0), ("photos", 1), ("photos", 2)]
 
 
 def test_bad_input(scene, tmp_path):
