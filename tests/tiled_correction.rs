@@ -230,3 +230,49 @@ fn paper_correction_and_exposure_gains_tiled_equal_them_in_memory() {
         .max();
     assert!(worst <= Some(1), "colours differ by {worst:?}");
 }
+
+/// `photofuse run` tile by tile (`--tile-points`): the same coloured PLY and correction
+/// summary as the in-memory run, the outputs MeshLab opens, and no report (said in run.json).
+#[test]
+fn run_colours_tile_by_tile_as_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (_, [scan, model, photos]) = write_scene(dir.path());
+    let run = |out: &Path, extra: &[&str]| {
+        let mut args = vec![
+            "run",
+            "--quiet",
+            "--images",
+            s(&photos),
+            "--scan",
+            s(&scan),
+            "--cameras",
+            s(&model),
+            "--cameras-in-scan-frame",
+            "--out",
+            s(out),
+        ];
+        args.extend_from_slice(extra);
+        let (ok, stdout, err) = photofuse(&args);
+        assert!(ok, "{extra:?}: {err}");
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+        (read_ply(&out.join("coloured.ply")).unwrap(), summary, stdout)
+    };
+    let (memory, m, _) = run(&dir.path().join("mem"), &[]);
+    let (tiled, t, _) = run(&dir.path().join("tiled"), &["--tile-points", "4000"]);
+    assert!(dir.path().join("tiled/work/tiles/plan.json").is_file());
+    assert!(dir.path().join("tiled/work/tiles/fit.json").is_file());
+    assert_same(&tiled, &memory);
+    for key in ["coloured_points", "correction_matches", "scan_points", "scan_faces", "correction_photos"] {
+        assert_eq!(t[key], m[key], "{key}");
+    }
+    let (a, b) = (t["mean_displacement_px"].as_f64().unwrap(), m["mean_displacement_px"].as_f64().unwrap());
+    assert!(b > 0.3 && (a - b).abs() < 1e-6 * b, "mean displacement {a} vs {b}");
+    for name in ["project.mlp", "cameras", "transform.json"] {
+        assert!(dir.path().join("tiled").join(name).exists(), "{name}");
+    }
+    assert!(dir.path().join("mem/report.html").is_file());
+    assert!(!dir.path().join("tiled/report.html").exists());
+    let warnings = t["warnings"].to_string();
+    assert!(warnings.contains("report.html"), "{warnings}");
+}

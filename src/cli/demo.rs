@@ -67,6 +67,12 @@ fn run_pipeline_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
     );
     let bar = super::run::run_bar(quiet);
     let (summary, field) = photofuse::pipeline::run(&config, &|p| super::run::update(&bar, p))?;
+    let field = field.ok_or_else(|| {
+        photofuse::Error::invalid_param(
+            "demo",
+            "the demo scene was coloured tile by tile: nothing to compare in memory",
+        )
+    })?;
     bar.finish_and_clear();
     super::run::print_summary(&summary);
     let truth = &inputs.scene.albedo;

@@ -61,6 +61,8 @@ pub struct RunArgs {
     /// Print the run's summary as JSON on stdout (as run.json) instead of text.
     #[arg(long)]
     pub json: bool,
+    #[command(flatten)]
+    pub tiling: super::tiles::TilingArgs,
 }
 
 impl RunArgs {
@@ -81,6 +83,9 @@ impl RunArgs {
             ..Default::default()
         };
         c.depth16 = self.depth16;
+        c.max_memory = self.tiling.max_memory.as_deref().map(photofuse::tiling::memory::parse_bytes).transpose()?;
+        c.work_dir = self.tiling.work_dir.clone();
+        c.tile_points = self.tiling.tile_points;
         Ok(c)
     }
 }

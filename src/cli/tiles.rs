@@ -21,8 +21,8 @@ pub struct TilingArgs {
     /// available). A scan that does not fit is coloured tile by tile.
     #[arg(long)]
     pub max_memory: Option<String>,
-    /// Folder for the tiles (default: `<out>.tiles` beside the output); a killed run resumes
-    /// from it, and it is kept after the run.
+    /// Folder for the tiles (default: `<out>.tiles` beside colorize's output, `<out>/work/tiles`
+    /// for run); a killed run resumes from it, and it is kept after the run.
     #[arg(long)]
     pub work_dir: Option<PathBuf>,
     /// Colour tile by tile, at most this many points a tile (default: as the memory cap allows).

@@ -100,6 +100,25 @@ pub fn transform_text(file: &TransformFile) -> Result<String> {
 
 #[cfg(test)]
 mod tests {
+    /// Numbers written in their shortest round-trip form (as Python's `json.dumps` and Rust's
+    /// `{:?}` write them) are read back exactly: a start pose one bit off made `register --init`
+    /// iterate differently from the same pose given through the C ABI (40 against 31 iterations).
+    #[test]
+    fn floats_are_read_back_to_the_bit() {
+        let mut x = 0x9e37_79b9_7f4a_7c15u64;
+        for _ in 0..20_000 {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            let v = f64::from_bits(x);
+            if !v.is_finite() {
+                continue;
+            }
+            let back: f64 = serde_json::from_str(&format!("{v:?}")).unwrap();
+            assert_eq!(back.to_bits(), v.to_bits(), "{v:?}");
+        }
+    }
+
     use super::*;
     use nalgebra::{Rotation3, Vector3};
 

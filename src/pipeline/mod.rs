@@ -33,6 +33,9 @@ use crate::preprocess::equalize::{EqualizeParams, equalize_folder};
 use crate::projection::{ColorField, ProjectionParams};
 use crate::registration::{IcpParams, IcpResult, Stage};
 use crate::sfm::{SfmParams, SfmProgress, run_colmap};
+use crate::tiling::MemoryBudget;
+use crate::tiling::TileInputs;
+use crate::tiling::run::{TileEvent, TiledReport, colour_tiled};
 use crate::transform::Similarity;
 
 /// Everything `run` needs.
@@ -58,6 +61,14 @@ pub struct RunConfig {
     pub min_fitness: f64,
     pub projection: ProjectionParams,
     pub depth16: bool,
+    /// Memory the run may hold, bytes (`None`: 60 % of what the system has available). A scan
+    /// that does not fit is registered on a regular sample of its vertices and coloured tile by
+    /// tile (`crate::tiling`).
+    pub max_memory: Option<u64>,
+    /// The tile folder (default `<out>/work/tiles`); a killed run resumes from it.
+    pub work_dir: Option<PathBuf>,
+    /// Colour tile by tile, at most this many points a tile, whatever the memory.
+    pub tile_points: Option<usize>,
 }
 
 impl RunConfig {
@@ -80,6 +91,9 @@ impl RunConfig {
             min_fitness: 0.3,
             projection,
             depth16: false,
+            max_memory: None,
+            work_dir: None,
+            tile_points: None,
         }
     }
 }
@@ -153,8 +167,9 @@ pub(crate) struct RunArtifacts<'a> {
 const TMP_NAME: &str = ".photofuse-run.tmp";
 
 /// Runs the pipeline; see the module docs. Returns the summary and the projection's colour
-/// field (with the blend before correction). Errors name the stage's file or figures.
-pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Result<(RunSummary, ColorField)> {
+/// field (with the blend before correction; `None` when the scan was coloured tile by tile).
+/// Errors name the stage's file or figures.
+pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Result<(RunSummary, Option<ColorField>)> {
     let t_all = Instant::now();
     let mut times = StageTimes::default();
     let mut warnings = Vec::new();
@@ -173,9 +188,34 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     prepare_out(&config.out)?;
     let work = config.out.join("work");
 
+    // In memory, or (a scan the cap cannot hold) registered on a sample of its vertices and
+    // coloured tile by tile.
+    let budget = MemoryBudget::new(config.max_memory.unwrap_or_else(MemoryBudget::default_cap));
+    let header = ply::PlyStream::open(&config.scan)?.header();
+    let mut largest = 0u64;
+    for p in &photos {
+        let (w, h) = crate::io::image_size::image_size(p)?;
+        largest = largest.max(w as u64 * h as u64);
+    }
+    let correcting = config.projection.correction.mode != crate::correction::CorrectionMode::Off;
+    let need = budget.in_memory_need(header.vertices as u64, header.face_records as u64, largest, correcting);
+    let tiled = config.tile_points.is_some() || need > budget.cap_bytes;
+    if tiled && config.tile_points.is_none() {
+        warnings.push(format!(
+            "the scan needs about {} in memory, more than the cap of {}: registered on a sample of at most {REGISTRATION_SAMPLE} of its vertices and coloured tile by tile",
+            crate::tiling::memory::format_bytes(need),
+            crate::tiling::memory::format_bytes(budget.cap_bytes)
+        ));
+    }
+
     let t = Instant::now();
     progress(RunProgress { stage: "reading the scan", fraction: 0.0 });
-    let scan = ply::read_ply(&config.scan)?;
+    let scan = if tiled {
+        let points = ply::PlyStream::open(&config.scan)?.sample_vertices(REGISTRATION_SAMPLE)?;
+        PlyData { cloud: crate::cloud::PointCloud::from_points(points), ..Default::default() }
+    } else {
+        ply::read_ply(&config.scan)?
+    };
     crate::cloud::validate_finite(&scan.cloud.points, &config.scan.display().to_string())?;
     if scan.cloud.points.len() < 3 {
         return Err(Error::TooFewPoints {
@@ -293,24 +333,60 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
 
     // Colour projection from the original photos.
     let t = Instant::now();
-    let inputs = ColorizeInputs {
-        scan,
-        cameras: aligned.clone(),
-        cameras_path: cameras_path.clone(),
-        images: ImageSource::Folder(config.images.clone()),
-        masks: config.masks.clone(),
-        scan_from_cameras: None,
-    };
-    let paths = crate::colorize::photo_paths(&aligned, &cameras_path, &inputs.images)?;
+    let images = ImageSource::Folder(config.images.clone());
+    let paths = crate::colorize::photo_paths(&aligned, &cameras_path, &images)?;
     let n_cams = aligned.cameras.len();
-    let done = |d: usize, _: usize| {
-        progress(RunProgress { stage: "colour projection", fraction: d as f64 / n_cams.max(1) as f64 })
+    let colouring = if tiled {
+        // The tile jobs read the cameras as SfM (or the user) gave them and this run's
+        // transform, as `colorize --transform` does.
+        let transform_path = work.join("scan_from_cameras.json");
+        std::fs::create_dir_all(&work).map_err(|e| Error::io(&work, e))?;
+        transform_json::write_transform(&transform_path, &TransformFile::from_similarity(&scan_from_cameras))?;
+        let inputs = TileInputs {
+            scan: config.scan.clone(),
+            cameras: cameras_path.clone(),
+            images: images.clone(),
+            masks: config.masks.clone(),
+            transform: Some(transform_path),
+        };
+        let dir = config.work_dir.clone().unwrap_or_else(|| work.join("tiles"));
+        let out = work.join("coloured.tiled.ply");
+        let tick = |e: TileEvent| {
+            let (stage, fraction) = match e {
+                TileEvent::Plan { done, total, .. } => ("tiles: plan", done as f64 / total.max(1) as f64),
+                TileEvent::Tile { tile, tiles, photos_done, photos } => {
+                    ("tiles: colour", (tile as f64 + photos_done as f64 / photos.max(1) as f64) / tiles.max(1) as f64)
+                }
+                TileEvent::Resumed { tile, tiles } => ("tiles: colour", (tile + 1) as f64 / tiles.max(1) as f64),
+                TileEvent::Merge { done, total } => ("tiles: merge", done as f64 / total.max(1) as f64),
+            };
+            progress(RunProgress { stage, fraction })
+        };
+        let report =
+            colour_tiled(&inputs, &config.projection, config.depth16, &dir, &out, &budget, config.tile_points, &tick)?;
+        warnings.extend(report.merge.warnings.iter().map(|w| w.to_string()));
+        warnings.extend(report.fit.iter().flat_map(|f| f.warnings.iter().cloned()));
+        warnings.push("report.html: not written for a scan coloured tile by tile (it needs the scan in memory)".into());
+        Colouring::Tiled { report, ply: out }
+    } else {
+        let inputs = ColorizeInputs {
+            scan,
+            cameras: aligned.clone(),
+            cameras_path: cameras_path.clone(),
+            images,
+            masks: config.masks.clone(),
+            scan_from_cameras: None,
+        };
+        let done = |d: usize, _: usize| {
+            progress(RunProgress { stage: "colour projection", fraction: d as f64 / n_cams.max(1) as f64 })
+        };
+        let (coloured, field, ptimes) =
+            crate::colorize::colorize_streaming_timed(&inputs, &config.projection, config.depth16, &done)?;
+        times.correction = ptimes.correction;
+        warnings.extend(field.warnings.iter().map(|w| w.to_string()));
+        Colouring::InMemory { scan: inputs.scan, coloured, field }
     };
-    let (coloured, field, ptimes) =
-        crate::colorize::colorize_streaming_timed(&inputs, &config.projection, config.depth16, &done)?;
-    times.colorize = t.elapsed().as_secs_f64() - ptimes.correction;
-    times.correction = ptimes.correction;
-    warnings.extend(field.warnings.iter().map(|w| w.to_string()));
+    times.colorize = t.elapsed().as_secs_f64() - times.correction;
 
     // MeshLab's shots have no lens distortion it applies: the project gets the pinhole part, and
     // the user hears how far that is off at the image corners.
@@ -336,7 +412,12 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
     let result = (|| -> Result<Vec<PathBuf>> {
         let mut names = vec![PathBuf::from("coloured.ply")];
-        ply::write_ply(&staging.join("coloured.ply"), &coloured)?;
+        match &colouring {
+            Colouring::InMemory { coloured, .. } => ply::write_ply(&staging.join("coloured.ply"), coloured)?,
+            Colouring::Tiled { ply: tiled, .. } => {
+                std::fs::rename(tiled, staging.join("coloured.ply")).map_err(|e| Error::io(tiled, e))?
+            }
+        }
         let mut project = MlpProject::from_cameras(&mlp_cameras);
         for (raster, path) in project.rasters.iter_mut().zip(&paths) {
             let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
@@ -371,8 +452,33 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
             return Err(e);
         }
     };
-    let seen = field.coloured();
-    let mean_displacement_px = field.mean_displacement_px();
+    let (seen, mean_displacement_px, scan_points, scan_faces) = match &colouring {
+        Colouring::InMemory { scan, field, .. } => {
+            (field.coloured(), field.mean_displacement_px(), scan.cloud.points.len(), scan.faces.len())
+        }
+        Colouring::Tiled { report, .. } => {
+            (report.merge.coloured, report.merge.mean_displacement_px, header.vertices, report.merge.triangles)
+        }
+    };
+    // The correction's summary: the in-memory fit's, or the tiled run's global fit.
+    let (correction_matches, correction_photos, correction_notes) = match &colouring {
+        Colouring::InMemory { field, .. } => match &field.correction {
+            Some(c) => (
+                c.matches,
+                crate::correction::summary::photo_reports(&c.photos, &field.photo_names),
+                crate::correction::summary::describe(&c.photos, &field.photo_names, c.sizes.search_px),
+            ),
+            None => (0, Vec::new(), Vec::new()),
+        },
+        Colouring::Tiled { report, .. } => match (&report.fit, report.fit.as_ref().and_then(|f| f.sizes)) {
+            (Some(f), Some(sizes)) => (
+                f.matches,
+                crate::correction::summary::photo_reports(&f.photos, &report.photo_names),
+                crate::correction::summary::describe(&f.photos, &report.photo_names, sizes.search_px),
+            ),
+            _ => (0, Vec::new(), Vec::new()),
+        },
+    };
     let mut summary = RunSummary {
         photofuse_version: env!("CARGO_PKG_VERSION").to_string(),
         colmap_version,
@@ -382,8 +488,8 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         registered_photos: aligned.cameras.len(),
         unregistered_photos: unregistered,
         sfm_points: sfm_points.len(),
-        scan_points: inputs.scan.cloud.points.len(),
-        scan_faces: inputs.scan.faces.len(),
+        scan_points,
+        scan_faces,
         cameras_from,
         transform_from,
         scale: scan_from_cameras.scale,
@@ -392,38 +498,32 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         rmse: registration.as_ref().map(|r| r.rmse),
         coloured_points: seen,
         correction: config.projection.correction.mode.name().to_string(),
-        correction_matches: field.correction.as_ref().map_or(0, |c| c.matches),
+        correction_matches,
         mean_displacement_px,
-        correction_photos: field
-            .correction
-            .as_ref()
-            .map(|c| crate::correction::summary::photo_reports(&c.photos, &field.photo_names))
-            .unwrap_or_default(),
-        correction_notes: field
-            .correction
-            .as_ref()
-            .map(|c| crate::correction::summary::describe(&c.photos, &field.photo_names, c.sizes.search_px))
-            .unwrap_or_default(),
+        correction_photos,
+        correction_notes,
         times,
         outputs: Vec::new(),
         settings: settings_json(config),
         warnings,
     };
-    let artifacts = RunArtifacts {
-        scan: &inputs.scan,
-        coloured: &coloured,
-        field: &field,
-        cameras: &aligned,
-        photo_paths: &paths,
-        registration: registration.as_ref(),
-        config,
-    };
-    let report = report::write_report(&staging, &summary, &artifacts, progress);
-    match report {
-        Ok(mut extra) => names.append(&mut extra),
-        Err(e) => {
-            let _ = std::fs::remove_dir_all(&staging);
-            return Err(e);
+    if let Colouring::InMemory { scan, coloured, field } = &colouring {
+        let artifacts = RunArtifacts {
+            scan,
+            coloured,
+            field,
+            cameras: &aligned,
+            photo_paths: &paths,
+            registration: registration.as_ref(),
+            config,
+        };
+        let report = report::write_report(&staging, &summary, &artifacts, progress);
+        match report {
+            Ok(mut extra) => names.append(&mut extra),
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&staging);
+                return Err(e);
+            }
         }
     }
     names.push("run.json".into());
@@ -436,8 +536,24 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         w.write_all(json.as_bytes())
     })?;
     move_into_place(&staging, &config.out, &names)?;
+    let field = match colouring {
+        Colouring::InMemory { field, .. } => Some(field),
+        Colouring::Tiled { .. } => None,
+    };
     Ok((summary, field))
 }
+
+/// The colour projection of a run: in memory, or tile by tile (the coloured PLY on disk).
+// One value per run: the size difference costs nothing.
+#[allow(clippy::large_enum_variant)]
+enum Colouring {
+    InMemory { scan: PlyData, coloured: PlyData, field: ColorField },
+    Tiled { report: TiledReport, ply: PathBuf },
+}
+
+/// The scan vertices SICP registers onto when the scan is coloured tile by tile (every
+/// ⌈n / this⌉-th): at the FZ36147 scale (1.9M vertices) SICP uses them all.
+pub const REGISTRATION_SAMPLE: usize = 4_000_000;
 
 /// The fraction of `source` points that `target_from_source` brings within `relative` × the
 /// target's bounding-box diagonal of a target point.
@@ -534,5 +650,8 @@ fn settings_json(c: &RunConfig) -> serde_json::Value {
             "silhouettes": k.silhouettes,
         },
         "depth16": c.depth16,
+        "max_memory": c.max_memory,
+        "work_dir": c.work_dir,
+        "tile_points": c.tile_points,
     })
 }

@@ -22,6 +22,9 @@ pub struct MergeReport {
     pub coloured: usize,
     /// Per photo, the points it contributed to (over all tiles).
     pub photo_points: Vec<usize>,
+    /// With correction: the mean displacement applied over the coloured points, pixels (0
+    /// without), as `ColorField::mean_displacement_px` gives it in memory.
+    pub mean_displacement_px: f64,
     pub warnings: Vec<ProjectionWarning>,
 }
 
@@ -183,6 +186,7 @@ pub fn merge_tiles(
     };
     let range: RefCell<Option<Range>> = RefCell::new(None);
     let mut coloured = 0usize;
+    let mut displacement_sum = 0.0f64;
     let mut failure: Option<Error> = None;
     let written = crate::io::atomic::write_atomic(out, |w| {
         let writer = match PlyChunkWriter::new(w, &template, plan.points, plan.triangles, plan.double) {
@@ -203,6 +207,14 @@ pub fn merge_tiles(
                 let at = first - r.start;
                 let part = at..at + len;
                 coloured += r.n_photos[part.clone()].iter().filter(|&&k| k > 0.0).count();
+                if corrected {
+                    displacement_sum += r.displacement[part.clone()]
+                        .iter()
+                        .zip(&r.n_photos[part.clone()])
+                        .filter(|(_, k)| **k > 0.0)
+                        .map(|(d, _)| *d as f64)
+                        .sum::<f64>();
+                }
                 let mut scalars: Vec<ScalarField> = chunk.scalars.into_iter().filter(|s| !ours(&s.name)).collect();
                 scalars.push(ScalarField { name: OURS[0].into(), values: r.weight[part.clone()].to_vec() });
                 scalars.push(ScalarField { name: OURS[1].into(), values: r.weight[part.clone()].to_vec() });
@@ -253,5 +265,13 @@ pub fn merge_tiles(
         .filter(|(k, c)| **c == 0 && !fit.as_ref().is_some_and(|f| f.wrong_pose(*k)))
         .map(|(k, _)| ProjectionWarning::PhotoSeesNoPoint { photo: k, name: cameras.cameras[k].name.clone() })
         .collect();
-    Ok(MergeReport { points: plan.points, triangles: plan.triangles, coloured, photo_points, warnings })
+    let mean_displacement_px = if coloured > 0 { displacement_sum / coloured as f64 } else { 0.0 };
+    Ok(MergeReport {
+        points: plan.points,
+        triangles: plan.triangles,
+        coloured,
+        photo_points,
+        mean_displacement_px,
+        warnings,
+    })
 }

@@ -47,6 +47,37 @@ pub type OnVertices<'a> = &'a mut dyn FnMut(usize, PlyData) -> Result<()>;
 pub type OnFaces<'a> = &'a mut dyn FnMut(&[[u32; 3]]) -> Result<()>;
 
 impl PlyStream {
+    /// Every ⌈n / max⌉-th vertex position (at most `max` of the n), streamed; a non-finite
+    /// coordinate anywhere in the file is an error naming the vertex.
+    pub fn sample_vertices(&self, max: usize) -> Result<Vec<[f64; 3]>> {
+        let n = self.vertex_count;
+        let stride = n.div_ceil(max.max(1)).max(1);
+        let mut out = Vec::with_capacity(n.div_ceil(stride));
+        self.read(
+            1 << 16,
+            Some(&mut |first, chunk| {
+                for (k, p) in chunk.cloud.points.iter().enumerate() {
+                    let i = first + k;
+                    if !p.iter().all(|c| c.is_finite()) {
+                        return Err(Error::NonFinitePoint {
+                            what: self.path.display().to_string(),
+                            index: i,
+                            x: p[0],
+                            y: p[1],
+                            z: p[2],
+                        });
+                    }
+                    if i % stride == 0 {
+                        out.push(*p);
+                    }
+                }
+                Ok(())
+            }),
+            None,
+        )?;
+        Ok(out)
+    }
+
     /// Reads and checks the header of `path` (the data is read by [`PlyStream::read`]).
     pub fn open(path: &Path) -> Result<PlyStream> {
         let mut file = File::open(path).map_err(|e| Error::io(path, e))?;
