@@ -17,9 +17,8 @@ fn reported_peak(stdout: &str) -> u64 {
     photofuse::tiling::memory::parse_bytes(&rest[..end].replace(' ', "")).unwrap()
 }
 
-#[test]
-fn a_scan_larger_than_the_cap_is_coloured_under_it() {
-    let dir = tempfile::tempdir().unwrap();
+/// The vase of about a million vertices and 4 photos of 640 × 480, written to `dir`.
+fn write_scene(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf, u64, u64) {
     let scene = textured_scene(&TexturedSceneSpec {
         n_theta: 1024,
         n_z: 1000,
@@ -29,10 +28,14 @@ fn a_scan_larger_than_the_cap_is_coloured_under_it() {
         supersample: 1,
         ..Default::default()
     });
-    let (scan, model, photos) = write_plain_scene(dir.path(), &scene);
-    let (n, faces) = (scene.points.len() as u64, scene.faces.len() as u64);
-    drop(scene);
+    let (scan, model, photos) = write_plain_scene(dir, &scene);
+    (scan, model, photos, scene.points.len() as u64, scene.faces.len() as u64)
+}
 
+#[test]
+fn a_scan_larger_than_the_cap_is_coloured_under_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos, n, faces) = write_scene(dir.path());
     let cap: u64 = 160 << 20;
     let budget = MemoryBudget::new(cap);
     let need = budget.in_memory_need(n, faces, 640 * 480, false);
@@ -71,4 +74,37 @@ fn a_scan_larger_than_the_cap_is_coloured_under_it() {
     // The same scan in memory does not fit the cap.
     assert!(memory_peak > cap, "the in-memory run stayed under the cap too: {memory_peak} bytes");
     assert_eq!(read_ply(&tiled).unwrap(), read_ply(&memory).unwrap());
+}
+
+/// With the consensus correction: the plan's global fit (on every 6th vertex) and the tile jobs
+/// stay under a cap the in-memory correction's estimate is far above, measured.
+#[test]
+fn the_correction_tiled_stays_under_the_cap() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos, n, faces) = write_scene(dir.path());
+    let cap: u64 = 400 << 20;
+    let need = MemoryBudget::new(cap).in_memory_need(n, faces, 640 * 480, true);
+    assert!(need > 2 * cap, "the scene must not fit: {need} bytes");
+    let out = dir.path().join("tiled.ply");
+    let (ok, stdout, stderr) = photofuse(&[
+        "colorize",
+        "--quiet",
+        "--scan",
+        s(&scan),
+        "--cameras",
+        s(&model),
+        "--images",
+        s(&photos),
+        "--max-memory",
+        "400MiB",
+        "--out",
+        s(&out),
+    ]);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("tiled: ") && stdout.contains("fitted once on"), "{stdout}");
+    let peak = reported_peak(&stdout);
+    eprintln!("{stdout}peak RSS tiled with correction: {} MiB (cap 400 MiB)", peak >> 20);
+    assert!(peak < cap, "peak RSS {peak} bytes over the cap {cap}");
+    let ply = read_ply(&out).unwrap();
+    assert!(ply.scalars.iter().any(|f| f.name == "scalar_displacement_px"));
 }
