@@ -168,18 +168,24 @@ pub fn boundary_edges(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
         .collect();
     keys.par_sort_unstable();
     let mut out = Vec::new();
+    push_single_edges(&keys, &mut out);
+    out
+}
+
+/// Appends to `out` the edges that occur once in `sorted` (keys `min << 32 | max`, sorted):
+/// the boundary edges among them, in key order.
+pub fn push_single_edges(sorted: &[u64], out: &mut Vec<[u32; 2]>) {
     let mut i = 0;
-    while i < keys.len() {
+    while i < sorted.len() {
         let mut j = i + 1;
-        while j < keys.len() && keys[j] == keys[i] {
+        while j < sorted.len() && sorted[j] == sorted[i] {
             j += 1;
         }
         if j - i == 1 {
-            out.push([(keys[i] >> 32) as u32, keys[i] as u32]);
+            out.push([(sorted[i] >> 32) as u32, sorted[i] as u32]);
         }
         i = j;
     }
-    out
 }
 
 /// A well-mixed 64-bit hash of the directed edge a → b (SplitMix64's finaliser).

@@ -210,17 +210,7 @@ fn open_border(
             }),
         )?;
         keys.sort_unstable();
-        let mut i = 0;
-        while i < keys.len() {
-            let mut j = i + 1;
-            while j < keys.len() && keys[j] == keys[i] {
-                j += 1;
-            }
-            if j - i == 1 {
-                edges.push([(keys[i] >> 32) as u32, keys[i] as u32]);
-            }
-            i = j;
-        }
+        crate::projection::mesh::push_single_edges(&keys, &mut edges);
         progress("global fit: open border", end, n);
     }
     // Compact positions of the border's vertices.
