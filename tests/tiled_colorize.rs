@@ -306,3 +306,34 @@ fn a_closed_mesh_tiled_equals_it_in_memory() {
     assert!(ok, "{err}");
     assert_same(&read_ply(&tiled).unwrap(), &read_ply(&memory).unwrap());
 }
+
+/// Masks without an edge (here all object) are named by the tiled run as in memory.
+#[test]
+fn masks_without_an_edge_are_named_tiled_as_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos) = write_scene(dir.path(), 5);
+    let masks = dir.path().join("masks");
+    std::fs::create_dir_all(&masks).unwrap();
+    for entry in std::fs::read_dir(&photos).unwrap() {
+        let path = entry.unwrap().path();
+        let img = image::open(&path).unwrap();
+        image::GrayImage::from_pixel(img.width(), img.height(), image::Luma([255]))
+            .save(masks.join(path.file_name().unwrap()))
+            .unwrap();
+    }
+    let warned = |err: &str| -> Vec<String> {
+        let mut w: Vec<String> =
+            err.lines().filter(|l| l.contains("warning") && l.contains("mask")).map(String::from).collect();
+        w.sort();
+        w
+    };
+    let m = ["--no-correction", "--masks", s(&masks)];
+    let (ok, _, err_memory) = colorize(&scan, &model, &photos, &dir.path().join("memory.ply"), &m);
+    assert!(ok, "{err_memory}");
+    let tiled = ["--no-correction", "--masks", s(&masks), "--tile-points", "3000"];
+    let (ok, _, err_tiled) = colorize(&scan, &model, &photos, &dir.path().join("tiled.ply"), &tiled);
+    assert!(ok, "{err_tiled}");
+    let want = warned(&err_memory);
+    assert_eq!(want.len(), 8, "{err_memory}");
+    assert_eq!(warned(&err_tiled), want);
+}

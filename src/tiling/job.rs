@@ -31,6 +31,10 @@ pub struct TileDone {
     pub photo_points: Vec<usize>,
     /// Photos decoded for this tile.
     pub photos_decoded: usize,
+    /// Photos decoded here whose mask has no edge (all background: false, all object: true),
+    /// for the merge's warnings.
+    #[serde(default)]
+    pub masks_without_edge: Vec<(usize, bool)>,
 }
 
 /// A tile's output as found on disk.
@@ -129,6 +133,7 @@ pub fn colour_tile(
         }
         let in_flight = rayon::current_num_threads().max(1);
         let mut done = 0;
+        let mut masks_without_edge = Vec::new();
         progress(0, seen.len());
         for group in seen.chunks(in_flight) {
             let prepared: Vec<Result<(Photo, PhotoMaps)>> = group
@@ -148,6 +153,12 @@ pub fn colour_tile(
                 .collect();
             for (&k, r) in group.iter().zip(prepared) {
                 let (photo, maps) = r?;
+                if let Some(mask) = &photo.image.mask {
+                    let (any, all) = mask.iter().fold((false, true), |(a, b), &v| (a || v >= 128, b && v >= 128));
+                    if !any || all {
+                        masks_without_edge.push((k, all));
+                    }
+                }
                 let centre = photo.camera.centre();
                 let contribution = |i: usize| {
                     let normal = if params.use_angle { pts.normals[i] } else { [0.0; 3] };
@@ -273,6 +284,7 @@ pub fn colour_tile(
             ply_hash: file_hash(&out)?,
             photo_points,
             photos_decoded: seen.len(),
+            masks_without_edge,
         };
         let text = serde_json::to_string_pretty(&record).map_err(|e| Error::invalid_param("tile", e.to_string()))?;
         crate::io::atomic::write_atomic(&TilePlan::done_file(dir, tile), |w| {

@@ -119,12 +119,14 @@ pub fn merge_tiles(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<MergeReport> {
     let mut photo_points = vec![0usize; plan.photos.len()];
+    let mut masks_without_edge = std::collections::BTreeMap::new();
     for t in 0..plan.tiles.len() {
         match tile_state(dir, plan, t) {
             TileState::Done(record) => {
                 for (a, b) in photo_points.iter_mut().zip(&record.photo_points) {
                     *a += b;
                 }
+                masks_without_edge.extend(record.masks_without_edge.iter().copied());
             }
             TileState::Missing => {
                 return Err(Error::Tile {
@@ -259,12 +261,22 @@ pub fn merge_tiles(
     let cameras = plan.cameras()?;
     // Photos the global fit left out for a wrong pose are named by the fit, not here.
     let fit = if super::fit::needs_fit(&plan.params) { Some(super::fit::GlobalFit::load(dir)?) } else { None };
-    let warnings = photo_points
+    let mut warnings: Vec<ProjectionWarning> = photo_points
         .iter()
         .enumerate()
         .filter(|(k, c)| **c == 0 && !fit.as_ref().is_some_and(|f| f.wrong_pose(*k)))
         .map(|(k, _)| ProjectionWarning::PhotoSeesNoPoint { photo: k, name: cameras.cameras[k].name.clone() })
         .collect();
+    // Masks without an edge, as the in-memory path names them (a global fit names them itself).
+    if fit.is_none() {
+        warnings.extend(masks_without_edge.into_iter().filter(|(k, _)| *k < cameras.cameras.len()).map(
+            |(k, all_object)| ProjectionWarning::MaskWithoutEdge {
+                photo: k,
+                name: cameras.cameras[k].name.clone(),
+                all_object,
+            },
+        ));
+    }
     let mean_displacement_px = if coloured > 0 { displacement_sum / coloured as f64 } else { 0.0 };
     Ok(MergeReport {
         points: plan.points,
