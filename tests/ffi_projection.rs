@@ -596,11 +596,23 @@ fn photo_files_are_decoded_when_the_projection_needs_them() {
     // The file gone before the projection: its error names the file.
     let photos = from_file();
     std::fs::remove_file(&png).unwrap();
-    let n = xyz.len() / 3;
-    let (mut rgb, mut written) = (vec![0.0f32; 3 * n], 0usize);
+    let (status, _) = project_status(&xyz, &faces, &photos, None, null_mut());
+    assert_eq!(status, pf_status::Io, "{}", last_message());
+    assert!(last_message().contains("photo.png"), "{}", last_message());
+}
+
+/// `pf_project_colors_with_progress` on a mesh into colours pre-filled with -1: (status, colours).
+fn project_status(
+    xyz: &[f32],
+    faces: &[u32],
+    photos: &Photos,
+    progress: pf_progress_fn,
+    user: *mut std::ffi::c_void,
+) -> (pf_status, Vec<f32>) {
+    let (mut rgb, mut written) = (vec![-1.0f32; xyz.len()], 0usize);
     let status = unsafe {
-        pf_project_colors(
-            &view(&xyz),
+        pf_project_colors_with_progress(
+            &view(xyz),
             null(),
             faces.as_ptr(),
             faces.len() / 3,
@@ -612,10 +624,11 @@ fn photo_files_are_decoded_when_the_projection_needs_them() {
             null_mut(),
             null_mut(),
             &mut written,
+            progress,
+            user,
         )
     };
-    assert_eq!(status, pf_status::Io, "{}", last_message());
-    assert!(last_message().contains("photo.png"), "{}", last_message());
+    (status, rgb)
 }
 
 /// What the progress callback of `pf_project_colors_with_progress` records (user data).
@@ -659,28 +672,10 @@ fn progress_reports_each_photo_and_can_cancel() {
     }
     let (xyz, faces) = plane(41);
     let plain = project(&view(&xyz), &faces, &photos);
-    let n = xyz.len() / 3;
     let run = |cancel_at: usize| {
         let rec = Recorded { cancel_at, ..Default::default() };
-        let (mut rgb, mut written) = (vec![-1.0f32; 3 * n], 0usize);
-        let status = unsafe {
-            pf_project_colors_with_progress(
-                &view(&xyz),
-                null(),
-                faces.as_ptr(),
-                faces.len() / 3,
-                photos.0,
-                null(),
-                rgb.as_mut_ptr(),
-                rgb.len(),
-                null_mut(),
-                null_mut(),
-                null_mut(),
-                &mut written,
-                Some(record_progress),
-                &rec as *const Recorded as *mut std::ffi::c_void,
-            )
-        };
+        let user = &rec as *const Recorded as *mut std::ffi::c_void;
+        let (status, rgb) = project_status(&xyz, &faces, &photos, Some(record_progress), user);
         (status, rgb, rec.calls.into_inner().unwrap())
     };
     let (status, rgb, calls) = run(0);

@@ -7,6 +7,7 @@
 //! library's writers and the real-world tests write:
 //! `cargo test --release --test fuzz_corpus_replay -- --ignored write_seeds`.
 
+mod common;
 #[path = "../fuzz/targets.rs"]
 mod targets;
 
@@ -233,27 +234,7 @@ fn camera_seeds() {
     let mlp_set = CameraSet { cameras: camera_set(2, 0, false).cameras.into_iter().take(1).collect(), points: None };
     write_mlp(&mlp_path, &MlpProject::from_cameras(&mlp_set)).unwrap();
     write_seed("mlp", "one_raster.mlp", &std::fs::read(&mlp_path).unwrap());
-    write_seed(
-        "mlp",
-        "meshlab_2023_12.mlp",
-        br#"<!DOCTYPE MeshLabDocument>
-<MeshLabProject>
- <MeshGroup>
-  <MLMesh visible="1" label="scan.ply" idInFile="-1" filename="scan.ply">
-   <MLMatrix44>
-1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1 
-</MLMatrix44>
-  </MLMesh>
- </MeshGroup>
- <RasterGroup>
-  <MLRaster label="IMG_0001.png">
-   <VCGCamera TranslationVector="-0.183641 0.142347 -2.64373 1" PixelSizeMm="0.0369161 0.0369161" CenterPx="32 24" CameraType="0" FocalMm="35.600200000000001" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 " LensDistortion="0 0" ViewportPx="64 48" BinaryData="0"/>
-   <Plane semantic="1" fileName="IMG_0001.png"/>
-  </MLRaster>
- </RasterGroup>
-</MeshLabProject>
-"#,
-    );
+    write_seed("mlp", "meshlab_2023_12.mlp", common::MLP_2023_12.as_bytes());
     // BinaryData="1": base64 of little-endian floats (ViewportPx of ints).
     let b64 = |floats: &[f32]| base64_encode(&floats.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<u8>>());
     let vp = base64_encode(&[64i32, 48].iter().flat_map(|v| v.to_le_bytes()).collect::<Vec<u8>>());

@@ -146,6 +146,22 @@ _status = c_uint32
 #: ``pf_progress_fn``: (user_data, stage, done, total) -> 0 to go on, non-zero to cancel.
 pf_progress_fn = CFUNCTYPE(c_int32, c_void_p, c_char_p, c_size_t, c_size_t)
 
+#: `pf_project_colors`'s parameters (the progress variant adds the callback and its user data).
+_PROJECT_COLORS_ARGS = [
+    POINTER(pf_points),
+    POINTER(pf_points),
+    c_void_p,
+    c_size_t,
+    _handle,
+    POINTER(pf_projection_params),
+    c_void_p,
+    c_size_t,
+    c_void_p,
+    c_void_p,
+    c_void_p,
+    POINTER(c_size_t),
+]
+
 SIGNATURES = {
     "pf_camera_set_new_from_file": (_status, [c_char_p, POINTER(_handle)]),
     "pf_camera_set_clone": (_status, [_handle, POINTER(_handle)]),
@@ -170,42 +186,8 @@ SIGNATURES = {
     "pf_photo_set_add_image": (_status, [_handle, _handle, c_size_t, POINTER(pf_image_view)]),
     "pf_photo_set_set_mask_file": (_status, [_handle, c_size_t, c_char_p]),
     "pf_photo_set_set_mask": (_status, [_handle, c_size_t, c_void_p, c_uint32, c_uint32, c_size_t]),
-    "pf_project_colors": (
-        _status,
-        [
-            POINTER(pf_points),
-            POINTER(pf_points),
-            c_void_p,
-            c_size_t,
-            _handle,
-            POINTER(pf_projection_params),
-            c_void_p,
-            c_size_t,
-            c_void_p,
-            c_void_p,
-            c_void_p,
-            POINTER(c_size_t),
-        ],
-    ),
-    "pf_project_colors_with_progress": (
-        _status,
-        [
-            POINTER(pf_points),
-            POINTER(pf_points),
-            c_void_p,
-            c_size_t,
-            _handle,
-            POINTER(pf_projection_params),
-            c_void_p,
-            c_size_t,
-            c_void_p,
-            c_void_p,
-            c_void_p,
-            POINTER(c_size_t),
-            pf_progress_fn,
-            c_void_p,
-        ],
-    ),
+    "pf_project_colors": (_status, _PROJECT_COLORS_ARGS),
+    "pf_project_colors_with_progress": (_status, _PROJECT_COLORS_ARGS + [pf_progress_fn, c_void_p]),
     "pf_icp_params_default": (pf_icp_params, []),
     "pf_register": (
         _status,

@@ -159,17 +159,18 @@ pub fn boundary_edges(faces: &[[u32; 3]]) -> Vec<[u32; 2]> {
     let mut keys: Vec<u64> = faces
         .par_iter()
         .with_min_len(4096)
-        .flat_map_iter(|f| {
-            (0..3).map(move |k| {
-                let (a, b) = (f[k], f[(k + 1) % 3]);
-                u64::from(a.min(b)) << 32 | u64::from(a.max(b))
-            })
-        })
+        .flat_map_iter(|f| (0..3).map(move |k| undirected_edge_key(f[k], f[(k + 1) % 3])))
         .collect();
     keys.par_sort_unstable();
     let mut out = Vec::new();
     push_single_edges(&keys, &mut out);
     out
+}
+
+/// The key of the undirected edge {a, b}: `min << 32 | max` (sorting keys sorts by the smaller end).
+#[inline]
+pub fn undirected_edge_key(a: u32, b: u32) -> u64 {
+    u64::from(a.min(b)) << 32 | u64::from(a.max(b))
 }
 
 /// Appends to `out` the edges that occur once in `sorted` (keys `min << 32 | max`, sorted):

@@ -576,15 +576,12 @@ fn project_pass<'p>(
             timings.load += secs[0];
             timings.visibility += secs[1];
             timings.weights += secs[2];
-            if let Some(mask) = &photo.image.mask {
-                let (any, all) = mask.iter().fold((false, true), |(a, b), &v| (a || v >= 128, b && v >= 128));
-                if !any || all {
-                    mask_warnings.push(ProjectionWarning::MaskWithoutEdge {
-                        photo: start + group.len(),
-                        name: photo.camera.name.clone(),
-                        all_object: all,
-                    });
-                }
+            if let Some(all_object) = photo.image.mask_without_edge() {
+                mask_warnings.push(ProjectionWarning::MaskWithoutEdge {
+                    photo: start + group.len(),
+                    name: photo.camera.name.clone(),
+                    all_object,
+                });
             }
             group.push((photo, maps));
         }

@@ -200,6 +200,14 @@ impl PhotoImage {
         })
     }
 
+    /// A mask with no edge: `Some(true)` when every pixel is object, `Some(false)` when none is;
+    /// `None` for a mask with an edge, or no mask.
+    pub fn mask_without_edge(&self) -> Option<bool> {
+        let mask = self.mask.as_ref()?;
+        let (any, all) = mask.iter().fold((false, true), |(a, b), &v| (a || mask_keeps(v), b && mask_keeps(v)));
+        (!any || all).then_some(all)
+    }
+
     /// Bilinear mask value (0..1) at (x, y); 1 where there is no mask, `None` outside the image.
     #[inline]
     pub fn sample_mask(&self, pixel: [f64; 2]) -> Option<f32> {

@@ -200,9 +200,8 @@ fn open_border(
                 for f in faces {
                     for k in 0..3 {
                         let (a, b) = (f[k], f[(k + 1) % 3]);
-                        let lo = a.min(b) as usize;
-                        if lo >= start && lo < end {
-                            keys.push(u64::from(a.min(b)) << 32 | u64::from(a.max(b)));
+                        if (start..end).contains(&(a.min(b) as usize)) {
+                            keys.push(crate::projection::mesh::undirected_edge_key(a, b));
                         }
                     }
                 }

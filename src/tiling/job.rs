@@ -153,11 +153,8 @@ pub fn colour_tile(
                 .collect();
             for (&k, r) in group.iter().zip(prepared) {
                 let (photo, maps) = r?;
-                if let Some(mask) = &photo.image.mask {
-                    let (any, all) = mask.iter().fold((false, true), |(a, b), &v| (a || v >= 128, b && v >= 128));
-                    if !any || all {
-                        masks_without_edge.push((k, all));
-                    }
+                if let Some(all_object) = photo.image.mask_without_edge() {
+                    masks_without_edge.push((k, all_object));
                 }
                 let centre = photo.camera.centre();
                 let contribution = |i: usize| {

@@ -55,3 +55,24 @@ pub fn write_plain_scene(
     write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
     (scan, model, photos)
 }
+
+/// As MeshLab 2023.12 saves it: PyMeshLab 2023.12.post3, `load_project` then `save_project`
+/// (headless, so without rendering options). The matrix on one line, `idInFile`, `FocalMm` with
+/// 17 digits, `BinaryData="0"`.
+pub const MLP_2023_12: &str = r#"<!DOCTYPE MeshLabDocument>
+<MeshLabProject>
+ <MeshGroup>
+  <MLMesh visible="1" label="scan.ply" idInFile="-1" filename="scan.ply">
+   <MLMatrix44>
+1 0 0 0 0 1 0 0 0 0 1 0 0 0 0 1 
+</MLMatrix44>
+  </MLMesh>
+ </MeshGroup>
+ <RasterGroup>
+  <MLRaster label="IMG_0001.png">
+   <VCGCamera TranslationVector="-0.183641 0.142347 -2.64373 1" PixelSizeMm="0.0369161 0.0369161" CenterPx="32 24" CameraType="0" FocalMm="35.600200000000001" RotationMatrix="0.998904 -0.0195711 -0.0425217 0 0.0162836 0.99695 -0.0763309 0 0.0438859 0.0755549 0.996175 0 0 0 0 1 " LensDistortion="0 0" ViewportPx="64 48" BinaryData="0"/>
+   <Plane semantic="1" fileName="IMG_0001.png"/>
+  </MLRaster>
+ </RasterGroup>
+</MeshLabProject>
+"#;
