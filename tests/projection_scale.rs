@@ -27,6 +27,20 @@
 //! PF_SCALE_DIR=/tmp/pf_scale_tex /usr/bin/time -v target/release/deps/projection_scale-* --ignored --exact colorize_corrected
 //! ```
 
+//! Scans larger than memory (issue 14): `generate_frieze` writes a relief frieze of
+//! `PF_FRIEZE_NX` × `PF_FRIEZE_NY` vertices (50 000 × 2 000 = 100M by default, 25 × 1 units, an
+//! open scan: no back, no ends), photographed by `PF_FRIEZE_COLUMNS` × 2 cameras (200; the
+//! frieze is 0.25 units a column long) of 5472 × 3648 along it, 1.5 units away (each frame 1 unit wide; a point is seen by 4 to 8),
+//! with a planar Voronoi albedo, masks, `truth.ply` (vertices and their true albedo) and the
+//! cameras disturbed as above (`sparse/`) and true (`sparse_true/`). Then the tiled colorize
+//! from the CLI:
+//!
+//! ```text
+//! PF_SCALE_DIR=/tmp/pf_frieze cargo test --release --test projection_scale -- --ignored --exact generate_frieze
+//! /usr/bin/time -v photofuse colorize --scan $D/scan.ply --cameras $D/sparse --images $D/photos \
+//!     --masks $D/masks --max-memory 6GiB --work-dir w --out frieze.ply
+//! ```
+
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -491,4 +505,149 @@ fn colorize_corrected() {
     }
     eprintln!("load average after: {}", load_average());
     assert!(field.coloured() * 2 > field.len());
+}
+
+/// The frieze's relief (units) at (x, y): gentle bumps, a few hundredths deep.
+fn frieze_relief(x: f64, y: f64) -> f64 {
+    use std::f64::consts::TAU;
+    0.03 * (TAU * x / 0.7).sin() * (TAU * y / 0.5).sin() + 0.02 * (TAU * x / 3.1 + 1.0).sin()
+}
+
+/// A planar Voronoi mosaic over (x, y): one jittered seed and colour per `cell` square, from a
+/// hash of the cell (no table: the frieze is 25 units long).
+fn frieze_albedo(p: [f64; 3], cell: f64) -> [f32; 3] {
+    let hash = |c: i64, r: i64, k: u64| -> f64 {
+        let mut h = (c as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (r as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ k;
+        h ^= h >> 31;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 29;
+        (h >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let (u, v) = (p[0] / cell, p[1] / cell);
+    let (c0, r0) = (u.floor() as i64, v.floor() as i64);
+    let (mut best, mut at) = (f64::INFINITY, (0, 0));
+    for r in r0 - 1..=r0 + 1 {
+        for c in c0 - 1..=c0 + 1 {
+            let sx = c as f64 + 0.1 + 0.8 * hash(c, r, 1);
+            let sy = r as f64 + 0.1 + 0.8 * hash(c, r, 2);
+            let d = (u - sx).powi(2) + (v - sy).powi(2);
+            if d < best {
+                (best, at) = (d, (c, r));
+            }
+        }
+    }
+    [3, 4, 5].map(|k| (0.08 + 0.84 * hash(at.0, at.1, k)) as f32)
+}
+
+#[test]
+#[ignore]
+fn generate_frieze() {
+    use photofuse::cloud::Colors;
+    use photofuse::synthetic::Rng;
+    use photofuse::synthetic::textured::{
+        CameraErrors, RenderEffects, disturb_cameras, misregistration_px, render_albedo,
+    };
+    let t0 = Instant::now();
+    let dir = dir();
+    let (nx, ny) = (env_usize("PF_FRIEZE_NX", 50_000), env_usize("PF_FRIEZE_NY", 2_000));
+    let columns = env_usize("PF_FRIEZE_COLUMNS", 100);
+    let (w, h) = (env_usize("PF_SCALE_WIDTH", 5472) as u32, env_usize("PF_SCALE_HEIGHT", 3648) as u32);
+    // Columns 0.25 units apart, each frame 1 unit wide: a point is in 4 columns' photos.
+    let (length, height, distance) = (0.25 * columns as f64, 1.0, 1.5);
+    let cell = env_f64("PF_SCALE_CELL", 0.02);
+    let noise = env_f64("PF_SCALE_NOISE", 0.005);
+    // Vertex ix · ny + iy: the faces of a range of x are one run of the face list.
+    let points: Vec<[f64; 3]> = (0..nx * ny)
+        .into_par_iter()
+        .map(|i| {
+            let (x, y) = ((i / ny) as f64 * length / (nx - 1) as f64, (i % ny) as f64 * height / (ny - 1) as f64);
+            [x, y, frieze_relief(x, y)]
+        })
+        .collect();
+    let faces: Vec<[u32; 3]> = (0..(nx - 1) * (ny - 1))
+        .into_par_iter()
+        .flat_map_iter(|q| {
+            let (ix, iy) = (q / (ny - 1), q % (ny - 1));
+            let v = |a: usize, b: usize| (a * ny + b) as u32;
+            // Counter-clockwise seen from +z, where the cameras are.
+            [[v(ix, iy), v(ix + 1, iy), v(ix + 1, iy + 1)], [v(ix, iy), v(ix + 1, iy + 1), v(ix, iy + 1)]]
+        })
+        .collect();
+    eprintln!("mesh: {} vertices, {} faces in {:.1} s", points.len(), faces.len(), t0.elapsed().as_secs_f64());
+    let focal = w as f64 * distance / 1.0;
+    let truth: Vec<Camera> = (0..2 * columns)
+        .map(|k| {
+            let (col, row) = (k / 2, k % 2);
+            let x = (col as f64 + 0.5) * length / columns as f64;
+            let y = [0.3, 0.7][row];
+            Camera::new(
+                format!("IMG_{k:04}.jpg"),
+                w,
+                h,
+                Intrinsics::centred(focal, w, h),
+                Distortion::None,
+                Pose::look_at([x, y, distance], [x, y, 0.0], [0.0, 1.0, 0.0]),
+            )
+            .unwrap()
+        })
+        .collect();
+    let errors = CameraErrors {
+        seed: 11,
+        rotation_deg: env_f64("PF_SCALE_ROT", 0.015),
+        focal_rel: env_f64("PF_SCALE_FOCAL", 0.0005),
+        rig_scale: env_f64("PF_SCALE_RIG", 0.0001),
+        rig_centre: [length / 2.0, height / 2.0, 0.0],
+    };
+    let disturbed = disturb_cameras(&truth, &errors);
+    let sample: Vec<[f64; 3]> = points.iter().step_by(997).copied().collect();
+    let (mean, max) = misregistration_px(&truth, &disturbed, &sample);
+    eprintln!("misregistration {mean:.2} px mean, {max:.2} px max");
+    for sub in ["photos", "masks", "sparse", "sparse_true"] {
+        std::fs::create_dir_all(dir.join(sub)).unwrap();
+    }
+    write_camera_set(&dir.join("sparse"), &CameraSet { cameras: disturbed, points: None }).unwrap();
+    write_camera_set(&dir.join("sparse_true"), &CameraSet { cameras: truth.clone(), points: None }).unwrap();
+    // Photos first (the mesh is needed whole), then the files; one noise stream per photo.
+    let rendered = std::sync::atomic::AtomicUsize::new(0);
+    truth.par_iter().enumerate().for_each(|(k, cam)| {
+        let x = cam.centre()[0];
+        let ix = |x: f64| ((x / length * (nx - 1) as f64).max(0.0) as usize).min(nx - 1);
+        let (lo, hi) = (ix(x - 0.7), ix(x + 0.7));
+        let seen = &faces[2 * lo * (ny - 1)..2 * hi * (ny - 1)];
+        let mut r = Rng::new(TEXTURED_SEED.wrapping_mul(1_000_003).wrapping_add(k as u64));
+        let effects = RenderEffects { gain: [1.0; 3], warp: None };
+        let img = render_albedo(cam, (&points, seen), &|p| frieze_albedo(p, cell), 1, &effects, noise, &mut r);
+        let buf = img.to_rgb8().into_raw();
+        let file = std::fs::File::create(dir.join("photos").join(&cam.name)).unwrap();
+        let mut enc = JpegEncoder::new_with_quality(std::io::BufWriter::new(file), 90);
+        enc.encode(&buf, w, h, image::ExtendedColorType::Rgb8).unwrap();
+        image::GrayImage::from_raw(w, h, img.mask.clone().unwrap())
+            .unwrap()
+            .save(dir.join("masks").join(format!("IMG_{k:04}.png")))
+            .unwrap();
+        let n = rendered.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        if n.is_multiple_of(10) {
+            eprintln!("{n} photos at {:.0} s", t0.elapsed().as_secs_f64());
+        }
+    });
+    let albedo: Vec<[u16; 3]> = points
+        .par_iter()
+        .map(|&p| frieze_albedo(p, cell).map(|v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16))
+        .collect();
+    let scan =
+        PlyData { cloud: PointCloud { points, normals: None, colors: None }, alpha: None, faces, scalars: Vec::new() };
+    write_ply(&dir.join("scan.ply"), &scan).unwrap();
+    let truth_ply = PlyData {
+        cloud: PointCloud { points: scan.cloud.points, normals: None, colors: Some(Colors::Rgb16(albedo)) },
+        alpha: None,
+        faces: Vec::new(),
+        scalars: Vec::new(),
+    };
+    write_ply(&dir.join("truth.ply"), &truth_ply).unwrap();
+    eprintln!(
+        "generated {} points, {} photos of {w}x{h} in {:.1} s",
+        truth_ply.cloud.points.len(),
+        truth.len(),
+        t0.elapsed().as_secs_f64()
+    );
 }

@@ -29,6 +29,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
+use super::image_store::Footprint;
 use super::local_field::{LocalField, ResidualSample};
 use super::matching::{BlockSpec, MatchScratch};
 use super::photo_field::{FIELD_PARAMS, FieldEquation, GaugeRow, PhotoField, fit_fields};
@@ -86,13 +87,9 @@ pub(crate) fn correct_consensus(
     let gauge = gauge_rows(input, &anchors, &held_out, &zero);
     // Passes: (level, radius in level pixels). The first covers the search limit, no more.
     let top = sizes.top_level;
-    let top_radius = if top == 0 {
-        sizes.search_px.ceil() as usize
-    } else {
-        ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, CorrectionParams::TOP_RADIUS)
-    };
+    let top_radius = top_radius(sizes);
     // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover it.
-    let passes = [(top, top_radius), (0, 3)];
+    let passes = [(top, top_radius), (0, FINE_RADIUS)];
     let mut timings = CorrectionTimings::default();
     let mut last = AnchorMatches::default();
     let mut saturated = vec![0usize; n_photos];
@@ -144,7 +141,7 @@ pub(crate) fn correct_consensus(
     // a smooth grid, all fitted jointly (matches, silhouettes, smoothness and the gauge, as for
     // the parametric fields); kept only where the held-out matches confirm it.
     let t_local = Instant::now();
-    let spec = BlockSpec { half_block: sizes.half_block, radius: 3 };
+    let spec = BlockSpec { half_block: sizes.half_block, radius: FINE_RADIUS };
     let block = (2 * sizes.half_block + 1) as f64;
     let mut locals: Vec<LocalField> = vec![LocalField::zero(); n_photos];
     let mut pass = AnchorMatches::default();
@@ -257,6 +254,79 @@ pub(crate) fn correct_consensus(
         timings,
         photos,
     }
+}
+
+/// The coarse pass's search radius, pixels of the top level: it covers the search limit, no more.
+fn top_radius(sizes: ResolvedSizes) -> usize {
+    let top = sizes.top_level;
+    if top == 0 {
+        sizes.search_px.ceil() as usize
+    } else {
+        ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, CorrectionParams::TOP_RADIUS)
+    }
+}
+
+/// The full-resolution passes' search radius, pixels.
+const FINE_RADIUS: usize = 3;
+
+/// Per photo, the regions [`correct_consensus`] reads of it on `input` (whose photos need hold
+/// nothing yet: only the points, normals, cameras and observations are used): around each
+/// anchor's observations, the blocks the coarse pass compares (its fields are still zero) and
+/// those the full-resolution passes and the pose check compare, moved by up to the search
+/// limit. A copy holding these regions gives the fit the in-memory copy gives it; the tiled
+/// colouring's global fit keeps only these of each photo ([`StoredPhoto::new_blocks`]).
+///
+/// [`StoredPhoto::new_blocks`]: super::StoredPhoto::new_blocks
+pub fn anchor_footprints(
+    input: &CorrectionInput<'_>,
+    params: &CorrectionParams,
+    sizes: ResolvedSizes,
+) -> Vec<Vec<Footprint>> {
+    let anchors = pick_anchors(input, params.max_anchors);
+    let (top, hb, search) = (sizes.top_level, sizes.half_block as f64, sizes.search_px);
+    let (coarse, fine) = ((hb + top_radius(sizes) as f64), hb + FINE_RADIUS as f64);
+    let per_anchor: Vec<Vec<(u16, Footprint)>> = anchors
+        .par_iter()
+        .with_min_len(64)
+        .map(|&i| {
+            let i = i as usize;
+            let obs = input.observations.of(i);
+            let mut out = Vec::with_capacity(2 * obs.len());
+            let at = |o: &super::Observation, level: usize, half: [f64; 2]| {
+                let s = (1u32 << level) as f64;
+                Footprint { level, centre: [o.pixel[0] as f64 / s, o.pixel[1] as f64 / s], half }
+            };
+            let frame = anchor_frame(input, i);
+            for (j, o) in obs.iter().enumerate() {
+                let k = o.photo as usize;
+                // The pose check samples every observation within the search limit.
+                let mut fine_half = [search + 1.0; 2];
+                if let Some(frame) = &frame {
+                    // The reference block is axis-aligned; another photo's window follows the
+                    // map from the reference's pixels into its own.
+                    let stretch = if j == 0 {
+                        Some([1.0, 1.0])
+                    } else {
+                        jacobian(&input.cameras[k], input.points[i], frame.tangent, frame.eps)
+                            .and_then(|j_k| local_map(frame.j_ref, j_k))
+                            .map(|a| [a[0][0].abs() + a[0][1].abs(), a[1][0].abs() + a[1][1].abs()])
+                    };
+                    if let Some(st) = stretch {
+                        let (c, f) = if j == 0 { (hb, hb) } else { (coarse, fine) };
+                        out.push((o.photo, at(o, top, [st[0] * c + 1.0, st[1] * c + 1.0])));
+                        fine_half = [st[0] * f + search + 2.0, st[1] * f + search + 2.0];
+                    }
+                }
+                out.push((o.photo, at(o, 0, fine_half)));
+            }
+            out
+        })
+        .collect();
+    let mut result = vec![Vec::new(); input.cameras.len()];
+    for (k, f) in per_anchor.into_iter().flatten() {
+        result[k as usize].push(f);
+    }
+    result
 }
 
 /// The displacement applied to observation `o` of a photo with `field` and `local`: their sum,

@@ -1,7 +1,9 @@
 //! Compact copies of the photos for the correction, which must see several photos at once:
 //! planar 8-bit channels for 8-bit photos (JPEG, 8-bit PNG; float images whose values are exact
 //! multiples of 1/255), 16-bit otherwise, plus box-filtered half-resolution levels for the coarse-to-fine search. A
-//! 20-megapixel photo takes 60 MB at 8 bits instead of 240 MB as `f32`.
+//! 20-megapixel photo takes 60 MB at 8 bits instead of 240 MB as `f32`. A copy may hold only
+//! blocks of the photo (those around the correction's anchors, [`StoredPhoto::new_blocks`]): the
+//! tiled colouring's global fit holds hundreds of photos that way.
 
 use crate::projection::PhotoImage;
 use crate::projection::photo::BilinearTaps;
@@ -14,14 +16,45 @@ enum Planes {
     U16([Vec<u16>; 3]),
 }
 
+/// Side of the square blocks a partial copy is made of, pixels of its level.
+const BLOCK: usize = 16;
+
+/// Which blocks of a window a partial copy holds: `slots[row * cols + col]` is the block's
+/// place in the planes (each block `BLOCK` × `BLOCK`, row-major), `u32::MAX` when not held.
+#[derive(Debug, Clone, PartialEq)]
+struct BlockGrid {
+    cols: usize,
+    slots: Vec<u32>,
+}
+
+impl BlockGrid {
+    #[inline]
+    fn index(&self, c: usize, r: usize) -> Option<usize> {
+        let s = self.slots[(r / BLOCK) * self.cols + c / BLOCK];
+        (s != u32::MAX).then(|| s as usize * BLOCK * BLOCK + (r % BLOCK) * BLOCK + c % BLOCK)
+    }
+}
+
+/// A region a partial copy must hold: at pyramid `level`, the pixels within `half` (per axis)
+/// of `centre`, both in pixels of that level of the whole photo.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Footprint {
+    pub level: usize,
+    pub centre: [f64; 2],
+    pub half: [f64; 2],
+}
+
 /// One image level: planar R, G, B in 8 or 16 bits, of a window of the photo (the part the
-/// model covers) whose top-left pixel is `origin`; sampling takes full-image coordinates.
+/// model covers) whose top-left pixel is `origin`, whole or in blocks; sampling takes
+/// full-image coordinates.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoredImage {
     pub width: u32,
     pub height: u32,
     pub origin: [u32; 2],
     planes: Planes,
+    /// `None`: every pixel of the window is held, row by row.
+    blocks: Option<BlockGrid>,
 }
 
 impl StoredImage {
@@ -62,7 +95,90 @@ impl StoredImage {
                 }
             }
         };
-        StoredImage { width: w, height: h, origin: [x0, y0], planes }
+        StoredImage { width: w, height: h, origin: [x0, y0], planes, blocks: None }
+    }
+
+    /// The blocks of level `level` of the window at `origin` (level 0, aligned to 2^level)
+    /// whose level has `size` pixels that any of `footprints` touches: each block is made from
+    /// its own level-0 pixels halved `level` times, so its values are those of the whole
+    /// window's pyramid.
+    fn blocks_of(img: &PhotoImage, origin: [u32; 2], level: usize, size: [u32; 2], footprints: &[Footprint]) -> Self {
+        let (w, h) = (size[0] as usize, size[1] as usize);
+        let (cols, rows) = (w.div_ceil(BLOCK), h.div_ceil(BLOCK));
+        let origin_l = [(origin[0] >> level) as f64, (origin[1] >> level) as f64];
+        let mut wanted = vec![false; cols * rows];
+        for f in footprints.iter().filter(|f| f.level == level) {
+            // Bilinear taps reach one pixel beyond the sampled point.
+            let span = |c: f64, o: f64, half: f64, n: usize| {
+                let lo = (c - o - half - 1.0).floor();
+                let hi = (c - o + half + 1.0).floor();
+                (hi >= 0.0 && lo <= (n as f64 - 1.0) && n > 0)
+                    .then(|| (lo.max(0.0) as usize / BLOCK, (hi as usize).min(n - 1) / BLOCK))
+            };
+            let (Some((c0, c1)), Some((r0, r1))) =
+                (span(f.centre[0], origin_l[0], f.half[0], w), span(f.centre[1], origin_l[1], f.half[1], h))
+            else {
+                continue;
+            };
+            for r in r0..=r1 {
+                wanted[r * cols + c0..=r * cols + c1].fill(true);
+            }
+        }
+        let mut slots = vec![u32::MAX; cols * rows];
+        let mut parts = Vec::new();
+        for (j, _) in wanted.iter().enumerate().filter(|(_, w)| **w) {
+            let (bx, by) = (j % cols * BLOCK, j / cols * BLOCK);
+            let (bw, bh) = (BLOCK.min(w - bx), BLOCK.min(h - by));
+            let mut part = StoredImage::from_image_window(
+                img,
+                [origin[0] + ((bx as u32) << level), origin[1] + ((by as u32) << level)],
+                [(bw as u32) << level, (bh as u32) << level],
+            );
+            for _ in 0..level {
+                part = part.half();
+            }
+            slots[j] = parts.len() as u32;
+            parts.push(part);
+        }
+        // One sample type for all blocks: 16 bits if any block needs them (v / 255 = 257 v / 65535).
+        let wide = parts.iter().any(|p| !p.is_8bit());
+        let n = parts.len() * BLOCK * BLOCK;
+        fn gather<T: Copy + Default>(
+            parts: &[StoredImage],
+            n: usize,
+            get: impl Fn(&Planes, usize, usize) -> T,
+        ) -> [Vec<T>; 3] {
+            std::array::from_fn(|c| {
+                let mut out = vec![T::default(); n];
+                for (s, p) in parts.iter().enumerate() {
+                    let (pw, ph) = (p.width as usize, p.height as usize);
+                    for r in 0..ph.min(BLOCK) {
+                        for x in 0..pw.min(BLOCK) {
+                            out[s * BLOCK * BLOCK + r * BLOCK + x] = get(&p.planes, c, r * pw + x);
+                        }
+                    }
+                }
+                out
+            })
+        }
+        let planes = if wide {
+            Planes::U16(gather(&parts, n, |p, c, i| match p {
+                Planes::U8(v) => v[c][i] as u16 * 257,
+                Planes::U16(v) => v[c][i],
+            }))
+        } else {
+            Planes::U8(gather(&parts, n, |p, c, i| match p {
+                Planes::U8(v) => v[c][i],
+                Planes::U16(v) => (v[c][i] / 257) as u8,
+            }))
+        };
+        StoredImage {
+            width: size[0],
+            height: size[1],
+            origin: [origin[0] >> level, origin[1] >> level],
+            planes,
+            blocks: Some(BlockGrid { cols, slots }),
+        }
     }
 
     /// True when stored in 8 bits.
@@ -72,20 +188,30 @@ impl StoredImage {
 
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        let n = self.width as usize * self.height as usize * 3;
-        if self.is_8bit() { n } else { 2 * n }
+        let grid = self.blocks.as_ref().map_or(0, |g| 4 * g.slots.len());
+        grid + match &self.planes {
+            Planes::U8(p) => p.iter().map(Vec::len).sum::<usize>(),
+            Planes::U16(p) => 2 * p.iter().map(Vec::len).sum::<usize>(),
+        }
     }
 
     /// The half-resolution level: each pixel the mean of a 2 × 2 block (an odd last row or
     /// column is repeated), so level-l coordinates are level-0 coordinates / 2^l (the origin
-    /// must be even).
+    /// must be even). Only of a whole window.
     pub fn half(&self) -> StoredImage {
+        debug_assert!(self.blocks.is_none(), "a partial copy is not halved");
         if self.width == 0 || self.height == 0 {
             let planes = match &self.planes {
                 Planes::U8(_) => Planes::U8(Default::default()),
                 Planes::U16(_) => Planes::U16(Default::default()),
             };
-            return StoredImage { width: 0, height: 0, origin: [self.origin[0] / 2, self.origin[1] / 2], planes };
+            return StoredImage {
+                width: 0,
+                height: 0,
+                origin: [self.origin[0] / 2, self.origin[1] / 2],
+                planes,
+                blocks: None,
+            };
         }
         let (w, h) = ((self.width / 2).max(1), (self.height / 2).max(1));
         let (sw, sh) = (self.width as usize, self.height as usize);
@@ -106,7 +232,7 @@ impl StoredImage {
             Planes::U8(p) => Planes::U8(p.each_ref().map(|c| down(c, sw, sh, w, h, |v| v as u8))),
             Planes::U16(p) => Planes::U16(p.each_ref().map(|c| down(c, sw, sh, w, h, |v| v as u16))),
         };
-        StoredImage { width: w, height: h, origin: [self.origin[0] / 2, self.origin[1] / 2], planes }
+        StoredImage { width: w, height: h, origin: [self.origin[0] / 2, self.origin[1] / 2], planes, blocks: None }
     }
 
     /// Bilinear colour (0..1) at internal pixel coordinates of the whole photo, the same
@@ -114,7 +240,11 @@ impl StoredImage {
     #[inline]
     pub fn sample(&self, pixel: [f64; 2]) -> Option<[f32; 3]> {
         let local = [pixel[0] - self.origin[0] as f64, pixel[1] - self.origin[1] as f64];
-        let t = BilinearTaps::new(self.width as usize, self.height as usize, local)?;
+        let (w, h) = (self.width as usize, self.height as usize);
+        let t = match &self.blocks {
+            None => BilinearTaps::new(w, h, local)?,
+            Some(g) => BilinearTaps::new_mapped(w, h, local, |c, r| g.index(c, r))?,
+        };
         Some(match &self.planes {
             Planes::U8(p) => p.each_ref().map(|c| t.apply_by(|i| c[i] as f32) * (1.0 / 255.0)),
             Planes::U16(p) => p.each_ref().map(|c| t.apply_by(|i| c[i] as f32) * (1.0 / 65535.0)),
@@ -157,6 +287,29 @@ impl StoredPhoto {
         StoredPhoto { levels }
     }
 
+    /// Only the blocks of the window `[x0, y0, x1, y1)` (aligned as [`StoredPhoto::new_window`]
+    /// aligns it) that `footprints` touch, at level 0 and level `top`: where the two hold a
+    /// pixel, it is the value the whole window's copy has.
+    pub fn new_blocks(img: &PhotoImage, window: [u32; 4], top: usize, footprints: &[Footprint]) -> StoredPhoto {
+        let align = 1u32 << top;
+        let x0 = window[0].min(img.width) / align * align;
+        let y0 = window[1].min(img.height) / align * align;
+        let x1 = window[2].min(img.width).max(x0);
+        let y1 = window[3].min(img.height).max(y0);
+        let mut size = [x1 - x0, y1 - y0];
+        if size[0] == 0 || size[1] == 0 {
+            return StoredPhoto::empty();
+        }
+        let mut levels = Vec::with_capacity(top + 1);
+        for l in 0..=top {
+            if l > 0 {
+                size = size.map(|v| (v / 2).max(1));
+            }
+            levels.push((l == 0 || l == top).then(|| StoredImage::blocks_of(img, [x0, y0], l, size, footprints)));
+        }
+        StoredPhoto { levels }
+    }
+
     /// A photo of which nothing is stored (one no point of a tile sees): sampling it finds
     /// nothing.
     pub fn empty() -> StoredPhoto {
@@ -166,6 +319,7 @@ impl StoredPhoto {
                 height: 0,
                 origin: [0, 0],
                 planes: Planes::U8([Vec::new(), Vec::new(), Vec::new()]),
+                blocks: None,
             })],
         }
     }
@@ -251,5 +405,44 @@ mod tests {
         }
         let got = l2.sample([3.5, 2.5]).unwrap()[0];
         assert!((got - mean).abs() < 1.0 / 255.0, "{got} vs {mean}");
+    }
+
+    #[test]
+    fn blocks_hold_the_window_pyramid_values_around_their_footprints_only() {
+        for bits16 in [false, true] {
+            let img = ramp(160, 120, bits16);
+            let window = [13, 9, 150, 111];
+            let whole = StoredPhoto::new_window(&img, &[3], window);
+            let fps = [
+                Footprint { level: 0, centre: [60.3, 50.7], half: [9.0, 5.0] },
+                Footprint { level: 0, centre: [140.0, 100.0], half: [3.0, 3.0] },
+                Footprint { level: 3, centre: [8.0, 6.0], half: [2.5, 2.5] },
+            ];
+            let part = StoredPhoto::new_blocks(&img, window, 3, &fps);
+            assert!(part.level(1).is_none() && part.level(2).is_none());
+            for l in [0, 3] {
+                let (a, b) = (whole.level(l).unwrap(), part.level(l).unwrap());
+                assert_eq!((a.width, a.height, a.origin), (b.width, b.height, b.origin), "level {l}");
+                assert_eq!(a.is_8bit(), b.is_8bit());
+                // Inside each footprint, the same samples as the whole window.
+                for f in fps.iter().filter(|f| f.level == l) {
+                    for dy in [-1.0, -0.4, 0.0, 0.6, 1.0] {
+                        for dx in [-1.0, -0.3, 0.0, 0.5, 1.0] {
+                            let p = [f.centre[0] + dx * f.half[0], f.centre[1] + dy * f.half[1]];
+                            assert_eq!(a.sample(p), b.sample(p), "level {l} at {p:?}");
+                            assert!(b.sample(p).is_some());
+                        }
+                    }
+                }
+            }
+            // Far from every footprint, nothing is held.
+            assert!(part.level(0).unwrap().sample([20.0, 100.0]).is_none());
+            assert!(part.level(0).unwrap().sample([100.0, 20.0]).is_none());
+            assert!(part.bytes() < whole.bytes() / 2, "{} vs {}", part.bytes(), whole.bytes());
+            // A window of nothing holds nothing.
+            assert!(
+                StoredPhoto::new_blocks(&img, [0, 0, 0, 0], 3, &fps).level(0).unwrap().sample([1.0, 1.0]).is_none()
+            );
+        }
     }
 }

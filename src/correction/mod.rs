@@ -33,7 +33,7 @@ pub mod ycbcr;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
-pub use image_store::{StoredImage, StoredPhoto};
+pub use image_store::{Footprint, StoredImage, StoredPhoto};
 pub use observations::{Observation, Observations};
 pub use photo_field::PhotoField;
 pub use silhouette::{Silhouette, SilhouetteSample};

@@ -145,6 +145,10 @@ struct Model<'a> {
     stored_depth: Option<&'a (dyn Fn(usize) -> Result<DepthBuffer> + Sync)>,
     /// The scan's open border when `points` are not the mesh's vertices (a sample of them).
     border: Option<OpenBorder<'a>>,
+    /// The consensus correction keeps only the blocks of each photo around its anchors (loaded
+    /// again once they are known) instead of the whole covered window: the tiled colouring's
+    /// global fit, which needs the fit, not the sample's colours.
+    partial_copies: bool,
 }
 
 /// The boundary edges of a mesh (edges of one face only) with the positions they index.
@@ -194,6 +198,7 @@ impl<'a> Model<'a> {
             spacing,
             tolerance: params.depth_tolerance * diag,
             stored_depth: None,
+            partial_copies: false,
             border: None,
         })
     }
@@ -370,6 +375,7 @@ pub fn project_sample_with_depth(
         tolerance,
         stored_depth: Some(depth),
         border,
+        partial_copies: params.correction.mode == CorrectionMode::Consensus,
     };
     let get = |i: usize| {
         let p = load(i)?;
@@ -377,6 +383,39 @@ pub fn project_sample_with_depth(
         Ok(Cow::Owned(p))
     };
     project_impl(&model, normals, n_photos, &get, params)
+}
+
+/// Each photo's blocks around the consensus correction's anchors in `input` (whose photos hold
+/// nothing yet), inside its covered `windows`, the photos loaded again as many at once as there
+/// are threads; a photo no anchor sees is not loaded.
+fn partial_copies<'p>(
+    input: &correction::CorrectionInput<'_>,
+    windows: &[[u32; 4]],
+    get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
+    params: &CorrectionParams,
+) -> Result<Vec<StoredPhoto>> {
+    let diag = input.cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
+    let sizes = params.sizes(diag);
+    let footprints = correction::consensus::anchor_footprints(input, params, sizes);
+    let chunk = rayon::current_num_threads().max(1);
+    let mut out = Vec::with_capacity(footprints.len());
+    for start in (0..footprints.len()).step_by(chunk) {
+        let end = (start + chunk).min(footprints.len());
+        let copies: Vec<Result<StoredPhoto>> = (start..end)
+            .into_par_iter()
+            .map(|k| {
+                if footprints[k].is_empty() {
+                    return Ok(StoredPhoto::empty());
+                }
+                let photo = get(k)?;
+                Ok(StoredPhoto::new_blocks(&photo.image, windows[k], sizes.top_level, &footprints[k]))
+            })
+            .collect();
+        for c in copies {
+            out.push(c?);
+        }
+    }
+    Ok(out)
 }
 
 /// Outline pixels this close (pixels) to the projection of the scan's border are not contours.
@@ -533,6 +572,7 @@ fn project_pass<'p>(
     let mut stored: Vec<StoredPhoto> = Vec::new();
     let mut cameras = Vec::new();
     let mut silhouettes = Vec::new();
+    let mut windows = Vec::new();
     let keep_levels = correction::levels_to_keep(&params.correction);
     // Silhouettes need a mesh: its boundary edges say where the projected outline is the open
     // scan's border rather than a contour (a cloud has no such border: no silhouettes).
@@ -680,13 +720,19 @@ fn project_pass<'p>(
                         + sizes.half_block as f64
                         + 8.0;
                     let window = coverage_window(&m.depth, reach.ceil() as u32);
-                    (StoredPhoto::new_window(&photo.image, &keep_levels, window), outline)
+                    let copy = if model.partial_copies {
+                        StoredPhoto::empty()
+                    } else {
+                        StoredPhoto::new_window(&photo.image, &keep_levels, window)
+                    };
+                    (copy, outline, window)
                 })
                 .collect();
-            for ((photo, _), (copy, outline)) in group.iter().zip(copies) {
+            for ((photo, _), (copy, outline, window)) in group.iter().zip(copies) {
                 stored.push(copy);
                 silhouettes.push(outline);
                 cameras.push(photo.camera.clone());
+                windows.push(window);
             }
         }
         timings.copies += t_copies.elapsed().as_secs_f64();
@@ -732,9 +778,10 @@ fn project_pass<'p>(
     if correcting {
         let t_corr = Instant::now();
         observations.finish();
-        let input = correction::CorrectionInput {
+        let normals = if normals.len() == n { normals } else { &[] };
+        let mut input = correction::CorrectionInput {
             points,
-            normals: if normals.len() == n { normals } else { &[] },
+            normals,
             cameras: &cameras,
             photos: &stored,
             observations: &observations,
@@ -742,6 +789,11 @@ fn project_pass<'p>(
             gains: &field.photo_gains,
             blended: &field.colors,
         };
+        let partial: Vec<StoredPhoto>;
+        if model.partial_copies {
+            partial = partial_copies(&input, &windows, get, &params.correction)?;
+            input.photos = &partial;
+        }
         let c = correction::correct(&input, &params.correction)?;
         let blended = std::mem::take(&mut field.colors);
         field.colors = blended

@@ -288,6 +288,18 @@ impl BilinearTaps {
     /// `None` outside [0, W] × [0, H] or for a non-finite pixel.
     #[inline]
     pub(crate) fn new(width: usize, height: usize, pixel: [f64; 2]) -> Option<Self> {
+        Self::new_mapped(width, height, pixel, |c, r| Some(r * width + c))
+    }
+
+    /// Like [`BilinearTaps::new`], with each tap's (column, row) mapped to an index by `index`
+    /// (a store of blocks), `None` when a tap is not stored.
+    #[inline]
+    pub(crate) fn new_mapped(
+        width: usize,
+        height: usize,
+        pixel: [f64; 2],
+        index: impl Fn(usize, usize) -> Option<usize>,
+    ) -> Option<Self> {
         let [x, y] = pixel;
         if !(x >= 0.0 && y >= 0.0 && x <= width as f64 && y <= height as f64) || width == 0 || height == 0 {
             return None;
@@ -302,7 +314,7 @@ impl BilinearTaps {
         let fx = (cx - c0 as f64) as f32;
         let fy = (cy - r0 as f64) as f32;
         Some(BilinearTaps {
-            idx: [r0 * width + c0, r0 * width + c1, r1 * width + c0, r1 * width + c1],
+            idx: [index(c0, r0)?, index(c1, r0)?, index(c0, r1)?, index(c1, r1)?],
             w: [(1.0 - fx) * (1.0 - fy), fx * (1.0 - fy), (1.0 - fx) * fy, fx * fy],
         })
     }

@@ -367,8 +367,22 @@ impl SmoothWarp {
 /// [`render`] with a colour cast and a warp.
 pub fn render_with(
     camera: &Camera,
-    (points, faces): (&[[f64; 3]], &[[u32; 3]]),
+    mesh: (&[[f64; 3]], &[[u32; 3]]),
     texture: &VoronoiTexture,
+    supersample: u32,
+    effects: &RenderEffects,
+    noise: f64,
+    rng: &mut Rng,
+) -> PhotoImage {
+    render_albedo(camera, mesh, &|p| texture.albedo(p), supersample, effects, noise, rng)
+}
+
+/// [`render_with`] for any albedo (0..1 per channel at a surface point); only `faces` are drawn
+/// (a part of a large mesh the camera sees is enough).
+pub fn render_albedo(
+    camera: &Camera,
+    (points, faces): (&[[f64; 3]], &[[u32; 3]]),
+    albedo: &dyn Fn([f64; 3]) -> [f32; 3],
     supersample: u32,
     effects: &RenderEffects,
     noise: f64,
@@ -408,7 +422,7 @@ pub fn render_with(
                     };
                     let rgb = if d.is_finite() {
                         hits += 1;
-                        texture.albedo(big.unproject([x, y], d as f64))
+                        albedo(big.unproject([x, y], d as f64))
                     } else {
                         [0.5; 3]
                     };

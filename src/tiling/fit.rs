@@ -107,7 +107,9 @@ pub fn fit_global(
     let sampled: Vec<usize> = (0..n).step_by(stride).collect();
     let correcting = params.correction.mode == CorrectionMode::Consensus;
     if correcting {
-        budget.check_fit(n as u64, sampled.len() as u64, total_pixels, largest)?;
+        let diag = cams.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
+        let copies = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes(diag));
+        budget.check_fit(n as u64, sampled.len() as u64, copies, largest)?;
     }
     let points: Vec<[f64; 3]> = sampled.iter().map(|&i| inputs.points[i]).collect();
     let normals = sampled_normals(inputs.normals, n, stride)?;
@@ -120,12 +122,16 @@ pub fn fit_global(
     };
     let border_ref = border.as_ref().map(|(p, e)| OpenBorder { points: p, edges: e });
     let done = std::sync::atomic::AtomicUsize::new(0);
+    // The consensus loads each photo twice: to blend the sample, then for the blocks around
+    // its anchors (a photo no anchor sees, or a second pass without a wrong pose, adds none).
+    let loads = if correcting { 2 * cams.len() } else { cams.len() };
     let load = |k: usize| -> Result<Photo> {
         let mut photo = Photo::load(cams[k].clone(), &inputs.photos[k])?;
         if let Some(masks) = inputs.masks {
             photo.load_mask(&masks[k])?;
         }
-        progress("global fit: photos", done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1, cams.len());
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress("global fit: photos", d.min(loads), loads);
         Ok(photo)
     };
     let depth = |k: usize| read_depth(&(inputs.depth)(k), cams[k].width, cams[k].height);

@@ -23,8 +23,12 @@ pub const TILE_BYTES_PER_POINT: u64 = 200;
 /// photos (observations), its blended and corrected colours, and the photos' compact copies of
 /// the part the tile covers, amortised.
 pub const TILE_CORRECTION_BYTES_PER_POINT: u64 = 700;
-/// The correction's global fit per stored photo pixel: the 8-bit planes and the coarse levels.
+/// The correction's global fit per photo pixel, were it to hold whole copies: the 8-bit planes
+/// and the coarse level.
 pub const FIT_BYTES_PER_PHOTO_PIXEL: u64 = 4;
+/// How far, on average, an anchor's window is stretched into another photo's pixels (the map
+/// between the two views; the copies hold what the actual maps reach).
+const FIT_TYPICAL_STRETCH: f64 = 1.5;
 /// The merge per vertex of the range it assembles.
 pub const MERGE_BYTES_PER_POINT: u64 = 64;
 /// Fixed overhead of a process: code, allocator, buffers.
@@ -79,25 +83,26 @@ impl MemoryBudget {
     }
 
     /// The correction's global fit, made by the planner: its per-vertex arrays, the sampled
-    /// vertices as the in-memory correction holds them, compact copies of every photo
-    /// (`photo_pixels` in all) and the photos prepared at once.
-    pub fn fit_need(&self, points: u64, sampled: u64, photo_pixels: u64, largest_photo_pixels: u64) -> u64 {
+    /// vertices as the in-memory correction holds them, the photos' blocks around the anchors
+    /// (`copy_bytes`, from [`fit_copy_bytes`]) and the photos prepared at once.
+    pub fn fit_need(&self, points: u64, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> u64 {
         BASE_BYTES
             + points * PLAN_BYTES_PER_POINT
             + sampled * CORRECTION_BYTES_PER_POINT
-            + photo_pixels * FIT_BYTES_PER_PHOTO_PIXEL
+            + copy_bytes
             + self.photo_bytes(largest_photo_pixels)
     }
 
     /// Checks the global fit fits under the cap.
-    pub fn check_fit(&self, points: u64, sampled: u64, photo_pixels: u64, largest_photo_pixels: u64) -> Result<()> {
-        let need = self.fit_need(points, sampled, photo_pixels, largest_photo_pixels);
+    pub fn check_fit(&self, points: u64, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> Result<()> {
+        let need = self.fit_need(points, sampled, copy_bytes, largest_photo_pixels);
         if self.cap_bytes < need {
             return Err(too_small(
                 self.cap_bytes,
                 need,
                 &format!(
-                    "the correction's global fit ({sampled} sampled vertices and compact copies of the photos, {photo_pixels} pixels; `--correction paper` or `off` need no fit)"
+                    "the correction's global fit ({sampled} sampled vertices and {:.2} GiB of the photos around its anchors; `--correction paper` or `off` need no fit)",
+                    copy_bytes as f64 / (1u64 << 30) as f64
                 ),
             ));
         }
@@ -184,6 +189,28 @@ pub fn format_bytes(b: u64) -> String {
     } else {
         format!("{} MiB", b.div_ceil(1 << 20))
     }
+}
+
+/// The global fit's copies of the photos (`photo_pixels` in all): the blocks around each
+/// anchor's observations at full resolution and at the coarse level, for `params.max_anchors`
+/// anchors seen by `per_point` photos each, windows stretched by a typical map; never more than
+/// whole copies. Independent of the scan's size, and of the photos' number once they outnumber
+/// what the anchors reach.
+pub fn fit_copy_bytes(
+    photo_pixels: u64,
+    params: &crate::correction::CorrectionParams,
+    sizes: crate::correction::ResolvedSizes,
+) -> u64 {
+    let hb = sizes.half_block as f64;
+    let block = 16.0;
+    let fine = 2.0 * (FIT_TYPICAL_STRETCH * (hb + 3.0) + sizes.search_px + 3.0) + block;
+    let coarse =
+        2.0 * (FIT_TYPICAL_STRETCH * (hb + crate::correction::CorrectionParams::TOP_RADIUS as f64) + 2.0) + block;
+    let per_observation = 3.0 * (fine * fine + coarse * coarse);
+    let observations = (params.max_anchors * params.per_point()) as f64;
+    // The block tables: 4 bytes a block of 16 × 16 at full resolution.
+    let tables = photo_pixels / 64;
+    ((observations * per_observation) as u64).min(photo_pixels * FIT_BYTES_PER_PHOTO_PIXEL) + tables
 }
 
 #[cfg(test)]
