@@ -132,6 +132,13 @@ fn consensus_tiles_apply_one_global_fit_and_equal_the_in_memory_correction() {
     let fit = photofuse::tiling::fit::GlobalFit::load(&work).unwrap();
     assert_eq!((fit.stride, fit.points, fit.photos.len()), (1, n, 10));
     assert!(fit.silhouette_samples.is_some_and(|s| s > 0), "{:?}", fit.silhouette_samples);
+    // It held only the photos' blocks its anchors read, within the estimate the cap was checked with.
+    assert!(
+        fit.copy_bytes > 0 && fit.copy_bytes as u64 <= fit.copy_bytes_estimate,
+        "{} of {}",
+        fit.copy_bytes,
+        fit.copy_bytes_estimate
+    );
 
     // The fit on a quarter of the vertices: not the same fields, but as good within a fraction
     // of a decibel, and a tile job run alone on the cluster side applies them the same way.

@@ -102,12 +102,13 @@ pub fn colorize_tiled(
             None => "no silhouettes (the open border did not fit the cap)".into(),
         };
         println!(
-            "correction consensus, fitted once on {} of {} vertices: {} matches, {silhouettes}, block {} px, search {:.0} px",
+            "correction consensus, fitted once on {} of {} vertices: {} matches, {silhouettes}, block {} px, search {:.0} px, photo blocks {:.0} MiB",
             fit.points,
             report.merge.points,
             fit.matches,
             2 * sizes.half_block + 1,
-            sizes.search_px
+            sizes.search_px,
+            fit.copy_bytes as f64 / (1u64 << 20) as f64
         );
         for line in photofuse::correction::summary::describe(&fit.photos, &report.photo_names, sizes.search_px) {
             println!("  {line}");

@@ -41,6 +41,9 @@ pub struct CorrectionSummary {
     pub timings: crate::correction::CorrectionTimings,
     /// Consensus: each photo's part (field applied, held-out check, saturation, silhouettes).
     pub photos: Vec<crate::correction::PhotoCorrection>,
+    /// Bytes of the photos' copies the correction read (whole covered windows, or only the
+    /// blocks around the anchors).
+    pub copy_bytes: usize,
 }
 
 /// Something the caller should hear about; the projection still succeeded.

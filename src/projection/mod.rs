@@ -794,6 +794,7 @@ fn project_pass<'p>(
             partial = partial_copies(&input, &windows, get, &params.correction)?;
             input.photos = &partial;
         }
+        let copy_bytes = input.photos.iter().map(StoredPhoto::bytes).sum();
         let c = correction::correct(&input, &params.correction)?;
         let blended = std::mem::take(&mut field.colors);
         field.colors = blended
@@ -812,6 +813,7 @@ fn project_pass<'p>(
             blended,
             timings: c.timings,
             photos: c.photos,
+            copy_bytes,
         });
         timings.correction = t_corr.elapsed().as_secs_f64();
     }

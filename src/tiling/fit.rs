@@ -41,6 +41,12 @@ pub struct GlobalFit {
     pub silhouette_samples: Option<usize>,
     /// The fit's warnings (wrong poses, masks without an edge), as the in-memory path gives them.
     pub warnings: Vec<String>,
+    /// Bytes of the photos' blocks around the anchors it held, and the estimate the cap was
+    /// checked with.
+    #[serde(default)]
+    pub copy_bytes: usize,
+    #[serde(default)]
+    pub copy_bytes_estimate: u64,
 }
 
 impl GlobalFit {
@@ -106,10 +112,10 @@ pub fn fit_global(
     let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     let sampled: Vec<usize> = (0..n).step_by(stride).collect();
     let correcting = params.correction.mode == CorrectionMode::Consensus;
+    let diag = cams.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
+    let estimate = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes(diag));
     if correcting {
-        let diag = cams.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
-        let copies = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes(diag));
-        budget.check_fit(n as u64, sampled.len() as u64, copies, largest)?;
+        budget.check_fit(n as u64, sampled.len() as u64, estimate, largest)?;
     }
     let points: Vec<[f64; 3]> = sampled.iter().map(|&i| inputs.points[i]).collect();
     let normals = sampled_normals(inputs.normals, n, stride)?;
@@ -154,6 +160,8 @@ pub fn fit_global(
         matches: summary.map_or(0, |c| c.matches),
         silhouette_samples: summary.filter(|_| border.is_some()).map(|c| c.silhouette_samples),
         warnings,
+        copy_bytes: summary.map_or(0, |c| c.copy_bytes),
+        copy_bytes_estimate: if correcting { estimate } else { 0 },
     };
     fit.save(dir)?;
     Ok(fit)
