@@ -468,6 +468,45 @@ impl Camera {
         self.camera_from_world.centre()
     }
 
+    /// Whether any point of the axis-aligned box `[min, max]` may land in the frame: `false` only
+    /// when the whole box lies behind the camera or beyond one of the frustum's side planes.
+    /// Without distortion the planes pass through the frame's edges (one pixel out); with it,
+    /// through the undistorted frame's extent grown by a quarter (points beyond it land outside
+    /// unless the lens model folds over there). A box whose eight corners are all outside one
+    /// plane is outside it whole (the half-space is convex).
+    pub fn may_see_box(&self, min: [f64; 3], max: [f64; 3]) -> bool {
+        let (w, h) = (self.width as f64, self.height as f64);
+        let k = &self.intrinsics;
+        let extent = if self.distortion.is_identity() {
+            Some([(-1.0 - k.cx) / k.fx, (w + 1.0 - k.cx) / k.fx, (-1.0 - k.cy) / k.fy, (h + 1.0 - k.cy) / k.fy])
+        } else {
+            let border =
+                [[0.0, 0.0], [w / 2.0, 0.0], [w, 0.0], [w, h / 2.0], [w, h], [w / 2.0, h], [0.0, h], [0.0, h / 2.0]];
+            border
+                .iter()
+                .try_fold([f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY], |e, &px| {
+                    let n = self.pixel_to_normalised(px)?;
+                    Some([e[0].min(n[0]), e[1].max(n[0]), e[2].min(n[1]), e[3].max(n[1])])
+                })
+                .map(|[x0, x1, y0, y1]| {
+                    let (gx, gy) = (0.25 * (x1 - x0), 0.25 * (y1 - y0));
+                    [x0 - gx, x1 + gx, y0 - gy, y1 + gy]
+                })
+        };
+        let Some([x0, x1, y0, y1]) = extent else { return true };
+        // Per plane: every corner outside it so far.
+        let mut outside = [true; 5];
+        for corner in 0..8 {
+            let pick = |axis: usize| if corner >> axis & 1 == 0 { min[axis] } else { max[axis] };
+            let [x, y, z] = self.to_camera([pick(0), pick(1), pick(2)]);
+            let tests = [z <= 0.0, x < x0 * z, x > x1 * z, y < y0 * z, y > y1 * z];
+            for (o, t) in outside.iter_mut().zip(tests) {
+                *o &= t;
+            }
+        }
+        !outside.iter().any(|&o| o)
+    }
+
     /// The unit viewing direction (camera +Z) in world coordinates.
     pub fn view_direction(&self) -> [f64; 3] {
         let r = &self.camera_from_world.rotation;
@@ -693,5 +732,44 @@ mod tests {
         let u = d.undistort([0.4, 0.1]).unwrap();
         let back = d.distort(u);
         assert!((back[0] - 0.4).abs() < 1e-12 && (back[1] - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_box_is_culled_only_when_wholly_behind_or_beyond_one_side_of_the_frustum() {
+        for distortion in [Distortion::None, Distortion::Radial { k1: -0.1, k2: 0.01 }] {
+            let cam = Camera::new(
+                "c.jpg",
+                640,
+                480,
+                Intrinsics::centred(500.0, 640, 480),
+                distortion,
+                Pose::look_at([0.0, 0.0, 5.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]),
+            )
+            .unwrap();
+            let cube = |c: [f64; 3], r: f64| ([c[0] - r, c[1] - r, c[2] - r], [c[0] + r, c[1] + r, c[2] + r]);
+            let sees = |c: [f64; 3], r: f64| {
+                let (lo, hi) = cube(c, r);
+                cam.may_see_box(lo, hi)
+            };
+            assert!(sees([0.0, 0.0, 0.0], 0.1), "{distortion:?}");
+            // Straddling the camera's plane, or containing the camera: kept.
+            assert!(sees([0.0, 0.0, 5.0], 1.0));
+            // Behind the camera, and far to each side of the frame: culled.
+            assert!(!sees([0.0, 0.0, 8.0], 0.5));
+            for side in [[40.0, 0.0, 0.0], [-40.0, 0.0, 0.0], [0.0, 30.0, 0.0], [0.0, -30.0, 0.0]] {
+                assert!(!sees(side, 1.0), "{side:?} {distortion:?}");
+            }
+            // Just past the edge (half-width 3.2 at 5 units) but reaching into the frame: kept.
+            assert!(sees([3.5, 0.0, 0.0], 0.5));
+            // Every point of a box that is kept or culled agrees with the projection.
+            for &(c, r) in &[([3.0, 2.0, 0.0], 0.2), ([20.0, 0.0, 0.0], 0.5), ([0.0, -9.0, 1.0], 0.3)] {
+                let (lo, hi) = cube(c, r);
+                let any_inside = (0..27).any(|j| {
+                    let p = [0, 1, 2].map(|a| lo[a] + (hi[a] - lo[a]) * ((j / 3usize.pow(a as u32)) % 3) as f64 / 2.0);
+                    cam.project(p).is_some_and(|u| u[0] >= 0.0 && u[1] >= 0.0 && u[0] <= 640.0 && u[1] <= 480.0)
+                });
+                assert!(!any_inside || cam.may_see_box(lo, hi), "{c:?}");
+            }
+        }
     }
 }

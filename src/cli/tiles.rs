@@ -40,35 +40,51 @@ impl TilingArgs {
     }
 }
 
-fn bar(quiet: bool) -> ProgressBar {
+/// Progress of a tiled run: a bar on a terminal; otherwise (a batch job's log) one line, with
+/// the elapsed time, each time the step or the tile changes.
+struct TileProgress {
+    bar: ProgressBar,
+    log: Option<std::sync::Mutex<String>>,
+    start: std::time::Instant,
+}
+
+fn bar(quiet: bool) -> TileProgress {
     let bar = if quiet { ProgressBar::hidden() } else { ProgressBar::new(1) };
     bar.set_style(
         ProgressStyle::with_template("{spinner} {msg:32} [{bar:30}] {pos}/{len} {elapsed}").expect("template"),
     );
-    bar
+    let log =
+        (!quiet && !std::io::IsTerminal::is_terminal(&std::io::stderr())).then(|| std::sync::Mutex::new(String::new()));
+    TileProgress { bar, log, start: std::time::Instant::now() }
 }
 
-fn show(bar: &ProgressBar, event: TileEvent) {
-    match event {
-        TileEvent::Plan { step, done, total } => {
-            bar.set_message(step.to_string());
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
-        }
+fn show(p: &TileProgress, event: TileEvent) {
+    let bar = &p.bar;
+    let (message, done, total) = match event {
+        TileEvent::Plan { step, done, total } => (step.to_string(), done, total),
         TileEvent::Tile { tile, tiles, photos_done, photos } => {
-            bar.set_message(format!("tile {} of {tiles}: photos", tile + 1));
-            bar.set_length(photos as u64);
-            bar.set_position(photos_done as u64);
+            (format!("tile {} of {tiles}: photos", tile + 1), photos_done, photos)
         }
         TileEvent::Resumed { tile, tiles } => {
-            bar.println(format!("tile {} of {tiles}: done in an earlier run, kept", tile + 1));
+            let line = format!("tile {} of {tiles}: done in an earlier run, kept", tile + 1);
+            match &p.log {
+                Some(_) => eprintln!("photofuse: {line}"),
+                None => bar.println(line),
+            }
+            return;
         }
-        TileEvent::Merge { done, total } => {
-            bar.set_message("merging tiles".to_string());
-            bar.set_length(total as u64);
-            bar.set_position(done as u64);
+        TileEvent::Merge { done, total } => ("merging tiles".to_string(), done, total),
+    };
+    if let Some(last) = &p.log {
+        let mut last = last.lock().unwrap_or_else(|e| e.into_inner());
+        if *last != message {
+            eprintln!("photofuse: [{:>7.1} s] {message} ({total})", p.start.elapsed().as_secs_f64());
+            *last = message.clone();
         }
     }
+    bar.set_message(message);
+    bar.set_length(total as u64);
+    bar.set_position(done as u64);
 }
 
 /// `colorize` tile by tile (the caller decided the scan does not fit, or tiles were asked for).
@@ -90,7 +106,7 @@ pub fn colorize_tiled(
     });
     let bar = bar(quiet);
     let report = colour_tiled(inputs, params, depth16, &dir, out, budget, tiling.tile_points, &|e| show(&bar, e))?;
-    bar.finish_and_clear();
+    bar.bar.finish_and_clear();
     for w in
         report.merge.warnings.iter().map(|w| w.to_string()).chain(report.fit.iter().flat_map(|f| f.warnings.clone()))
     {
@@ -227,7 +243,7 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
                 a.tile_points,
                 &progress,
             )?;
-            bar.finish_and_clear();
+            bar.bar.finish_and_clear();
             let largest = plan.tiles.iter().map(|t| t.points).max().unwrap_or(0);
             println!(
                 "{} {} tiles (largest {largest} points) of {} points, {} photos, in {} (cap {})",
@@ -247,7 +263,7 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
             let record = colour_tile(&a.dir, &plan, a.tile, &|photos_done, photos| {
                 show(&bar, TileEvent::Tile { tile: a.tile, tiles, photos_done, photos })
             })?;
-            bar.finish_and_clear();
+            bar.bar.finish_and_clear();
             println!(
                 "tile {} of {tiles}: {} points from {} photos into {}",
                 a.tile,
@@ -264,7 +280,7 @@ pub fn run_tiles(command: &TilesCommand, quiet: bool) -> Result<()> {
             let report = merge_tiles(&a.dir, &plan, &a.out, &budget, &|done, total| {
                 show(&bar, TileEvent::Merge { done, total })
             })?;
-            bar.finish_and_clear();
+            bar.bar.finish_and_clear();
             for w in &report.warnings {
                 eprintln!("photofuse: warning: {w}");
             }

@@ -128,6 +128,9 @@ pub struct RunSummary {
     pub photos: usize,
     pub registered_photos: usize,
     pub unregistered_photos: Vec<String>,
+    /// Per camera, the observations of triangulated SfM points it has (empty when the cameras
+    /// came without points); a camera far below the others' is named in the warnings.
+    pub sfm_support: Vec<usize>,
     pub sfm_points: usize,
     pub scan_points: usize,
     pub scan_faces: usize,
@@ -272,6 +275,16 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     };
     cameras.validate()?;
     let sfm_points: Vec<[f64; 3]> = cameras.points.as_ref().map(|p| p.cloud.points.clone()).unwrap_or_default();
+    // A pose SfM placed from a fraction of the others' observations is named beside the colour
+    // check (which decides what is left out).
+    let sfm_support = crate::sfm::support::observations_per_camera(&cameras).unwrap_or_default();
+    let (weak, median_support) = crate::sfm::support::weakly_supported(&sfm_support);
+    for k in weak {
+        warnings.push(format!(
+            "photo {k} ({}): SfM triangulated {} of its observations, against a median of {median_support} over the photos: its pose is weakly supported",
+            cameras.cameras[k].name, sfm_support[k]
+        ));
+    }
 
     // The cameras' frame onto the scan's.
     let t = Instant::now();
@@ -487,6 +500,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         photos: photos.len(),
         registered_photos: aligned.cameras.len(),
         unregistered_photos: unregistered,
+        sfm_support,
         sfm_points: sfm_points.len(),
         scan_points,
         scan_faces,

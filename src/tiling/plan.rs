@@ -415,12 +415,14 @@ pub fn plan_or_reuse(
     Ok((plan, true))
 }
 
-/// The Morton code of a point's cell in the 2^LEVEL grid over `bounds`.
+/// The Morton code of a point's cell in the 2^LEVEL grid of cubes over `bounds` (the largest
+/// extent split 2^LEVEL times on every axis: per-axis cells would make a frieze's tiles thin
+/// slabs of its depth, each as long as the frieze and seen by most photos).
 fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
     let side = (1u32 << LEVEL) as f64;
     let mut code = 0usize;
+    let ext = (0..3).map(|k| bounds.max[k] - bounds.min[k]).fold(0.0, f64::max);
     let q: [usize; 3] = std::array::from_fn(|k| {
-        let ext = bounds.max[k] - bounds.min[k];
         let t = if ext > 0.0 { (p[k] - bounds.min[k]) / ext } else { 0.0 };
         ((t * side) as usize).min((1 << LEVEL) - 1)
     });
@@ -526,7 +528,14 @@ fn write_depth_buffers(
             CHUNK,
             None,
             Some(&mut |faces| {
-                buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| b.add_faces(c, points, faces));
+                // Scans list their faces with spatial coherence: a camera that cannot see the
+                // chunk's bounding box skips it (its buffer would not change).
+                let bounds = faces_bounds(points, faces);
+                buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
+                    if bounds.is_some_and(|(lo, hi)| c.may_see_box(lo, hi)) {
+                        b.add_faces(c, points, faces)
+                    }
+                });
                 Ok(())
             }),
         )?;
@@ -539,6 +548,37 @@ fn write_depth_buffers(
         start = end;
     }
     Ok(names)
+}
+
+/// The bounding box of the vertices of `faces`; `None` for no faces.
+fn faces_bounds(points: &[[f64; 3]], faces: &[[u32; 3]]) -> Option<([f64; 3], [f64; 3])> {
+    faces
+        .par_iter()
+        .with_min_len(4096)
+        .fold(
+            || None,
+            |acc: Option<([f64; 3], [f64; 3])>, f| {
+                let mut b = acc.unwrap_or(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]));
+                for &i in f {
+                    let p = points[i as usize];
+                    for a in 0..3 {
+                        b.0[a] = b.0[a].min(p[a]);
+                        b.1[a] = b.1[a].max(p[a]);
+                    }
+                }
+                Some(b)
+            },
+        )
+        .reduce(
+            || None,
+            |a, b| match (a, b) {
+                (Some(a), Some(b)) => {
+                    Some((std::array::from_fn(|k| a.0[k].min(b.0[k])), std::array::from_fn(|k| a.1[k].max(b.1[k]))))
+                }
+                (a, None) => a,
+                (None, b) => b,
+            },
+        )
 }
 
 /// The digest of the files a plan names, as they are now (equal to `plan.digest` when nothing
