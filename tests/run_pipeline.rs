@@ -57,6 +57,10 @@ fn run_colours_a_scan_from_uncalibrated_photos() {
     assert!(ok, "{stderr}");
     let summary: serde_json::Value = serde_json::from_str(&stdout).expect("--json prints the summary");
     assert_eq!(summary["registered_photos"], 24, "{stdout}");
+    // Each camera's SfM support: the triangulated observations COLMAP gave it.
+    let support: Vec<u64> = summary["sfm_support"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap()).collect();
+    assert_eq!(support.len(), 24, "{stdout}");
+    assert!(support.iter().all(|&k| k > 0), "{support:?}");
     assert!(summary["near_fraction"].as_f64().unwrap() > 0.9, "{stdout}");
     for f in ["coloured.ply", "project.mlp", "report.html", "run.json", "transform.json", "cameras/images.txt"] {
         assert!(out.join(f).exists(), "{f} missing");
