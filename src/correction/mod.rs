@@ -165,6 +165,11 @@ impl CorrectionParams {
         }
     }
 
+    /// The sizes in use for a set of photos: those of the largest one's diagonal.
+    pub fn sizes_for(&self, cameras: &[Camera]) -> ResolvedSizes {
+        self.sizes(cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max))
+    }
+
     /// Block and search sizes for photos with diagonal `diag` pixels.
     pub fn sizes(&self, diag: f64) -> ResolvedSizes {
         let block = if self.block_px > 0 { self.block_px } else { ((diag / 100.0).round() as usize | 1).clamp(7, 15) };
@@ -294,8 +299,7 @@ pub fn correct(input: &CorrectionInput<'_>, params: &CorrectionParams) -> Result
     if !input.normals.is_empty() && input.normals.len() != n {
         return Err(Error::invalid_param("normals", format!("{} normals for {n} points", input.normals.len())));
     }
-    let diag = input.cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
-    let sizes = params.sizes(diag);
+    let sizes = params.sizes_for(input.cameras);
     match params.mode {
         CorrectionMode::Off => Err(Error::invalid_param("correction", "mode is off")),
         CorrectionMode::Paper => Ok(paper::correct_paper(input, params, sizes)),

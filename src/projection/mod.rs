@@ -394,8 +394,7 @@ fn partial_copies<'p>(
     get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
     params: &CorrectionParams,
 ) -> Result<Vec<StoredPhoto>> {
-    let diag = input.cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
-    let sizes = params.sizes(diag);
+    let sizes = params.sizes_for(input.cameras);
     let footprints = correction::consensus::anchor_footprints(input, params, sizes);
     let chunk = rayon::current_num_threads().max(1);
     let mut out = Vec::with_capacity(footprints.len());

@@ -112,8 +112,7 @@ pub fn fit_global(
     let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     let sampled: Vec<usize> = (0..n).step_by(stride).collect();
     let correcting = params.correction.mode == CorrectionMode::Consensus;
-    let diag = cams.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max);
-    let estimate = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes(diag));
+    let estimate = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes_for(cams));
     if correcting {
         budget.check_fit(n as u64, sampled.len() as u64, estimate, largest)?;
     }
