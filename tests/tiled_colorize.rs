@@ -248,7 +248,7 @@ fn a_tight_cap_sums_normals_in_several_passes_and_draws_depth_in_batches() {
     use photofuse::colorize::ImageSource;
     use photofuse::projection::{ProjectionParams, mesh};
     use photofuse::tiling::files::read_tile;
-    use photofuse::tiling::memory::{MemoryBudget, NORMAL_SUM_BYTES};
+    use photofuse::tiling::memory::{MIN_TILE_POINTS, MemoryBudget, POSITION_BYTES};
     use photofuse::tiling::plan::plan_tiles;
 
     let dir = tempfile::tempdir().unwrap();
@@ -262,33 +262,54 @@ fn a_tight_cap_sums_normals_in_several_passes_and_draws_depth_in_batches() {
     };
     let ply = read_ply(&scan).unwrap();
     let n = ply.cloud.points.len() as u64;
-    let one = MemoryBudget { cap_bytes: u64::MAX, photos_in_flight: 1 };
-    // Room for the planner and 5 000 normal sums: three passes over the faces, and depth
-    // buffers one photo per pass (the tile size is given, so the cap need not hold a tile job).
-    let budget = MemoryBudget { cap_bytes: one.plan_need(n, 320 * 240) + 5000 * NORMAL_SUM_BYTES, photos_in_flight: 1 };
-    assert_eq!(budget.normal_range(n, 320 * 240), 5000);
-    assert_eq!(budget.depth_batch(n, 320 * 240), 1);
-    let work = dir.path().join("work");
-    let plan =
-        plan_tiles(&inputs, &ProjectionParams::default(), false, &work, &budget, Some(2000), &|_, _, _| {}).unwrap();
+    let px = 320 * 240;
+    // The planner's least cap: the positions are not held (the triangles' corners are
+    // dereferenced out of core, in ranges of 4 096 vertices), three passes over the faces sum
+    // the normals, and the depth buffers are drawn one photo a pass (the tile size is given, so
+    // the cap need not hold a tile job). Then a cap that holds all.
+    let least = MemoryBudget { cap_bytes: 0, photos_in_flight: 1 }.plan_need(px);
+    let tight = MemoryBudget { cap_bytes: least, photos_in_flight: 1 };
+    assert_eq!(tight.plan_room(px), MIN_TILE_POINTS * POSITION_BYTES);
+    assert_eq!(n, 3 * MIN_TILE_POINTS);
+    assert_eq!(tight.normal_range(n, 0, px), MIN_TILE_POINTS);
+    assert_eq!(tight.depth_batch(0, px), 1);
+    let ample = MemoryBudget { cap_bytes: 1 << 40, photos_in_flight: 1 };
+    assert!(n * POSITION_BYTES < ample.plan_room(px));
     let expected = mesh::vertex_normals(&ply.cloud.points, &ply.faces);
-    let mut seen = vec![false; n as usize];
-    for t in 0..plan.tiles.len() {
-        let tile = read_tile(&plan.tile_file(&work, t)).unwrap();
-        for (k, &i) in tile.indices.iter().enumerate() {
-            assert_eq!(tile.normals[k], expected[i as usize], "vertex {i}");
-            assert_eq!(tile.points[k], ply.cloud.points[i as usize]);
-            assert!(!std::mem::replace(&mut seen[i as usize], true), "vertex {i} twice");
+    let cameras = photofuse::io::cameras::read_camera_set(&inputs.cameras).unwrap().0;
+    let whole: Vec<_> = cameras
+        .cameras
+        .iter()
+        .map(|cam| photofuse::projection::visibility::DepthBuffer::rasterise_mesh(cam, &ply.cloud.points, &ply.faces))
+        .collect();
+    for (name, budget) in [("tight", tight), ("ample", ample)] {
+        let work = dir.path().join(name);
+        let plan = plan_tiles(&inputs, &ProjectionParams::default(), false, &work, &budget, Some(2000), &|_, _, _| {})
+            .unwrap();
+        let mut seen = vec![false; n as usize];
+        for t in 0..plan.tiles.len() {
+            let tile = read_tile(&plan.tile_file(&work, t)).unwrap();
+            for (k, &i) in tile.indices.iter().enumerate() {
+                assert_eq!(tile.normals[k], expected[i as usize], "{name}: vertex {i}");
+                assert_eq!(tile.points[k], ply.cloud.points[i as usize]);
+                assert!(!std::mem::replace(&mut seen[i as usize], true), "vertex {i} twice");
+            }
         }
-    }
-    assert!(seen.iter().all(|&v| v));
-    assert_eq!(plan.triangles, ply.faces.len());
-    // The depth buffers are the whole mesh's, as the in-memory projection draws them.
-    let cameras = plan.cameras().unwrap();
-    for (k, cam) in cameras.cameras.iter().enumerate() {
-        let depth = photofuse::tiling::files::read_depth(&plan.depth_file(&work, k), cam.width, cam.height).unwrap();
-        let whole = photofuse::projection::visibility::DepthBuffer::rasterise_mesh(cam, &ply.cloud.points, &ply.faces);
-        assert_eq!(depth, whole, "photo {k}");
+        assert!(seen.iter().all(|&v| v));
+        assert_eq!(plan.triangles, ply.faces.len());
+        // The depth buffers are the whole mesh's, as the in-memory projection draws them.
+        for (k, cam) in cameras.cameras.iter().enumerate() {
+            let depth =
+                photofuse::tiling::files::read_depth(&plan.depth_file(&work, k), cam.width, cam.height).unwrap();
+            assert_eq!(depth, whole[k], "{name}: photo {k}");
+        }
+        // The planner's temporary files are gone.
+        let left: Vec<_> = std::fs::read_dir(&work)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|f| f.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{name}: {left:?}");
     }
 }
 

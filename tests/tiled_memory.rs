@@ -62,7 +62,9 @@ fn a_scan_larger_than_the_cap_is_coloured_under_it() {
     let tiled = dir.path().join("tiled.ply");
     let stdout = run(&tiled, &["--max-memory", "160MiB"]);
     let tiled_peak = reported_peak(&stdout);
-    assert!(stdout.contains("tiled: "), "{stdout}");
+    // Its 24 MB of positions are more than the planner's room under this cap: the triangles'
+    // corners were dereferenced out of core (36 bytes a triangle: the PLY holds floats).
+    assert!(stdout.contains("tiled: ") && stdout.contains("positions out of core (71 MiB"), "{stdout}");
     if std::env::var_os("PF_KEEP").is_some() {
         eprintln!("scene kept in {}", dir.keep().display());
         return;

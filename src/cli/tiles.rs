@@ -131,12 +131,16 @@ pub fn colorize_tiled(
         }
     }
     println!(
-        "tiled: {} tiles in {} ({} kept from an earlier run{}), {} photo decodes",
+        "tiled: {} tiles in {} ({} kept from an earlier run{}), {} photo decodes{}",
         report.tiles,
         dir.display(),
         report.tiles_resumed,
         if report.plan_reused { ", plan reused" } else { "" },
-        report.photos_decoded
+        report.photos_decoded,
+        match report.triangle_bytes {
+            0 => String::new(),
+            b => format!(", positions out of core ({} of triangles on disk while planning)", format_bytes(b)),
+        }
     );
     println!(
         "coloured {} of {} points from {} photos into {} ({:.2} s{})",

@@ -96,6 +96,17 @@ impl DepthBuffer {
         }
     }
 
+    /// Draws triangles given by their corners' positions, as [`DepthBuffer::add_faces`] draws
+    /// the same triangles given by indices.
+    pub fn add_triangles(&mut self, camera: &Camera, corners: &[[[f64; 3]; 3]]) {
+        for t in corners {
+            let [a, b, c] = t.map(|p| project_one(camera, p));
+            if let (Some(a), Some(b), Some(c)) = (a, b, c) {
+                self.triangle(a, b, c);
+            }
+        }
+    }
+
     /// Splats a point cloud as seen by `camera`; `spacing[i]` is point i's local spacing (see
     /// [`local_spacing`]) and `radius_factor` scales it into the disc radius r. With `normals`
     /// (one per point; a zero normal falls back), each point is a disc of world radius r in its

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use super::files::read_depth;
 use super::memory::MemoryBudget;
 use super::plan::Progress;
+use super::positions::PositionFile;
 use crate::camera::CameraSet;
 use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
 use crate::error::{Error, Result};
@@ -85,7 +86,7 @@ pub fn needs_fit(params: &ProjectionParams) -> bool {
 pub struct FitInputs<'a> {
     pub stream: &'a PlyStream,
     /// Every vertex of the scan.
-    pub points: &'a [[f64; 3]],
+    pub positions: &'a PositionFile,
     /// The vertex normals file (3 × f32 a vertex, in vertex order).
     pub normals: &'a Path,
     pub cameras: &'a CameraSet,
@@ -104,7 +105,7 @@ pub fn fit_global(
     budget: &MemoryBudget,
     progress: Progress,
 ) -> Result<GlobalFit> {
-    let n = inputs.points.len();
+    let n = inputs.positions.len();
     let fit_points = params.correction.fit_points().max(1);
     let stride = n.div_ceil(fit_points).max(1);
     let cams = &inputs.cameras.cameras;
@@ -114,14 +115,19 @@ pub fn fit_global(
     let correcting = params.correction.mode == CorrectionMode::Consensus;
     let estimate = super::memory::fit_copy_bytes(total_pixels, &params.correction, params.correction.sizes_for(cams));
     if correcting {
-        budget.check_fit(n as u64, sampled.len() as u64, estimate, largest)?;
+        budget.check_fit(sampled.len() as u64, estimate, largest)?;
     }
-    let points: Vec<[f64; 3]> = sampled.iter().map(|&i| inputs.points[i]).collect();
+    let mut points: Vec<[f64; 3]> = Vec::with_capacity(sampled.len());
+    inputs.positions.read_chunks(&mut |first, chunk| {
+        let skip = (stride - first % stride) % stride;
+        points.extend(chunk.iter().skip(skip).step_by(stride));
+        Ok(())
+    })?;
     let normals = sampled_normals(inputs.normals, n, stride)?;
     // The open border, for silhouettes: boundary edges of the whole mesh, found in as many
     // passes over the faces as the cap needs.
     let border = if correcting && params.correction.silhouettes {
-        Some(open_border(inputs.stream, inputs.points, budget, progress)?)
+        Some(open_border(inputs.stream, inputs.positions, budget, progress)?)
     } else {
         None
     };
@@ -194,12 +200,12 @@ const EDGE_BYTES_PER_VERTEX: u64 = 48;
 /// are streamed once per range of smaller end vertex that fits the cap.
 fn open_border(
     stream: &PlyStream,
-    points: &[[f64; 3]],
+    positions: &PositionFile,
     budget: &MemoryBudget,
     progress: Progress,
 ) -> Result<BorderEdges> {
-    let n = points.len();
-    let free = budget.cap_bytes.saturating_sub(budget.plan_need(n as u64, 0));
+    let n = positions.len();
+    let free = budget.cap_bytes.saturating_sub(super::memory::BASE_BYTES + super::memory::PLAN_FIXED_BYTES);
     // At least a tile's worth of vertices a pass, at most all (a scan may be smaller than that).
     let range = ((free / EDGE_BYTES_PER_VERTEX) as usize).max(super::memory::MIN_TILE_POINTS as usize).min(n.max(1));
     let mut edges: Vec<[u32; 2]> = Vec::new();
@@ -231,7 +237,7 @@ fn open_border(
     ids.dedup();
     let compact = |v: u32| ids.binary_search(&v).expect("collected") as u32;
     let renumbered = edges.iter().map(|e| [compact(e[0]), compact(e[1])]).collect();
-    Ok((ids.iter().map(|&v| points[v as usize]).collect(), renumbered))
+    Ok((positions.gather(&ids)?, renumbered))
 }
 
 #[cfg(test)]
@@ -269,10 +275,18 @@ mod tests {
             let want = crate::projection::mesh::boundary_edges(&ply.faces);
             assert!(want.len() > 2 * (w + h), "{} boundary edges", want.len());
             let stream = PlyStream::open(&path).unwrap();
+            let vertices = crate::tiling::positions::write_positions(
+                &stream,
+                &path,
+                &dir.path().join(format!("positions_{w}.tmp")),
+                &|_, _, _| {},
+            )
+            .unwrap();
             // A cap that fits every vertex in one pass, and one that needs several (for the
             // larger grid: 10 800 vertices, passes of 4 096).
-            for cap in [1u64 << 32, budget_for_one_pass_of(4096, points.len())] {
-                let (positions, edges) = open_border(&stream, &points, &MemoryBudget::new(cap), &|_, _, _| {}).unwrap();
+            for cap in [1u64 << 32, budget_for_one_pass_of(4096)] {
+                let (positions, edges) =
+                    open_border(&stream, &vertices.positions, &MemoryBudget::new(cap), &|_, _, _| {}).unwrap();
                 let got: Vec<[[f64; 3]; 2]> =
                     edges.iter().map(|e| [positions[e[0] as usize], positions[e[1] as usize]]).collect();
                 let expected: Vec<[[f64; 3]; 2]> =
@@ -282,7 +296,7 @@ mod tests {
         }
     }
 
-    fn budget_for_one_pass_of(vertices: u64, n: usize) -> u64 {
-        MemoryBudget::new(0).plan_need(n as u64, 0) + vertices * EDGE_BYTES_PER_VERTEX
+    fn budget_for_one_pass_of(vertices: u64) -> u64 {
+        crate::tiling::memory::BASE_BYTES + crate::tiling::memory::PLAN_FIXED_BYTES + vertices * EDGE_BYTES_PER_VERTEX
     }
 }

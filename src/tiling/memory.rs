@@ -13,8 +13,11 @@ pub const IN_MEMORY_BYTES_PER_POINT: u64 = 220;
 pub const CORRECTION_BYTES_PER_POINT: u64 = 1000;
 /// Per triangle held by the in-memory path (indices and the spatially ordered copy).
 pub const IN_MEMORY_BYTES_PER_FACE: u64 = 28;
-/// The planner per scan vertex: its position (3 × f64) and Morton cell (u32).
-pub const PLAN_BYTES_PER_POINT: u64 = 28;
+/// The planner's fixed tables and chunks: the Morton cells' counts and tiles (2^21 × 2 × u32),
+/// a chunk of 2^18 triangles with their corners (read and decoded) and the buckets' buffers.
+pub const PLAN_FIXED_BYTES: u64 = 48 << 20;
+/// The planner per vertex whose position it holds (3 × f64).
+pub const POSITION_BYTES: u64 = 24;
 /// The planner per vertex of the range whose normals are being summed (3 × f64).
 pub const NORMAL_SUM_BYTES: u64 = 24;
 /// A tile job per tile point: the tile record, the accumulator and the tile's output.
@@ -65,9 +68,18 @@ impl MemoryBudget {
         BASE_BYTES + points * per_point + faces * IN_MEMORY_BYTES_PER_FACE + self.photo_bytes(largest_photo_pixels)
     }
 
-    /// The planner's estimate: its per-vertex arrays and one photo's depth buffer.
-    pub fn plan_need(&self, points: u64, largest_photo_pixels: u64) -> u64 {
-        BASE_BYTES + points * PLAN_BYTES_PER_POINT + largest_photo_pixels * 4
+    /// The planner's least need: its tables, one photo's depth buffer, and room for a range of
+    /// a tile's worth of positions. Independent of the scan's size.
+    pub fn plan_need(&self, largest_photo_pixels: u64) -> u64 {
+        BASE_BYTES + PLAN_FIXED_BYTES + largest_photo_pixels * 4 + MIN_TILE_POINTS * POSITION_BYTES
+    }
+
+    /// Bytes the planner may give the scan's positions (held whole when they fit) or the ranges
+    /// of its out-of-core passes: half of what its tables and one depth buffer leave, so that
+    /// the depth passes that follow keep room for photos.
+    pub fn plan_room(&self, largest_photo_pixels: u64) -> u64 {
+        let fixed = BASE_BYTES + PLAN_FIXED_BYTES + largest_photo_pixels * 4;
+        (self.cap_bytes.saturating_sub(fixed) / 2).max(MIN_TILE_POINTS * POSITION_BYTES)
     }
 
     /// The largest tile a tile job can hold under the cap with its photos in flight, or an
@@ -82,20 +94,20 @@ impl MemoryBudget {
         Ok((self.cap_bytes - fixed) / per_point)
     }
 
-    /// The correction's global fit, made by the planner: its per-vertex arrays, the sampled
-    /// vertices as the in-memory correction holds them, the photos' blocks around the anchors
-    /// (`copy_bytes`, from [`fit_copy_bytes`]) and the photos prepared at once.
-    pub fn fit_need(&self, points: u64, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> u64 {
+    /// The correction's global fit, made by the planner: the sampled vertices as the in-memory
+    /// correction holds them, the photos' blocks around the anchors (`copy_bytes`, from
+    /// [`fit_copy_bytes`]) and the photos prepared at once.
+    pub fn fit_need(&self, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> u64 {
         BASE_BYTES
-            + points * PLAN_BYTES_PER_POINT
+            + PLAN_FIXED_BYTES
             + sampled * CORRECTION_BYTES_PER_POINT
             + copy_bytes
             + self.photo_bytes(largest_photo_pixels)
     }
 
     /// Checks the global fit fits under the cap.
-    pub fn check_fit(&self, points: u64, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> Result<()> {
-        let need = self.fit_need(points, sampled, copy_bytes, largest_photo_pixels);
+    pub fn check_fit(&self, sampled: u64, copy_bytes: u64, largest_photo_pixels: u64) -> Result<()> {
+        let need = self.fit_need(sampled, copy_bytes, largest_photo_pixels);
         if self.cap_bytes < need {
             return Err(too_small(
                 self.cap_bytes,
@@ -110,24 +122,26 @@ impl MemoryBudget {
     }
 
     /// Checks the planner fits under the cap.
-    pub fn check_plan(&self, points: u64, largest_photo_pixels: u64) -> Result<()> {
-        let need = self.plan_need(points, largest_photo_pixels);
+    pub fn check_plan(&self, largest_photo_pixels: u64) -> Result<()> {
+        let need = self.plan_need(largest_photo_pixels);
         if self.cap_bytes < need {
-            return Err(too_small(self.cap_bytes, need, &format!("the tile planner for {points} vertices")));
+            return Err(too_small(self.cap_bytes, need, "the tile planner"));
         }
         Ok(())
     }
 
-    /// Vertices whose normals the planner sums in one pass over the faces (at least a tile's
-    /// worth, at most all).
-    pub fn normal_range(&self, points: u64, largest_photo_pixels: u64) -> u64 {
-        let free = self.cap_bytes.saturating_sub(self.plan_need(points, largest_photo_pixels));
+    /// Vertices whose normals the planner sums in one pass over the faces, besides the `held`
+    /// bytes of positions and the depth buffer it keeps room for (at least a tile's worth, at
+    /// most all).
+    pub fn normal_range(&self, points: u64, held: u64, largest_photo_pixels: u64) -> u64 {
+        let free = self.cap_bytes.saturating_sub(self.plan_need(largest_photo_pixels) + held);
         (free / NORMAL_SUM_BYTES).max(MIN_TILE_POINTS).min(points.max(1))
     }
 
-    /// Photos whose depth buffers the planner can draw in one pass over the faces.
-    pub fn depth_batch(&self, points: u64, photo_pixels: u64) -> u64 {
-        let free = self.cap_bytes.saturating_sub(BASE_BYTES + points * PLAN_BYTES_PER_POINT);
+    /// Photos whose depth buffers the planner can draw in one pass over the faces, besides the
+    /// `held` bytes of positions.
+    pub fn depth_batch(&self, held: u64, photo_pixels: u64) -> u64 {
+        let free = self.cap_bytes.saturating_sub(BASE_BYTES + PLAN_FIXED_BYTES + held);
         (free / (photo_pixels * 4).max(1)).max(1)
     }
 
@@ -238,11 +252,15 @@ mod tests {
         let budget = MemoryBudget { cap_bytes: 6 << 30, photos_in_flight: 2 };
         let t = budget.tile_points(20_000_000, false).unwrap();
         assert!(t > 10_000_000 && t < 40_000_000, "{t}");
-        assert!(budget.check_plan(100_000_000, 20_000_000).is_ok());
-        assert!(budget.check_plan(500_000_000, 20_000_000).is_err());
+        // The planner's need does not grow with the scan: a billion vertices are planned under
+        // 6 GiB, in ranges of positions (24 bytes a vertex) of at most half the room.
+        assert!(budget.check_plan(20_000_000).is_ok());
+        assert!(budget.plan_room(20_000_000) < 3 << 30);
+        assert!(MemoryBudget { cap_bytes: 200 << 20, photos_in_flight: 2 }.check_plan(20_000_000).is_err());
         // Scans smaller than the smallest tile (a regression: this panicked).
-        assert_eq!(budget.normal_range(3721, 20_000), 3721);
-        assert_eq!(MemoryBudget { cap_bytes: 1, photos_in_flight: 1 }.normal_range(3721, 20_000), 3721);
-        assert_eq!(MemoryBudget { cap_bytes: 1, photos_in_flight: 1 }.normal_range(100_000, 20_000), MIN_TILE_POINTS);
+        assert_eq!(budget.normal_range(3721, 0, 20_000), 3721);
+        assert_eq!(MemoryBudget { cap_bytes: 1, photos_in_flight: 1 }.normal_range(3721, 0, 20_000), 3721);
+        let one = MemoryBudget { cap_bytes: 1, photos_in_flight: 1 };
+        assert_eq!(one.normal_range(100_000, 0, 20_000), MIN_TILE_POINTS);
     }
 }

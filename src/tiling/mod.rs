@@ -24,6 +24,7 @@ pub mod job;
 pub mod memory;
 pub mod merge;
 pub mod plan;
+pub mod positions;
 pub mod run;
 
 pub use memory::MemoryBudget;

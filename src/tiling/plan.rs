@@ -11,6 +11,7 @@ use super::digest::InputDigest;
 use super::files::{TileWriter, write_depth};
 use super::fit::{FitInputs, GlobalFit, fit_global, needs_fit};
 use super::memory::MemoryBudget;
+use super::positions::{PositionFile, Triangles, write_positions};
 use crate::camera::CameraSet;
 use crate::colorize::{ImageSource, mask_path, photo_paths};
 use crate::correction::CorrectionMode;
@@ -66,13 +67,15 @@ pub struct TilePlan {
     pub tiles: Vec<TileEntry>,
     /// Per photo, its depth buffer, relative to the tile folder.
     pub depth_files: Vec<String>,
+    /// Bytes of the triangles the planner dereferenced out of core, its positions being more
+    /// than its room (0: it held them).
+    #[serde(default)]
+    pub triangle_bytes: u64,
 }
 
 const FORMAT: &str = "photofuse tile plan 1";
 /// Morton grid: 2^LEVEL cells per axis.
 const LEVEL: u32 = 7;
-/// Scan records per streamed chunk.
-const CHUNK: usize = 1 << 18;
 
 impl TilePlan {
     pub fn path(dir: &Path) -> PathBuf {
@@ -203,8 +206,10 @@ pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
 /// Makes the tile folder `dir` for `inputs`: tiles of at most `tile_points` points (or as many
 /// as the budget allows a tile job), depth buffers, `plan.json` last (a folder without it is
-/// incomplete). The planner itself stays under the budget: 28 bytes a vertex, the normal sums
-/// of as many vertices as fit, and as many depth buffers at once as fit.
+/// incomplete). The planner itself stays under the budget whatever the scan's size: it holds the
+/// vertices' positions only when they fit its room (otherwise it reads the triangles' corners
+/// from a file it dereferenced out of core), the normal sums of as many vertices as fit, and as
+/// many depth buffers at once as fit.
 pub fn plan_tiles(
     inputs: &TileInputs,
     params: &ProjectionParams,
@@ -229,7 +234,7 @@ pub fn plan_tiles(
         ));
     }
     let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
-    budget.check_plan(header.vertices as u64, largest)?;
+    budget.check_plan(largest)?;
     // An explicit tile size is the caller's (a cluster's nodes may have more memory than this
     // machine); otherwise the largest tile the cap holds.
     let tile_points = match tile_points {
@@ -242,45 +247,25 @@ pub fn plan_tiles(
     std::fs::create_dir_all(dir.join("depth")).map_err(|e| Error::io(dir, e))?;
     std::fs::create_dir_all(dir.join("out")).map_err(|e| Error::io(dir, e))?;
 
-    // Vertices.
+    // Vertices, to a file: the planner holds their positions only when they fit its room.
     let n = header.vertices;
-    let mut points: Vec<[f64; 3]> = Vec::with_capacity(n);
-    stream.read(
-        CHUNK,
-        Some(&mut |first, chunk| {
-            for (k, p) in chunk.cloud.points.iter().enumerate() {
-                if !p.iter().all(|c| c.is_finite()) {
-                    return Err(Error::NonFinitePoint {
-                        what: inputs.scan.display().to_string(),
-                        index: first + k,
-                        x: p[0],
-                        y: p[1],
-                        z: p[2],
-                    });
-                }
-            }
-            points.extend_from_slice(&chunk.cloud.points);
-            progress("reading vertices", points.len(), n);
-            Ok(())
-        }),
-        None,
-    )?;
-    let bounds = crate::cloud::bounds_of(&points).ok_or_else(|| Error::TooFewPoints {
-        what: "projection".into(),
-        found: 0,
-        required: 1,
-    })?;
+    let vertices = write_positions(&stream, &inputs.scan, &dir.join("positions.tmp"), progress)?;
+    let bounds = vertices.bounds;
     if !(bounds.diagonal() > 0.0) {
         return Err(Error::DegenerateCloud { what: "projection points".into(), reason: "all points are equal".into() });
     }
+    let triangles = Triangles::prepare(&stream, &vertices, dir, budget.plan_room(largest), progress)?;
     // Normals, on disk: the faces' cross products summed per vertex in file order, as
     // `mesh::vertex_normals` sums them, over as many vertex ranges (one pass over the faces
     // each) as the budget needs.
     let normals_path = dir.join("normals.tmp");
-    let range = budget.normal_range(n as u64, largest) as usize;
-    let triangles = write_normals(&stream, &points, &normals_path, range, header.face_records, progress)?;
-    let tiles = write_tiles(dir, &points, &normals_path, &bounds, tile_points, progress)?;
-    let depth_files = write_depth_buffers(dir, &stream, &points, &resolved.cameras, budget, progress)?;
+    let held = triangles.held_bytes();
+    let range = budget.normal_range(n as u64, held, largest) as usize;
+    let triangle_count = write_normals(&triangles, n, &normals_path, range, header.face_records, progress)?;
+    let tiles = write_tiles(dir, &vertices.positions, &normals_path, &bounds, tile_points, progress)?;
+    let depth_files = write_depth_buffers(dir, &triangles, &resolved.cameras, budget, held, progress)?;
+    let triangle_bytes = triangles.file_bytes();
+    triangles.remove();
     let tolerance = params.depth_tolerance * bounds.diagonal();
     // The correction's fields and the exposure gains, once for the whole scan.
     std::fs::remove_file(GlobalFit::path(dir)).ok();
@@ -288,7 +273,7 @@ pub fn plan_tiles(
         let depth = |k: usize| dir.join(&depth_files[k]);
         let inputs = FitInputs {
             stream: &stream,
-            points: &points,
+            positions: &vertices.positions,
             normals: &normals_path,
             cameras: &resolved.cameras,
             photos: &resolved.photos,
@@ -299,8 +284,8 @@ pub fn plan_tiles(
         fit_global(dir, &inputs, params, budget, progress)?;
     }
     std::fs::remove_file(&normals_path).ok();
-
-    let double = points.iter().flatten().any(|c| c.abs() > 1e5);
+    let double = vertices.double;
+    vertices.positions.remove();
     let plan = TilePlan {
         format: FORMAT.into(),
         digest,
@@ -312,11 +297,12 @@ pub fn plan_tiles(
         params: params.clone(),
         depth16,
         points: n,
-        triangles,
+        triangles: triangle_count,
         tolerance,
         double,
         tiles,
         depth_files,
+        triangle_bytes,
     };
     plan.save(dir)?;
     Ok(plan)
@@ -325,47 +311,38 @@ pub fn plan_tiles(
 /// Writes each vertex's unit normal (3 × f32, little-endian, in vertex order) to `path`,
 /// summing the faces' cross products for `range` vertices at a time; returns the triangle count.
 fn write_normals(
-    stream: &PlyStream,
-    points: &[[f64; 3]],
+    triangles: &Triangles,
+    n: usize,
     path: &Path,
     range: usize,
     face_records: usize,
     progress: Progress,
 ) -> Result<usize> {
-    let n = points.len();
     let range = range.clamp(1, n.max(1));
-    let mut triangles = 0usize;
+    let mut count = 0usize;
     crate::io::atomic::write_atomic(path, |w| {
         let mut failure = None;
         for start in (0..n).step_by(range) {
             let end = (start + range).min(n);
             let mut sums = vec![Vector3::<f64>::zeros(); end - start];
-            triangles = 0;
-            let read = stream.read(
-                CHUNK,
-                None,
-                Some(&mut |faces| {
-                    for f in faces {
-                        if f.iter().all(|&i| (i as usize) < start || (i as usize) >= end) {
-                            continue;
-                        }
-                        let [a, b, c] = f.map(|i| Vector3::from(points[i as usize]));
-                        let cross = (b - a).cross(&(c - a));
-                        for &i in f {
-                            if let Some(s) = (i as usize).checked_sub(start).and_then(|j| sums.get_mut(j)) {
-                                *s += cross;
-                            }
+            count = 0;
+            let read = triangles.read(&mut |faces, corners| {
+                for (f, c) in faces.iter().zip(corners) {
+                    if f.iter().all(|&i| (i as usize) < start || (i as usize) >= end) {
+                        continue;
+                    }
+                    let [a, b, c] = c.map(Vector3::from);
+                    let cross = (b - a).cross(&(c - a));
+                    for &i in f {
+                        if let Some(s) = (i as usize).checked_sub(start).and_then(|j| sums.get_mut(j)) {
+                            *s += cross;
                         }
                     }
-                    triangles += faces.len();
-                    progress(
-                        "vertex normals",
-                        start + (end - start) * triangles / face_records.max(triangles).max(1),
-                        n,
-                    );
-                    Ok(())
-                }),
-            );
+                }
+                count += faces.len();
+                progress("vertex normals", start + (end - start) * count / face_records.max(count).max(1), n);
+                Ok(())
+            });
             if let Err(e) = read {
                 failure = Some(e);
                 break;
@@ -383,7 +360,7 @@ fn write_normals(
             None => Ok(()),
         }
     })?;
-    Ok(triangles)
+    Ok(count)
 }
 
 /// [`plan_tiles`], unless `dir` already holds a plan for the same inputs and parameters: then
@@ -439,20 +416,22 @@ fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
 /// at once.
 fn write_tiles(
     dir: &Path,
-    points: &[[f64; 3]],
+    positions: &PositionFile,
     normals: &Path,
     bounds: &crate::cloud::Bounds,
     tile_points: usize,
     progress: Progress,
 ) -> Result<Vec<TileEntry>> {
-    let cells: Vec<u32> = points.par_iter().map(|&p| morton_cell(p, bounds) as u32).collect();
-    let mut counts = vec![0usize; 1 << (3 * LEVEL)];
-    for &c in &cells {
-        counts[c as usize] += 1;
-    }
+    let mut counts = vec![0u32; 1 << (3 * LEVEL)];
+    positions.read_chunks(&mut |_, chunk| {
+        let cells: Vec<u32> = chunk.par_iter().map(|&p| morton_cell(p, bounds) as u32).collect();
+        cells.iter().for_each(|&c| counts[c as usize] += 1);
+        Ok(())
+    })?;
     let mut cell_tile = vec![0u32; counts.len()];
     let mut sizes: Vec<usize> = vec![0];
     for (c, &k) in counts.iter().enumerate() {
+        let k = k as usize;
         let last = sizes.len() - 1;
         if k > 0 && sizes[last] > 0 && sizes[last] + k > tile_points {
             sizes.push(0);
@@ -461,6 +440,7 @@ fn write_tiles(
         sizes[last] += k;
         cell_tile[c] = last as u32;
     }
+    drop(counts);
     let mut entries: Vec<TileEntry> = sizes
         .iter()
         .enumerate()
@@ -481,21 +461,25 @@ fn write_tiles(
         let file = std::fs::File::open(normals).map_err(|e| Error::io(normals, e))?;
         let mut normals_in = std::io::BufReader::with_capacity(1 << 20, file);
         let mut rec = [0u8; 12];
-        for (i, (&c, &p)) in cells.iter().zip(points).enumerate() {
-            std::io::Read::read_exact(&mut normals_in, &mut rec).map_err(|e| Error::io(normals, e))?;
-            let t = cell_tile[c as usize] as usize;
-            if t < group || t >= end {
-                continue;
+        positions.read_chunks(&mut |first, chunk| {
+            let cells: Vec<u32> = chunk.par_iter().map(|&p| morton_cell(p, bounds) as u32).collect();
+            for (k, (&c, &p)) in cells.iter().zip(chunk).enumerate() {
+                std::io::Read::read_exact(&mut normals_in, &mut rec).map_err(|e| Error::io(normals, e))?;
+                let t = cell_tile[c as usize] as usize;
+                if t < group || t >= end {
+                    continue;
+                }
+                let normal: [f32; 3] =
+                    std::array::from_fn(|k| f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4")));
+                writers[t - group].push((first + k) as u32, p, normal)?;
+                let e = &mut entries[t];
+                for a in 0..3 {
+                    e.min[a] = e.min[a].min(p[a]);
+                    e.max[a] = e.max[a].max(p[a]);
+                }
             }
-            let normal: [f32; 3] =
-                std::array::from_fn(|k| f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4")));
-            writers[t - group].push(i as u32, p, normal)?;
-            let e = &mut entries[t];
-            for k in 0..3 {
-                e.min[k] = e.min[k].min(p[k]);
-                e.max[k] = e.max[k].max(p[k]);
-            }
-        }
+            Ok(())
+        })?;
         for w in writers {
             w.finish()?;
         }
@@ -505,40 +489,36 @@ fn write_tiles(
 }
 
 /// Draws every photo's depth buffer from every face of the scan, as many photos per pass over
-/// the faces as the budget holds, and writes them.
+/// the faces as the budget holds besides the `held` bytes of positions, and writes them.
 fn write_depth_buffers(
     dir: &Path,
-    stream: &PlyStream,
-    points: &[[f64; 3]],
+    triangles: &Triangles,
     cameras: &CameraSet,
     budget: &MemoryBudget,
+    held: u64,
     progress: Progress,
 ) -> Result<Vec<String>> {
     let cams = &cameras.cameras;
     let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
     let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
     // Photos per pass over the faces: as many of the largest as the budget holds, at least one.
-    let per_pass = budget.depth_batch(points.len() as u64, largest) as usize;
+    let per_pass = budget.depth_batch(held, largest) as usize;
     let mut start = 0;
     while start < cams.len() {
         let end = (start + per_pass).min(cams.len());
         let mut buffers: Vec<DepthBuffer> =
             cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
-        stream.read(
-            CHUNK,
-            None,
-            Some(&mut |faces| {
-                // Scans list their faces with spatial coherence: a camera that cannot see the
-                // chunk's bounding box skips it (its buffer would not change).
-                let bounds = faces_bounds(points, faces);
-                buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
-                    if bounds.is_some_and(|(lo, hi)| c.may_see_box(lo, hi)) {
-                        b.add_faces(c, points, faces)
-                    }
-                });
-                Ok(())
-            }),
-        )?;
+        triangles.read(&mut |_, corners| {
+            // Scans list their faces with spatial coherence: a camera that cannot see the
+            // chunk's bounding box skips it (its buffer would not change).
+            let bounds = corners_bounds(corners);
+            buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
+                if bounds.is_some_and(|(lo, hi)| c.may_see_box(lo, hi)) {
+                    b.add_triangles(c, corners)
+                }
+            });
+            Ok(())
+        })?;
         buffers
             .par_iter()
             .zip(&names[start..end])
@@ -550,17 +530,16 @@ fn write_depth_buffers(
     Ok(names)
 }
 
-/// The bounding box of the vertices of `faces`; `None` for no faces.
-fn faces_bounds(points: &[[f64; 3]], faces: &[[u32; 3]]) -> Option<([f64; 3], [f64; 3])> {
-    faces
+/// The bounding box of the triangles' corners; `None` for no triangles.
+fn corners_bounds(corners: &[[[f64; 3]; 3]]) -> Option<([f64; 3], [f64; 3])> {
+    corners
         .par_iter()
         .with_min_len(4096)
         .fold(
             || None,
-            |acc: Option<([f64; 3], [f64; 3])>, f| {
+            |acc: Option<([f64; 3], [f64; 3])>, t| {
                 let mut b = acc.unwrap_or(([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]));
-                for &i in f {
-                    let p = points[i as usize];
+                for p in t {
                     for a in 0..3 {
                         b.0[a] = b.0[a].min(p[a]);
                         b.1[a] = b.1[a].max(p[a]);

@@ -40,6 +40,8 @@ pub struct TiledReport {
     pub fit: Option<GlobalFit>,
     /// The photos' names (their cameras').
     pub photo_names: Vec<String>,
+    /// Bytes of the triangles the planner dereferenced out of core (0: it held the positions).
+    pub triangle_bytes: u64,
 }
 
 /// Colours `inputs` tile by tile in `dir` and writes the coloured scan to `out`. A `dir` with a
@@ -78,5 +80,14 @@ pub fn colour_tiled(
     let merge = merge_tiles(dir, &plan, out, budget, &|done, total| progress(TileEvent::Merge { done, total }))?;
     let fit = if needs_fit(&plan.params) { Some(GlobalFit::load(dir)?) } else { None };
     let photo_names = plan.cameras()?.cameras.into_iter().map(|c| c.name).collect();
-    Ok(TiledReport { plan_reused, tiles, tiles_resumed: resumed, photos_decoded: decoded, merge, fit, photo_names })
+    Ok(TiledReport {
+        plan_reused,
+        tiles,
+        tiles_resumed: resumed,
+        photos_decoded: decoded,
+        merge,
+        fit,
+        photo_names,
+        triangle_bytes: plan.triangle_bytes,
+    })
 }
