@@ -10,6 +10,7 @@ use crate::cloud::Colors;
 use crate::error::{Error, Result};
 use crate::io::ply::{PlyData, ScalarField};
 use crate::neighbors::NeighborIndex;
+use crate::normals::NORMAL_NEIGHBOURS;
 use crate::projection::{
     ColorField, Photo, ProjectionParams, ProjectionTimings, mesh, project_colors, project_colors_streaming_timed,
 };
@@ -39,9 +40,6 @@ pub struct ColorizeInputs {
     /// Moves the cameras into the scan's frame (a `register` result).
     pub scan_from_cameras: Option<Similarity>,
 }
-
-/// Neighbours for normals of a scan that has neither faces nor normals.
-const NORMAL_NEIGHBOURS: usize = 16;
 
 /// The photo path of each camera.
 pub fn photo_paths(cameras: &CameraSet, cameras_path: &Path, images: &ImageSource) -> Result<Vec<PathBuf>> {

@@ -46,17 +46,25 @@ impl<'a> NeighborIndex<'a> {
         (i, distance(q, &self.points[i]))
     }
 
-    /// The `k` nearest indexed points to `q`, nearest first, as (index, plain distance).
+    /// The `k` nearest indexed points to `q`, nearest first, as (index, plain distance), by the
+    /// f64 distance: the f32 tree gives a few more candidates than asked, so that two points
+    /// whose distances differ below f32 precision are still ordered right (the same neighbours
+    /// whatever the tree's origin, as the tiled colouring's halos need).
     pub fn k_nearest(&self, q: &[f64; 3], k: usize) -> Vec<(usize, f64)> {
-        let Some(k) = NonZero::new(k.min(self.points.len())) else { return Vec::new() };
+        let k = k.min(self.points.len());
+        let Some(wanted) = NonZero::new((k + K_SLACK).min(self.points.len())) else { return Vec::new() };
         let local = to_local(q, &self.origin);
-        let hits = self.tree.query(&local).nearest_n::<SquaredEuclidean<f32>>(k).execute();
+        let hits = self.tree.query(&local).nearest_n::<SquaredEuclidean<f32>>(wanted).execute();
         let mut out: Vec<(usize, f64)> =
             hits.iter().map(|h| (h.item as usize, distance(q, &self.points[h.item as usize]))).collect();
         out.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+        out.truncate(k);
         out
     }
 }
+
+/// Candidates beyond the `k` asked for, re-ranked by their f64 distance.
+const K_SLACK: usize = 4;
 
 #[inline]
 fn to_local(p: &[f64; 3], origin: &[f64; 3]) -> [f32; 3] {

@@ -5,6 +5,9 @@ use rayon::prelude::*;
 
 use crate::neighbors::NeighborIndex;
 
+/// Neighbours of a PCA normal when a scan has neither faces nor normals.
+pub const NORMAL_NEIGHBOURS: usize = 16;
+
 /// Unit normal at each query point: the least-variance axis of its `k` nearest indexed
 /// points. The sign is arbitrary (plane distances do not need it). A neighbourhood with no
 /// spread gives (0, 0, 0).
@@ -14,30 +17,33 @@ pub fn estimate_normals(index: &NeighborIndex<'_>, queries: &[[f64; 3]], k: usiz
         .par_iter()
         .with_min_len(256)
         .map(|q| {
-            let hood = index.k_nearest(q, k);
-            if hood.len() < 3 {
-                return [0.0; 3];
-            }
-            let mut mean = Vector3::zeros();
-            for &(i, _) in &hood {
-                mean += Vector3::from(points[i]);
-            }
-            mean /= hood.len() as f64;
-            let mut cov = Matrix3::zeros();
-            for &(i, _) in &hood {
-                let d = Vector3::from(points[i]) - mean;
-                cov += d * d.transpose();
-            }
-            let eig = SymmetricEigen::new(cov);
-            let (imin, _) = eig
-                .eigenvalues
-                .iter()
-                .enumerate()
-                .fold((0, f64::INFINITY), |b, (i, &v)| if v < b.1 { (i, v) } else { b });
-            let n = eig.eigenvectors.column(imin);
-            if eig.eigenvalues.max() <= 0.0 { [0.0; 3] } else { [n[0], n[1], n[2]] }
+            let hood: Vec<[f64; 3]> = index.k_nearest(q, k).iter().map(|&(i, _)| points[i]).collect();
+            pca_normal(&hood)
         })
         .collect()
+}
+
+/// The least-variance axis of `hood` (the points in this order: the sums follow it); (0, 0, 0)
+/// for fewer than 3 points or no spread.
+pub fn pca_normal(hood: &[[f64; 3]]) -> [f64; 3] {
+    if hood.len() < 3 {
+        return [0.0; 3];
+    }
+    let mut mean = Vector3::zeros();
+    for &p in hood {
+        mean += Vector3::from(p);
+    }
+    mean /= hood.len() as f64;
+    let mut cov = Matrix3::zeros();
+    for &p in hood {
+        let d = Vector3::from(p) - mean;
+        cov += d * d.transpose();
+    }
+    let eig = SymmetricEigen::new(cov);
+    let (imin, _) =
+        eig.eigenvalues.iter().enumerate().fold((0, f64::INFINITY), |b, (i, &v)| if v < b.1 { (i, v) } else { b });
+    let n = eig.eigenvectors.column(imin);
+    if eig.eigenvalues.max() <= 0.0 { [0.0; 3] } else { [n[0], n[1], n[2]] }
 }
 
 #[cfg(test)]

@@ -211,18 +211,6 @@ fn foreign_tiles_and_impossible_requests_are_refused() {
     // A cap below one tile and the photos in flight: refused up front with the figure.
     let (ok, _, err) = colorize(&scan_b, &model_b, &photos_b, &other, &["--no-correction", "--max-memory", "20MiB"]);
     assert!(!ok && err.contains("max-memory") && err.contains("at least"), "{err}");
-    // A cloud: no faces for the depth buffers.
-    let cloud = read_ply(&scan_b).unwrap();
-    let cloud_path = b.join("cloud.ply");
-    write_ply(&cloud_path, &PlyData { faces: Vec::new(), ..cloud }).unwrap();
-    let (ok, _, err) = colorize(
-        &cloud_path,
-        &model_b,
-        &photos_b,
-        &other,
-        &["--no-correction", "--tile-points", "3000", "--work-dir", s(&b.join("w3"))],
-    );
-    assert!(!ok && err.contains("needs a mesh"), "{err}");
     // A photo changed after planning: the merge recomputes the digest and refuses.
     let (ok, _, err) = photofuse(&["tiles", "colour", "--quiet", "--dir", s(&work_b), "--tile", "2"]);
     assert!(ok, "{err}");
@@ -326,6 +314,47 @@ fn a_closed_mesh_tiled_equals_it_in_memory() {
     let (ok, _, err) = colorize(&scan, &model, &photos, &tiled, &["--no-correction", "--tile-points", "2500"]);
     assert!(ok, "{err}");
     assert_same(&read_ply(&tiled).unwrap(), &read_ply(&memory).unwrap());
+}
+
+/// A cloud (no faces), with its own normals and without (PCA normals from neighbours), tiled
+/// equals it in memory: the splat radii and normals come from each point's neighbours across tile
+/// borders (tiles of 1 500 points, halos around them), and the depth buffers splat every tile.
+/// The points are jittered (seeded) so that no two neighbours tie in distance. Also with the
+/// consensus correction (its fit on every vertex: no silhouettes for a cloud).
+#[test]
+fn a_cloud_tiled_equals_it_in_memory() {
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos) = write_scene(dir.path(), 6);
+    let mesh = read_ply(&scan).unwrap();
+    let normals = photofuse::projection::mesh::vertex_normals(&mesh.cloud.points, &mesh.faces);
+    let mut rng = photofuse::synthetic::Rng::new(61);
+    let points: Vec<[f64; 3]> = mesh.cloud.points.iter().map(|p| p.map(|c| c + 2e-4 * (rng.uniform() - 0.5))).collect();
+    for (name, with_normals, extra) in [
+        ("own_normals", true, &["--no-correction"][..]),
+        ("pca_normals", false, &["--no-correction"][..]),
+        ("pca_corrected", false, &[][..]),
+    ] {
+        let cloud = dir.path().join(format!("{name}.ply"));
+        let mut c = PointCloud::from_points(points.clone());
+        if with_normals {
+            c.normals = Some(normals.clone());
+        }
+        write_ply(&cloud, &PlyData { cloud: c, scalars: mesh.scalars.clone(), ..Default::default() }).unwrap();
+        let memory = dir.path().join(format!("{name}_memory.ply"));
+        let (ok, _, err) = colorize(&cloud, &model, &photos, &memory, extra);
+        assert!(ok, "{name}: {err}");
+        let tiled = dir.path().join(format!("{name}_tiled.ply"));
+        let mut args = extra.to_vec();
+        args.extend(["--tile-points", "1500"]);
+        let (ok, stdout, err) = colorize(&cloud, &model, &photos, &tiled, &args);
+        assert!(ok, "{name}: {err}");
+        let tiles: usize = stdout.split("tiled: ").nth(1).and_then(|r| r.split(' ').next()?.parse().ok()).unwrap();
+        assert!(tiles >= 8, "{name}: {stdout}");
+        let (tiled, memory) = (read_ply(&tiled).unwrap(), read_ply(&memory).unwrap());
+        let coloured = field(&memory, "scalar_n_photos").iter().filter(|&&k| k > 0.0).count();
+        assert!(coloured > points.len() / 2, "{name}: {coloured} coloured");
+        assert_same(&tiled, &memory);
+    }
 }
 
 /// Masks without an edge (here all object) are named by the tiled run as in memory.

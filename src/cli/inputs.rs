@@ -8,8 +8,7 @@ use photofuse::tiling::TileInputs;
 
 #[derive(clap::Args, Clone)]
 pub struct ScanInputArgs {
-    /// The scan: a mesh (PLY with faces) or a point cloud (normals estimated when it has none;
-    /// tiled colouring needs a mesh).
+    /// The scan: a mesh (PLY with faces) or a point cloud (normals estimated when it has none).
     #[arg(long)]
     pub scan: PathBuf,
     /// The cameras: Bundler .out (with list.txt), a COLMAP model folder, or a MeshLab .mlp.

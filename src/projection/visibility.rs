@@ -119,11 +119,27 @@ impl DepthBuffer {
         spacing: &[f64],
         radius_factor: f64,
     ) -> DepthBuffer {
+        let mut buf = DepthBuffer::new(camera.width, camera.height);
+        buf.add_splats(camera, points, normals, spacing, radius_factor);
+        buf
+    }
+
+    /// Splats `points` into the buffer as [`DepthBuffer::splat_points`] does: a cloud splatted
+    /// in parts, in any order, gives the same buffer as splatted at once (each pixel keeps the
+    /// nearest depth), so clouds larger than memory can be splatted a tile at a time.
+    pub fn add_splats(
+        &mut self,
+        camera: &Camera,
+        points: &[[f64; 3]],
+        normals: Option<&[[f32; 3]]>,
+        spacing: &[f64],
+        radius_factor: f64,
+    ) {
         let proj = project_all(camera, points);
         let k = &camera.intrinsics;
         let f = 0.5 * (k.fx + k.fy);
         let rot = &camera.camera_from_world.rotation;
-        let mut buf = DepthBuffer::new(camera.width, camera.height);
+        let buf = self;
         let (w, h) = (camera.width as f64, camera.height as f64);
         for (i, p) in proj.iter().enumerate() {
             let Some([u, v, z]) = *p else { continue };
@@ -183,7 +199,6 @@ impl DepthBuffer {
                 }
             }
         }
-        buf
     }
 
     /// Rasterises one triangle given as projected (u, v, z).

@@ -6,14 +6,13 @@
 //! A scan of at most [`CorrectionParams::fit_points`] vertices is fitted on every vertex: the
 //! same anchors, matches and fields as in memory, so the tiled result equals the in-memory one.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
 use super::files::read_depth;
 use super::memory::MemoryBudget;
-use super::plan::Progress;
+use super::plan::{Progress, TileEntry};
 use super::positions::PositionFile;
 use crate::camera::CameraSet;
 use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
@@ -87,8 +86,9 @@ pub struct FitInputs<'a> {
     pub stream: &'a PlyStream,
     /// Every vertex of the scan.
     pub positions: &'a PositionFile,
-    /// The vertex normals file (3 × f32 a vertex, in vertex order).
-    pub normals: &'a Path,
+    /// The tiles (their points' normals), in `tile_dir`.
+    pub tiles: &'a [TileEntry],
+    pub tile_dir: &'a Path,
     pub cameras: &'a CameraSet,
     pub photos: &'a [PathBuf],
     pub masks: Option<&'a [PathBuf]>,
@@ -123,10 +123,11 @@ pub fn fit_global(
         points.extend(chunk.iter().skip(skip).step_by(stride));
         Ok(())
     })?;
-    let normals = sampled_normals(inputs.normals, n, stride)?;
+    let normals = sampled_normals(inputs.tiles, inputs.tile_dir, points.len(), stride)?;
     // The open border, for silhouettes: boundary edges of the whole mesh, found in as many
-    // passes over the faces as the cap needs.
-    let border = if correcting && params.correction.silhouettes {
+    // passes over the faces as the cap needs (a cloud has none: no silhouettes, as in memory).
+    let mesh = inputs.stream.header().face_records > 0;
+    let border = if correcting && params.correction.silhouettes && mesh {
         Some(open_border(inputs.stream, inputs.positions, budget, progress)?)
     } else {
         None
@@ -172,17 +173,17 @@ pub fn fit_global(
     Ok(fit)
 }
 
-/// The unit normals of every `stride`-th vertex, read from the planner's normals file.
-fn sampled_normals(path: &Path, n: usize, stride: usize) -> Result<Vec<[f32; 3]>> {
-    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    let mut r = std::io::BufReader::with_capacity(1 << 20, file);
-    let mut out = Vec::with_capacity(n.div_ceil(stride));
-    let mut rec = [0u8; 12];
-    for i in 0..n {
-        r.read_exact(&mut rec).map_err(|e| Error::io(path, e))?;
-        if i % stride == 0 {
-            let c = |k: usize| f32::from_le_bytes(rec[4 * k..4 * k + 4].try_into().expect("4 bytes"));
-            out.push([c(0), c(1), c(2)]);
+/// The unit normals of every `stride`-th vertex (`count` of them), gathered from the tiles.
+fn sampled_normals(tiles: &[TileEntry], dir: &Path, count: usize, stride: usize) -> Result<Vec<[f32; 3]>> {
+    let mut out = vec![[0.0f32; 3]; count];
+    for entry in tiles {
+        let tile = super::files::read_tile(&dir.join(&entry.file))?;
+        for (&i, &normal) in tile.indices.iter().zip(&tile.normals) {
+            if (i as usize).is_multiple_of(stride)
+                && let Some(slot) = out.get_mut(i as usize / stride)
+            {
+                *slot = normal;
+            }
         }
     }
     Ok(out)

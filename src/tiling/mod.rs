@@ -17,6 +17,7 @@
 //!
 //! [`run::colour_tiled`] does all three in one process, resuming from what a killed run left.
 
+pub mod cloud;
 pub mod digest;
 pub mod files;
 pub mod fit;

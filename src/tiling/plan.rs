@@ -7,8 +7,9 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::cloud::{NORMAL_NEIGHBOURS, read_spacing, spacing_file, tile_neighbourhoods};
 use super::digest::InputDigest;
-use super::files::{TileWriter, write_depth};
+use super::files::{TileWriter, read_tile, write_depth};
 use super::fit::{FitInputs, GlobalFit, fit_global, needs_fit};
 use super::memory::MemoryBudget;
 use super::positions::{PositionFile, Triangles, write_positions};
@@ -223,15 +224,13 @@ pub fn plan_tiles(
     let resolved = resolve(inputs)?;
     let stream = PlyStream::open(&resolved.scan)?;
     let header = stream.header();
-    if header.face_records == 0 {
-        return Err(Error::invalid_param(
-            "scan",
-            format!(
-                "{}: tiled colouring needs a mesh (faces for the depth buffers); this is a cloud of {} points",
-                inputs.scan.display(),
-                header.vertices
-            ),
-        ));
+    let cloud = header.face_records == 0;
+    if cloud && header.vertices < NORMAL_NEIGHBOURS && !header.has_normals {
+        return Err(Error::TooFewPoints {
+            what: format!("{}: a cloud without normals (they are estimated from neighbours)", inputs.scan.display()),
+            found: header.vertices,
+            required: NORMAL_NEIGHBOURS,
+        });
     }
     let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     budget.check_plan(largest)?;
@@ -254,18 +253,53 @@ pub fn plan_tiles(
     if !(bounds.diagonal() > 0.0) {
         return Err(Error::DegenerateCloud { what: "projection points".into(), reason: "all points are equal".into() });
     }
-    let triangles = Triangles::prepare(&stream, &vertices, dir, budget.plan_room(largest), progress)?;
-    // Normals, on disk: the faces' cross products summed per vertex in file order, as
-    // `mesh::vertex_normals` sums them, over as many vertex ranges (one pass over the faces
-    // each) as the budget needs.
     let normals_path = dir.join("normals.tmp");
-    let held = triangles.held_bytes();
-    let range = budget.normal_range(n as u64, held, largest) as usize;
-    let triangle_count = write_normals(&triangles, n, &normals_path, range, header.face_records, progress)?;
-    let tiles = write_tiles(dir, &vertices.positions, &normals_path, &bounds, tile_points, progress)?;
-    let depth_files = write_depth_buffers(dir, &triangles, &resolved.cameras, budget, held, progress)?;
-    let triangle_bytes = triangles.file_bytes();
-    triangles.remove();
+    let (tiles, depth_files, triangle_count, triangle_bytes) = if cloud {
+        // A cloud: the file's normals, or PCA normals from each point's neighbours, and the
+        // splat radii from them, tile by tile with halos; the depth buffers splat every tile.
+        let has_normals = header.has_normals && write_file_normals(&stream, &normals_path)?;
+        let tiles = write_tiles(
+            dir,
+            &vertices.positions,
+            has_normals.then_some(normals_path.as_path()),
+            &bounds,
+            tile_points,
+            progress,
+        )?;
+        let found = tile_neighbourhoods(
+            dir,
+            &tiles,
+            &vertices.positions,
+            params.splat_neighbors,
+            !has_normals,
+            budget,
+            progress,
+        )?;
+        if found.degenerate_normals * 2 > n {
+            return Err(Error::invalid_param(
+                "scan",
+                format!("{} of {n} points have no usable neighbourhood for a normal", found.degenerate_normals),
+            ));
+        }
+        let depth_files = write_splat_buffers(dir, &tiles, &resolved.cameras, params, budget, progress)?;
+        for t in &tiles {
+            std::fs::remove_file(spacing_file(dir, t)).ok();
+        }
+        (tiles, depth_files, 0, 0)
+    } else {
+        let triangles = Triangles::prepare(&stream, &vertices, dir, budget.plan_room(largest), progress)?;
+        // Normals, on disk: the faces' cross products summed per vertex in file order, as
+        // `mesh::vertex_normals` sums them, over as many vertex ranges (one pass over the faces
+        // each) as the budget needs.
+        let held = triangles.held_bytes();
+        let range = budget.normal_range(n as u64, held, largest) as usize;
+        let triangle_count = write_normals(&triangles, n, &normals_path, range, header.face_records, progress)?;
+        let tiles = write_tiles(dir, &vertices.positions, Some(&normals_path), &bounds, tile_points, progress)?;
+        let depth_files = write_depth_buffers(dir, &triangles, &resolved.cameras, budget, held, progress)?;
+        let triangle_bytes = triangles.file_bytes();
+        triangles.remove();
+        (tiles, depth_files, triangle_count, triangle_bytes)
+    };
     let tolerance = params.depth_tolerance * bounds.diagonal();
     // The correction's fields and the exposure gains, once for the whole scan.
     std::fs::remove_file(GlobalFit::path(dir)).ok();
@@ -274,7 +308,8 @@ pub fn plan_tiles(
         let inputs = FitInputs {
             stream: &stream,
             positions: &vertices.positions,
-            normals: &normals_path,
+            tiles: &tiles,
+            tile_dir: dir,
             cameras: &resolved.cameras,
             photos: &resolved.photos,
             masks: resolved.masks.as_deref(),
@@ -417,7 +452,7 @@ fn morton_cell(p: [f64; 3], bounds: &crate::cloud::Bounds) -> usize {
 fn write_tiles(
     dir: &Path,
     positions: &PositionFile,
-    normals: &Path,
+    normals: Option<&Path>,
     bounds: &crate::cloud::Bounds,
     tile_points: usize,
     progress: Progress,
@@ -458,13 +493,21 @@ fn write_tiles(
         let mut writers = (group..end)
             .map(|t| TileWriter::create(&dir.join(&entries[t].file), entries[t].points))
             .collect::<Result<Vec<_>>>()?;
-        let file = std::fs::File::open(normals).map_err(|e| Error::io(normals, e))?;
-        let mut normals_in = std::io::BufReader::with_capacity(1 << 20, file);
+        let mut normals_in = match normals {
+            Some(path) => Some((
+                std::io::BufReader::with_capacity(1 << 20, std::fs::File::open(path).map_err(|e| Error::io(path, e))?),
+                path,
+            )),
+            None => None,
+        };
+        // Without a normals file (a cloud whose normals are estimated later): zeros.
         let mut rec = [0u8; 12];
         positions.read_chunks(&mut |first, chunk| {
             let cells: Vec<u32> = chunk.par_iter().map(|&p| morton_cell(p, bounds) as u32).collect();
             for (k, (&c, &p)) in cells.iter().zip(chunk).enumerate() {
-                std::io::Read::read_exact(&mut normals_in, &mut rec).map_err(|e| Error::io(normals, e))?;
+                if let Some((r, path)) = normals_in.as_mut() {
+                    std::io::Read::read_exact(r, &mut rec).map_err(|e| Error::io(*path, e))?;
+                }
                 let t = cell_tile[c as usize] as usize;
                 if t < group || t >= end {
                     continue;
@@ -519,6 +562,81 @@ fn write_depth_buffers(
             });
             Ok(())
         })?;
+        buffers
+            .par_iter()
+            .zip(&names[start..end])
+            .map(|(b, name)| write_depth(&dir.join(name), b))
+            .collect::<Result<Vec<()>>>()?;
+        progress("depth buffers", end, cams.len());
+        start = end;
+    }
+    Ok(names)
+}
+
+/// Writes the cloud's normals from the PLY (3 × f32 a vertex, in vertex order) to `path`;
+/// `false` when the file has none after all.
+fn write_file_normals(stream: &PlyStream, path: &Path) -> Result<bool> {
+    let mut all = true;
+    crate::io::atomic::write_atomic(path, |w| {
+        let mut failure = None;
+        let read = stream.read(
+            1 << 18,
+            Some(&mut |_, chunk| {
+                let Some(normals) = &chunk.cloud.normals else {
+                    all = false;
+                    return Ok(());
+                };
+                let mut buf = Vec::with_capacity(12 * normals.len());
+                normals.iter().flatten().for_each(|c| buf.extend_from_slice(&c.to_le_bytes()));
+                if let Err(e) = std::io::Write::write_all(w, &buf) {
+                    failure = Some(e);
+                }
+                Ok(())
+            }),
+            None,
+        );
+        match (read, failure) {
+            (Err(e), _) => Err(std::io::Error::other(e.to_string())),
+            (_, Some(e)) => Err(e),
+            _ => Ok(()),
+        }
+    })?;
+    Ok(all)
+}
+
+/// Splats every photo's depth buffer from every tile of a cloud (its normals and spacing), as
+/// many photos per pass over the tiles as the budget holds, and writes them.
+fn write_splat_buffers(
+    dir: &Path,
+    tiles: &[TileEntry],
+    cameras: &CameraSet,
+    params: &ProjectionParams,
+    budget: &MemoryBudget,
+    progress: Progress,
+) -> Result<Vec<String>> {
+    let cams = &cameras.cameras;
+    let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
+    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
+    let per_pass = budget.depth_batch(0, largest) as usize;
+    let mut start = 0;
+    while start < cams.len() {
+        let end = (start + per_pass).min(cams.len());
+        let mut buffers: Vec<DepthBuffer> =
+            cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
+        for entry in tiles {
+            let tile = read_tile(&dir.join(&entry.file))?;
+            let spacing = read_spacing(&spacing_file(dir, entry), tile.len())?;
+            // A camera that cannot see the tile's box grown by twice its largest splat radius
+            // skips it (a grazing disc is drawn flat, up to twice its radius wide).
+            let reach = 2.0 * params.splat_radius_factor * spacing.iter().fold(0.0f64, |m, &s| m.max(s));
+            let lo = entry.min.map(|c| c - reach);
+            let hi = entry.max.map(|c| c + reach);
+            buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
+                if c.may_see_box(lo, hi) {
+                    b.add_splats(c, &tile.points, Some(&tile.normals), &spacing, params.splat_radius_factor);
+                }
+            });
+        }
         buffers
             .par_iter()
             .zip(&names[start..end])
