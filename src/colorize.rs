@@ -103,6 +103,17 @@ pub fn load_photos(inputs: &ColorizeInputs, progress: &(dyn Fn(usize, usize) + S
     Ok(photos)
 }
 
+/// Whether [`scan_normals`] estimates the normals (a cloud without normals): they have no sign,
+/// so the projection then uses [`ProjectionParams::for_normals_without_sign`].
+pub fn normals_estimated(scan: &PlyData) -> bool {
+    scan.faces.is_empty() && scan.cloud.normals.is_none()
+}
+
+/// The parameters the projection of `scan` runs with.
+fn params_for(scan: &PlyData, params: &ProjectionParams) -> ProjectionParams {
+    if normals_estimated(scan) { params.for_normals_without_sign() } else { params.clone() }
+}
+
 /// Normals for the projection: the mesh's (from its faces), else the file's, else estimated
 /// from neighbours; a cloud too small or too sparse for that is an error.
 pub fn scan_normals(scan: &PlyData) -> Result<Vec<[f32; 3]>> {
@@ -146,6 +157,7 @@ pub fn colorize(
     crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
+    let params = &params_for(&inputs.scan, params);
     let field = project_colors(&inputs.scan.cloud.points, &normals, faces, photos, params)?;
     let out = coloured_output(inputs, normals, &field, depth16);
     Ok((out, field))
@@ -188,6 +200,7 @@ pub fn colorize_streaming_timed(
     crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
+    let params = &params_for(&inputs.scan, params);
     let done = AtomicUsize::new(0);
     let total = paths.len();
     let load = |i: usize| -> Result<Photo> {

@@ -110,3 +110,57 @@ fn the_correction_tiled_stays_under_the_cap() {
     let ply = read_ply(&out).unwrap();
     assert!(ply.scalars.iter().any(|f| f.name == "scalar_displacement_px"));
 }
+
+/// A cloud of a million points without normals: the tiled run (PCA normals and splat radii from
+/// each tile and its halo) stays under a cap the in-memory run is above, and gives its colours.
+/// The points are jittered (seeded): the vase's rings would otherwise tie neighbours exactly.
+#[test]
+fn a_cloud_larger_than_the_cap_is_coloured_under_it() {
+    use photofuse::io::ply::{PlyData, write_ply};
+    let dir = tempfile::tempdir().unwrap();
+    let (scan, model, photos, n, _) = write_scene(dir.path());
+    let mesh = read_ply(&scan).unwrap();
+    let mut rng = photofuse::synthetic::Rng::new(23);
+    let points: Vec<[f64; 3]> = mesh.cloud.points.iter().map(|p| p.map(|c| c + 1e-4 * (rng.uniform() - 0.5))).collect();
+    let cloud = dir.path().join("cloud.ply");
+    write_ply(&cloud, &PlyData { cloud: photofuse::PointCloud::from_points(points), ..Default::default() }).unwrap();
+    let cap: u64 = 200 << 20;
+    assert!(MemoryBudget::new(cap).in_memory_need(n, 0, 640 * 480, false) > cap);
+    let run = |out: &std::path::Path, max: &str| {
+        let (ok, stdout, stderr) = photofuse(&[
+            "colorize",
+            "--quiet",
+            "--scan",
+            s(&cloud),
+            "--cameras",
+            s(&model),
+            "--images",
+            s(&photos),
+            "--no-correction",
+            "--max-memory",
+            max,
+            "--out",
+            s(out),
+        ]);
+        assert!(ok, "{stderr}");
+        stdout
+    };
+    let tiled = dir.path().join("tiled.ply");
+    let stdout = run(&tiled, "200MiB");
+    assert!(stdout.contains("tiled: "), "{stdout}");
+    let tiled_peak = reported_peak(&stdout);
+    let memory = dir.path().join("memory.ply");
+    let memory_peak = reported_peak(&run(&memory, "4GiB"));
+    eprintln!(
+        "{stdout}cloud peak RSS: tiled {} MiB (cap 200 MiB), in memory {} MiB",
+        tiled_peak >> 20,
+        memory_peak >> 20
+    );
+    assert!(tiled_peak < cap, "peak RSS {tiled_peak} bytes over the cap {cap}");
+    assert!(memory_peak > cap, "the in-memory run stayed under the cap too: {memory_peak} bytes");
+    // PCA normals have no sign: with a one-sided angle factor about half the points faced away
+    // from every photo (549 085 of 1 024 000 were coloured); two-sided, about as many as the mesh.
+    let coloured: u64 = stdout.split("coloured ").nth(1).and_then(|r| r.split(' ').next()?.parse().ok()).unwrap();
+    assert!(coloured * 10 > n * 9, "{coloured} of {n} coloured");
+    assert_eq!(read_ply(&tiled).unwrap(), read_ply(&memory).unwrap());
+}

@@ -762,6 +762,9 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
                 }
             },
         };
+        // Estimated normals have no sign: the angle factor is two-sided for them.
+        let estimated = normals_or_null.is_null() && faces.is_none() && !normals.is_empty();
+        let params = if estimated { params.for_normals_without_sign() } else { params };
         // Photo files are decoded as the projection reaches them and dropped after.
         let field = project_colors_from(
             &world,

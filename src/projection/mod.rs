@@ -94,6 +94,13 @@ impl Default for ProjectionParams {
 }
 
 impl ProjectionParams {
+    /// These parameters for normals without a sign (PCA normals of a cloud that has none): the
+    /// angle factor two-sided, |n̂ · v̂|, or about half the points would face away from every
+    /// photo (the depth test still hides the far side).
+    pub fn for_normals_without_sign(&self) -> ProjectionParams {
+        ProjectionParams { angle_two_sided: true, ..self.clone() }
+    }
+
     /// Checks every parameter; the error names the field.
     pub fn validate(&self) -> Result<()> {
         let positive = |name: &str, v: f64| {

@@ -106,7 +106,7 @@ pub fn colour_tile(
             ));
         }
         let cameras = plan.cameras()?;
-        let params = &plan.params;
+        let params = &plan.projection_params();
         let n = pts.len();
         let n_photos = cameras.cameras.len();
         let fit = if needs_fit(params) { Some(GlobalFit::load(dir)?) } else { None };

@@ -72,6 +72,10 @@ pub struct TilePlan {
     /// than its room (0: it held them).
     #[serde(default)]
     pub triangle_bytes: u64,
+    /// The normals were estimated (a cloud without normals): they have no sign, and the tile
+    /// jobs run with [`ProjectionParams::for_normals_without_sign`].
+    #[serde(default)]
+    pub normals_without_sign: bool,
 }
 
 const FORMAT: &str = "photofuse tile plan 1";
@@ -118,6 +122,11 @@ impl TilePlan {
     /// A tile's record of completion (digest, checksum, counts), written after its PLY.
     pub fn done_file(dir: &Path, tile: usize) -> PathBuf {
         dir.join("out").join(format!("tile_{tile:06}.json"))
+    }
+
+    /// The parameters the tile jobs run with: the caller's, two-sided for normals without sign.
+    pub fn projection_params(&self) -> ProjectionParams {
+        if self.normals_without_sign { self.params.for_normals_without_sign() } else { self.params.clone() }
     }
 
     /// The cameras in the scan's frame, checked against the plan's photo count.
@@ -232,6 +241,11 @@ pub fn plan_tiles(
             required: NORMAL_NEIGHBOURS,
         });
     }
+    // A cloud without normals gets PCA normals, which have no sign: the tile jobs and the fit
+    // run with the angle factor two-sided, as in memory (the digest keeps the caller's).
+    let effective = if cloud && !header.has_normals { params.for_normals_without_sign() } else { params.clone() };
+    let requested = params;
+    let params = &effective;
     let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
     budget.check_plan(largest)?;
     // An explicit tile size is the caller's (a cluster's nodes may have more memory than this
@@ -241,7 +255,7 @@ pub fn plan_tiles(
         None => budget.tile_points(largest, params.correction.mode != CorrectionMode::Off)? as usize,
     };
     progress("digest", 0, 1);
-    let digest = digest(&resolved, params, depth16)?;
+    let digest = digest(&resolved, requested, depth16)?;
     std::fs::create_dir_all(dir.join("tiles")).map_err(|e| Error::io(dir, e))?;
     std::fs::create_dir_all(dir.join("depth")).map_err(|e| Error::io(dir, e))?;
     std::fs::create_dir_all(dir.join("out")).map_err(|e| Error::io(dir, e))?;
@@ -329,7 +343,7 @@ pub fn plan_tiles(
         transform: resolved.transform,
         photos: resolved.photos,
         masks: resolved.masks,
-        params: params.clone(),
+        params: requested.clone(),
         depth16,
         points: n,
         triangles: triangle_count,
@@ -338,6 +352,7 @@ pub fn plan_tiles(
         tiles,
         depth_files,
         triangle_bytes,
+        normals_without_sign: cloud && !header.has_normals,
     };
     plan.save(dir)?;
     Ok(plan)
