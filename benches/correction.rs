@@ -18,7 +18,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use photofuse::correction::image_store::StoredImage;
 use photofuse::correction::matching::{BlockSpec, MatchScratch};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::projection::{Photo, PhotoImage, ProjectionParams, project_colors};
+use photofuse::fusion::project_colors;
+use photofuse::projection::{Photo, PhotoImage, ProjectionParams};
 use photofuse::synthetic::textured::{CameraErrors, TexturedSceneSpec, disturb_cameras, textured_scene};
 
 /// A textured 8-bit image (sums of sinusoids), shifted by `shift` pixels.

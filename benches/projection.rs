@@ -7,8 +7,9 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use photofuse::camera::{Camera, Distortion, Intrinsics, Pose};
+use photofuse::fusion::{project_colors, project_colors_streaming};
 use photofuse::projection::mesh::vertex_normals;
-use photofuse::projection::{Photo, PhotoImage, ProjectionParams, project_colors, project_colors_streaming};
+use photofuse::projection::{Photo, PhotoImage, ProjectionParams};
 
 const GRID: usize = 200;
 const N_PHOTOS: usize = 8;

@@ -8,12 +8,11 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use crate::camera::CameraSet;
 use crate::cloud::Colors;
 use crate::error::{Error, Result};
+use crate::fusion::{ColorField, project_colors, project_colors_streaming_timed};
 use crate::io::ply::{PlyData, ScalarField};
 use crate::neighbors::NeighborIndex;
 use crate::normals::NORMAL_NEIGHBOURS;
-use crate::projection::{
-    ColorField, Photo, ProjectionParams, ProjectionTimings, mesh, project_colors, project_colors_streaming_timed,
-};
+use crate::projection::{Photo, ProjectionParams, ProjectionTimings, mesh};
 use crate::transform::Similarity;
 
 /// Where each camera's photo is.

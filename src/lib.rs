@@ -16,6 +16,7 @@ pub mod colorize;
 pub mod correction;
 pub mod error;
 pub mod ffi;
+pub mod fusion;
 pub mod io;
 pub mod neighbors;
 pub mod normals;

@@ -6,7 +6,8 @@
 
 use photofuse::camera::{Distortion, Pose};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::projection::{ColorField, Photo, ProjectionParams, project_colors};
+use photofuse::fusion::{ColorField, project_colors};
+use photofuse::projection::{Photo, ProjectionParams};
 use photofuse::synthetic::textured::{
     CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, misregistration_px, textured_scene,
 };

@@ -7,7 +7,8 @@
 use std::sync::OnceLock;
 
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::projection::{ColorField, Photo, ProjectionParams, project_colors};
+use photofuse::fusion::{ColorField, project_colors};
+use photofuse::projection::{Photo, ProjectionParams};
 use photofuse::synthetic::textured::{
     CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, misregistration_px, textured_scene,
 };

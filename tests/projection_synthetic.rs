@@ -10,12 +10,11 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use photofuse::camera::{Camera, Distortion, Intrinsics, Pose};
+use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::mesh::vertex_normals;
 use photofuse::projection::visibility::DepthBuffer;
 use photofuse::projection::weights::{angle_weight, border_weight, depth_edges, distance_transform, ramp};
-use photofuse::projection::{
-    ColorField, Photo, PhotoImage, PhotoMaps, ProjectionParams, ProjectionWarning, project_colors,
-};
+use photofuse::projection::{Photo, PhotoImage, PhotoMaps, ProjectionParams, ProjectionWarning};
 use photofuse::synthetic::Rng;
 
 const N_THETA: usize = 256;

@@ -21,7 +21,6 @@ pub mod consensus;
 pub mod image_store;
 pub mod local_field;
 pub mod matching;
-pub mod observations;
 pub mod paper;
 pub mod photo_field;
 pub mod pose_check;
@@ -33,10 +32,11 @@ pub mod ycbcr;
 
 use crate::camera::Camera;
 use crate::error::{Error, Result};
+pub use crate::projection::best_photos::{Observation, Observations};
 pub use image_store::{Footprint, StoredImage, StoredPhoto};
-pub use observations::{Observation, Observations};
 pub use photo_field::PhotoField;
 pub use silhouette::{Silhouette, SilhouetteSample};
+pub use summary::CorrectionSummary;
 
 /// Which correction runs after blending.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]

@@ -102,3 +102,22 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
     }
     out
 }
+
+/// What the local correction did, besides the colours.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CorrectionSummary {
+    pub mode: super::CorrectionMode,
+    /// Consensus: each photo's fitted displacement field.
+    pub fields: Vec<super::PhotoField>,
+    pub matches: usize,
+    pub silhouette_samples: usize,
+    pub sizes: super::ResolvedSizes,
+    /// The colours before correction (the plain blend), for reports.
+    pub blended: Vec<[f32; 3]>,
+    pub timings: super::CorrectionTimings,
+    /// Consensus: each photo's part (field applied, held-out check, saturation, silhouettes).
+    pub photos: Vec<super::PhotoCorrection>,
+    /// Bytes of the photos' copies the correction read (whole covered windows, or only the
+    /// blocks around the anchors).
+    pub copy_bytes: usize,
+}

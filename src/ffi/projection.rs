@@ -15,7 +15,8 @@ use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
 use crate::correction::{CorrectionMode, CorrectionParams};
-use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh, project_colors_from};
+use crate::fusion::project_colors_from;
+use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh};
 
 /// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
 const NORMAL_NEIGHBOURS: usize = 16;

@@ -2,9 +2,9 @@
 //! that see it (or of its best K photos by weight), accumulated in photo order so the result does
 //! not depend on the thread count.
 
-/// Per-point blended colours.
+/// Per-point blended colours: what one pass over the photos gives.
 #[derive(Debug, Clone, PartialEq, Default)]
-pub struct ColorField {
+pub struct Blend {
     /// Weighted mean colour, 0..1 (the photos' code values: no gamma change). (0, 0, 0) where no
     /// photo contributed: check `n_photos` / `weight_sum`, there is no sentinel colour.
     pub colors: Vec<[f32; 3]>,
@@ -18,32 +18,8 @@ pub struct ColorField {
     pub photo_gains: Vec<f32>,
     /// Warnings, e.g. a photo that sees no point.
     pub warnings: Vec<ProjectionWarning>,
-    /// With local correction: per point, the weighted mean displacement applied (pixels);
-    /// empty without.
-    pub displacement_px: Vec<f32>,
-    /// With local correction: what it did (fields per photo, matches); `None` without.
-    pub correction: Option<CorrectionSummary>,
     /// The photos' names (their cameras'), in input order.
     pub photo_names: Vec<String>,
-}
-
-/// What the local correction did, besides the colours.
-#[derive(Debug, Clone, PartialEq)]
-pub struct CorrectionSummary {
-    pub mode: crate::correction::CorrectionMode,
-    /// Consensus: each photo's fitted displacement field.
-    pub fields: Vec<crate::correction::PhotoField>,
-    pub matches: usize,
-    pub silhouette_samples: usize,
-    pub sizes: crate::correction::ResolvedSizes,
-    /// The colours before correction (the plain blend), for reports.
-    pub blended: Vec<[f32; 3]>,
-    pub timings: crate::correction::CorrectionTimings,
-    /// Consensus: each photo's part (field applied, held-out check, saturation, silhouettes).
-    pub photos: Vec<crate::correction::PhotoCorrection>,
-    /// Bytes of the photos' copies the correction read (whole covered windows, or only the
-    /// blocks around the anchors).
-    pub copy_bytes: usize,
 }
 
 /// Something the caller should hear about; the projection still succeeded.
@@ -83,51 +59,22 @@ impl std::fmt::Display for ProjectionWarning {
     }
 }
 
-impl ColorField {
-    /// Number of points.
-    pub fn len(&self) -> usize {
-        self.colors.len()
-    }
+/// Colours as 8-bit (rounded, clamped); `fallback` where no photo contributed (`n_photos` 0).
+pub fn to_rgb8(colors: &[[f32; 3]], n_photos: &[u16], fallback: [u8; 3]) -> Vec<[u8; 3]> {
+    colors
+        .iter()
+        .zip(n_photos)
+        .map(|(c, &n)| if n == 0 { fallback } else { c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8) })
+        .collect()
+}
 
-    /// True for no points.
-    pub fn is_empty(&self) -> bool {
-        self.colors.is_empty()
-    }
-
-    /// Number of points at least one photo coloured.
-    pub fn coloured(&self) -> usize {
-        self.n_photos.iter().filter(|&&n| n > 0).count()
-    }
-
-    /// The mean displacement the local correction applied over the points some photo sees,
-    /// pixels (0 without correction).
-    pub fn mean_displacement_px(&self) -> f64 {
-        let seen = self.coloured();
-        if self.displacement_px.len() != self.len() || seen == 0 {
-            return 0.0;
-        }
-        let sum: f64 =
-            self.displacement_px.iter().zip(&self.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d as f64).sum();
-        sum / seen as f64
-    }
-
-    /// Colours as 8-bit (rounded, clamped); `fallback` where no photo contributed.
-    pub fn to_rgb8(&self, fallback: [u8; 3]) -> Vec<[u8; 3]> {
-        self.colors
-            .iter()
-            .zip(&self.n_photos)
-            .map(|(c, &n)| if n == 0 { fallback } else { c.map(|v| (v.clamp(0.0, 1.0) * 255.0).round() as u8) })
-            .collect()
-    }
-
-    /// Colours as 16-bit (rounded, clamped); `fallback` where no photo contributed.
-    pub fn to_rgb16(&self, fallback: [u16; 3]) -> Vec<[u16; 3]> {
-        self.colors
-            .iter()
-            .zip(&self.n_photos)
-            .map(|(c, &n)| if n == 0 { fallback } else { c.map(|v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16) })
-            .collect()
-    }
+/// Colours as 16-bit (rounded, clamped); `fallback` where no photo contributed.
+pub fn to_rgb16(colors: &[[f32; 3]], n_photos: &[u16], fallback: [u16; 3]) -> Vec<[u16; 3]> {
+    colors
+        .iter()
+        .zip(n_photos)
+        .map(|(c, &n)| if n == 0 { fallback } else { c.map(|v| (v.clamp(0.0, 1.0) * 65535.0).round() as u16) })
+        .collect()
 }
 
 /// One point's running blend. With `best_k` = 0 every contribution is summed; otherwise the K

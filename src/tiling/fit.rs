@@ -17,8 +17,9 @@ use super::positions::PositionFile;
 use crate::camera::CameraSet;
 use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
 use crate::error::{Error, Result};
+use crate::fusion::{OpenBorder, project_sample_with_depth};
 use crate::io::ply::PlyStream;
-use crate::projection::{OpenBorder, Photo, ProjectionParams, project_sample_with_depth};
+use crate::projection::{Photo, ProjectionParams};
 
 const FORMAT: &str = "photofuse-fit-1";
 

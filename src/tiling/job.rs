@@ -14,8 +14,9 @@ use crate::camera::Camera;
 use crate::cloud::{Colors, PointCloud};
 use crate::correction::{CorrectionInput, CorrectionMode, Observation, Observations, StoredPhoto};
 use crate::error::{Error, Result};
+use crate::fusion::ColorField;
 use crate::io::ply::{PlyData, ScalarField, read_ply, write_ply};
-use crate::projection::blend::{Accumulator, ColorField};
+use crate::projection::blend::Accumulator;
 use crate::projection::weights::PhotoMaps;
 use crate::projection::{Photo, point_contribution};
 
@@ -185,7 +186,7 @@ pub fn colour_tile(
                                     weight: w as f32,
                                     pixel: [uv[0] as f32, uv[1] as f32],
                                 };
-                                crate::correction::observations::insert(slots, o);
+                                crate::projection::best_photos::insert(slots, o);
                                 (1, [uv[0], uv[1], uv[0], uv[1]])
                             }
                             None => (0, EMPTY_BOX),

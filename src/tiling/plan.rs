@@ -556,27 +556,44 @@ fn write_depth_buffers(
     held: u64,
     progress: Progress,
 ) -> Result<Vec<String>> {
-    let cams = &cameras.cameras;
-    let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
-    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
-    // Photos per pass over the faces: as many of the largest as the budget holds, at least one.
-    let per_pass = budget.depth_batch(held, largest) as usize;
-    let mut start = 0;
-    while start < cams.len() {
-        let end = (start + per_pass).min(cams.len());
-        let mut buffers: Vec<DepthBuffer> =
-            cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
+    draw_in_passes(dir, cameras, |largest| budget.depth_batch(held, largest), progress, &mut |buffers, cams| {
         triangles.read(&mut |_, corners| {
             // Scans list their faces with spatial coherence: a camera that cannot see the
             // chunk's bounding box skips it (its buffer would not change).
             let bounds = corners_bounds(corners);
-            buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
+            buffers.par_iter_mut().zip(cams).for_each(|(b, c)| {
                 if bounds.is_some_and(|(lo, hi)| c.may_see_box(lo, hi)) {
                     b.add_triangles(c, corners)
                 }
             });
             Ok(())
-        })?;
+        })
+    })
+}
+
+/// Draws a pass's depth buffers (given their cameras).
+type DrawPass<'a> = &'a mut dyn FnMut(&mut [DepthBuffer], &[crate::camera::Camera]) -> Result<()>;
+
+/// Every photo's depth buffer, drawn by `draw(buffers, their cameras)` for as many photos at a
+/// time as `per_pass(largest photo's pixels)` says (at least one), and written to
+/// `depth/photo_NNNNNN.depth`; their names.
+fn draw_in_passes(
+    dir: &Path,
+    cameras: &CameraSet,
+    per_pass: impl Fn(u64) -> u64,
+    progress: Progress,
+    draw: DrawPass,
+) -> Result<Vec<String>> {
+    let cams = &cameras.cameras;
+    let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
+    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
+    let per_pass = per_pass(largest).max(1) as usize;
+    let mut start = 0;
+    while start < cams.len() {
+        let end = (start + per_pass).min(cams.len());
+        let mut buffers: Vec<DepthBuffer> =
+            cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
+        draw(&mut buffers, &cams[start..end])?;
         buffers
             .par_iter()
             .zip(&names[start..end])
@@ -629,15 +646,7 @@ fn write_splat_buffers(
     budget: &MemoryBudget,
     progress: Progress,
 ) -> Result<Vec<String>> {
-    let cams = &cameras.cameras;
-    let names: Vec<String> = (0..cams.len()).map(|k| format!("depth/photo_{k:06}.depth")).collect();
-    let largest = cams.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(1);
-    let per_pass = budget.depth_batch(0, largest) as usize;
-    let mut start = 0;
-    while start < cams.len() {
-        let end = (start + per_pass).min(cams.len());
-        let mut buffers: Vec<DepthBuffer> =
-            cams[start..end].iter().map(|c| DepthBuffer::new(c.width, c.height)).collect();
+    draw_in_passes(dir, cameras, |largest| budget.depth_batch(0, largest), progress, &mut |buffers, cams| {
         for entry in tiles {
             let tile = read_tile(&dir.join(&entry.file))?;
             let spacing = read_spacing(&spacing_file(dir, entry), tile.len())?;
@@ -646,21 +655,14 @@ fn write_splat_buffers(
             let reach = 2.0 * params.splat_radius_factor * spacing.iter().fold(0.0f64, |m, &s| m.max(s));
             let lo = entry.min.map(|c| c - reach);
             let hi = entry.max.map(|c| c + reach);
-            buffers.par_iter_mut().zip(&cams[start..end]).for_each(|(b, c)| {
+            buffers.par_iter_mut().zip(cams).for_each(|(b, c)| {
                 if c.may_see_box(lo, hi) {
                     b.add_splats(c, &tile.points, Some(&tile.normals), &spacing, params.splat_radius_factor);
                 }
             });
         }
-        buffers
-            .par_iter()
-            .zip(&names[start..end])
-            .map(|(b, name)| write_depth(&dir.join(name), b))
-            .collect::<Result<Vec<()>>>()?;
-        progress("depth buffers", end, cams.len());
-        start = end;
-    }
-    Ok(names)
+        Ok(())
+    })
 }
 
 /// The bounding box of the triangles' corners; `None` for no triangles.
