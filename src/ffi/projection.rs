@@ -16,10 +16,8 @@ use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
 use crate::correction::{CorrectionMode, CorrectionParams};
 use crate::fusion::project_colors_from;
+use crate::normals::NORMAL_NEIGHBOURS;
 use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh};
-
-/// Neighbours for the normals of a cloud given without normals (as `photofuse colorize`).
-const NORMAL_NEIGHBOURS: usize = 16;
 
 /// Pixel layout of a `pf_image_view`: 8 bits per channel unless named otherwise.
 #[repr(u32)]

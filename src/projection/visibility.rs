@@ -83,21 +83,10 @@ impl DepthBuffer {
         buf
     }
 
-    /// Draws `faces` (indices into `points`) into the buffer as [`DepthBuffer::rasterise_mesh`]
-    /// draws them: a mesh drawn in parts, in any order, gives the same buffer as drawn at once
-    /// (each pixel keeps the nearest depth), so scans larger than memory can be drawn a chunk of
-    /// faces at a time.
-    pub fn add_faces(&mut self, camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) {
-        for f in faces {
-            let [a, b, c] = f.map(|i| project_one(camera, points[i as usize]));
-            if let (Some(a), Some(b), Some(c)) = (a, b, c) {
-                self.triangle(a, b, c);
-            }
-        }
-    }
-
-    /// Draws triangles given by their corners' positions, as [`DepthBuffer::add_faces`] draws
-    /// the same triangles given by indices.
+    /// Draws triangles given by their corners' positions into the buffer as
+    /// [`DepthBuffer::rasterise_mesh`] draws them: a mesh drawn in parts, in any order, gives the
+    /// same buffer as drawn at once (each pixel keeps the nearest depth), so scans larger than
+    /// memory can be drawn a chunk of triangles at a time.
     pub fn add_triangles(&mut self, camera: &Camera, corners: &[[[f64; 3]; 3]]) {
         for t in corners {
             let [a, b, c] = t.map(|p| project_one(camera, p));

@@ -25,7 +25,7 @@ use super::positions::PositionFile;
 use crate::error::{Error, Result};
 use crate::neighbors::NeighborIndex;
 
-pub use crate::normals::NORMAL_NEIGHBOURS;
+use crate::normals::NORMAL_NEIGHBOURS;
 /// Tiles whose halos are gathered in one pass over the positions, at most.
 const BATCH: usize = 8;
 /// Bytes per point of a tile whose neighbourhoods are being found: its record, its halo set
@@ -40,15 +40,6 @@ const MARGIN_QUANTILE: f64 = 0.999;
 /// A tile's spacing file.
 pub fn spacing_file(dir: &Path, tile: &TileEntry) -> PathBuf {
     dir.join(format!("{}.spacing", tile.file))
-}
-
-/// What the neighbourhood pass found.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Neighbourhoods {
-    /// Points whose neighbours were searched in the whole scan.
-    pub searched_whole: usize,
-    /// Estimated normals without a usable neighbourhood (0, 0, 0).
-    pub degenerate_normals: usize,
 }
 
 /// A neighbour: index in the scan, distance, position.
@@ -82,7 +73,8 @@ fn result_of(hood: &[Neighbour], splat_neighbors: usize, estimate: bool) -> Poin
 }
 
 /// Writes every tile's spacing file and, with `estimate`, rewrites its normals as PCA normals;
-/// `neighbours` of the scan's `positions` are those of the in-memory colouring.
+/// the neighbours in the scan's `positions` are those of the in-memory colouring. Returns the
+/// estimated normals without a usable neighbourhood ((0, 0, 0)).
 pub fn tile_neighbourhoods(
     dir: &Path,
     tiles: &[TileEntry],
@@ -91,14 +83,14 @@ pub fn tile_neighbourhoods(
     estimate: bool,
     budget: &MemoryBudget,
     progress: Progress,
-) -> Result<Neighbourhoods> {
+) -> Result<usize> {
     let k = if estimate { (splat_neighbors + 1).max(NORMAL_NEIGHBOURS) } else { splat_neighbors + 1 };
     let total = positions.len();
     // As many tiles a batch as the cap holds waiting beside the one being worked on.
     let largest = tiles.iter().map(|t| t.points as u64).max().unwrap_or(1).max(1);
     let free = budget.cap_bytes.saturating_sub(BASE_BYTES + PLAN_FIXED_BYTES + largest * NEIGHBOURHOOD_BYTES_PER_POINT);
     let batch_size = ((free / (largest * WAITING_BYTES_PER_POINT)) as usize).clamp(1, BATCH);
-    let mut found = Neighbourhoods::default();
+    let mut degenerate = 0;
     for batch in (0..tiles.len()).step_by(batch_size) {
         let end = (batch + batch_size).min(tiles.len());
         let mut loaded = Vec::with_capacity(end - batch);
@@ -123,54 +115,56 @@ pub fn tile_neighbourhoods(
             });
             Ok(())
         })?;
-        for (t, ((tile, lo, hi), (ids, pts))) in loaded.into_iter().zip(locals).enumerate() {
+        // Per tile point, its result where tile ∪ halo surely holds its neighbours.
+        let mut firsts: Vec<Vec<Option<PointResult>>> = Vec::with_capacity(loaded.len());
+        for ((tile, lo, hi), (ids, pts)) in loaded.iter().zip(locals) {
             let index = NeighborIndex::build(&pts)?;
             let everything = pts.len() == total;
-            // Per tile point: its result, or its hood so far when the halo may not hold it.
-            let first_pass: Vec<std::result::Result<PointResult, Vec<Neighbour>>> = tile
-                .points
-                .par_iter()
-                .with_min_len(256)
-                .map(|p| {
-                    let mut hood: Vec<Neighbour> =
-                        index.k_nearest(p, k).iter().map(|&(j, d)| (ids[j], d, pts[j])).collect();
-                    keep_nearest(&mut hood, k);
-                    let inner = (0..3).map(|a| (p[a] - lo[a]).min(hi[a] - p[a])).fold(f64::INFINITY, f64::min);
-                    let sure = everything || (hood.len() == k && hood[k - 1].1 <= inner);
-                    if sure { Ok(result_of(&hood, splat_neighbors, estimate)) } else { Err(hood) }
+            firsts.push(
+                tile.points
+                    .par_iter()
+                    .with_min_len(256)
+                    .map(|p| {
+                        let mut hood: Vec<Neighbour> =
+                            index.k_nearest(p, k).iter().map(|&(j, d)| (ids[j], d, pts[j])).collect();
+                        keep_nearest(&mut hood, k);
+                        let inner = (0..3).map(|a| (p[a] - lo[a]).min(hi[a] - p[a])).fold(f64::INFINITY, f64::min);
+                        let sure = everything || (hood.len() == k && hood[k - 1].1 <= inner);
+                        sure.then(|| result_of(&hood, splat_neighbors, estimate))
+                    })
+                    .collect(),
+            );
+        }
+        // The others, searched in the whole scan: one pass over the positions for the batch.
+        let unsure: Vec<[f64; 3]> = loaded
+            .iter()
+            .zip(&firsts)
+            .flat_map(|((tile, ..), first)| tile.points.iter().zip(first).filter(|(_, r)| r.is_none()).map(|(p, _)| *p))
+            .collect();
+        let mut searched = search_whole(positions, &unsure, k)?.into_iter();
+        for (t, ((mut tile, ..), first)) in loaded.into_iter().zip(firsts).enumerate() {
+            let results: Vec<PointResult> = first
+                .into_iter()
+                .map(|r| {
+                    r.unwrap_or_else(|| {
+                        let hood = searched.next().expect("one search per unsure point");
+                        result_of(&hood, splat_neighbors, estimate)
+                    })
                 })
                 .collect();
-            drop(index);
-            let unsure: Vec<(usize, Vec<Neighbour>)> =
-                first_pass.iter().enumerate().filter_map(|(i, r)| r.as_ref().err().map(|h| (i, h.clone()))).collect();
-            found.searched_whole += unsure.len();
-            let searched = search_whole(positions, &tile.points, unsure, k)?;
-            let mut results: Vec<PointResult> = Vec::with_capacity(tile.len());
-            let mut searched = searched.into_iter().peekable();
-            for (i, r) in first_pass.into_iter().enumerate() {
-                match r {
-                    Ok(r) => results.push(r),
-                    Err(_) => {
-                        let (j, hood) = searched.next().expect("one search per unsure point");
-                        debug_assert_eq!(i, j);
-                        results.push(result_of(&hood, splat_neighbors, estimate));
-                    }
-                }
-            }
             let entry = &tiles[batch + t];
             write_spacing(&spacing_file(dir, entry), &results)?;
             if estimate {
-                let mut tile = tile;
                 for (n, r) in tile.normals.iter_mut().zip(&results) {
                     *n = r.normal.unwrap_or([0.0; 3]);
                 }
-                found.degenerate_normals += tile.normals.iter().filter(|n| **n == [0.0; 3]).count();
+                degenerate += tile.normals.iter().filter(|n| **n == [0.0; 3]).count();
                 write_tile(&dir.join(&entry.file), &tile)?;
             }
             progress("cloud neighbourhoods", batch + t + 1, tiles.len());
         }
     }
-    Ok(found)
+    Ok(degenerate)
 }
 
 /// The halo's margin for a tile: a high quantile of its points' k-th neighbour distance among
@@ -191,30 +185,22 @@ fn tile_margin(points: &[[f64; 3]], k: usize) -> Result<f64> {
     Ok(bounds[at])
 }
 
-/// The `k` nearest in the whole scan of each `(tile point, hood so far)`, streaming the
-/// positions; in the order given.
-fn search_whole(
-    positions: &PositionFile,
-    tile_points: &[[f64; 3]],
-    mut queries: Vec<(usize, Vec<Neighbour>)>,
-    k: usize,
-) -> Result<Vec<(usize, Vec<Neighbour>)>> {
+/// The `k` nearest in the whole scan of each of `queries`, streaming the positions once; in the
+/// order given.
+fn search_whole(positions: &PositionFile, queries: &[[f64; 3]], k: usize) -> Result<Vec<Vec<Neighbour>>> {
+    let mut hoods: Vec<Vec<Neighbour>> = vec![Vec::new(); queries.len()];
     if queries.is_empty() {
-        return Ok(queries);
-    }
-    for (_, hood) in queries.iter_mut() {
-        hood.clear();
+        return Ok(hoods);
     }
     positions.read_chunks(&mut |first, chunk| {
         let index = NeighborIndex::build(chunk)?;
-        queries.par_iter_mut().for_each(|(i, hood)| {
-            let p = tile_points[*i];
-            hood.extend(index.k_nearest(&p, k).iter().map(|&(j, d)| ((first + j) as u32, d, chunk[j])));
+        hoods.par_iter_mut().zip(queries).for_each(|(hood, p)| {
+            hood.extend(index.k_nearest(p, k).iter().map(|&(j, d)| ((first + j) as u32, d, chunk[j])));
             keep_nearest(hood, k);
         });
         Ok(())
     })?;
-    Ok(queries)
+    Ok(hoods)
 }
 
 fn write_spacing(path: &Path, results: &[PointResult]) -> Result<()> {
@@ -253,13 +239,14 @@ mod tests {
         let stored = crate::io::ply::read_ply(&path).unwrap().cloud.points;
         let stream = PlyStream::open(&path).unwrap();
         let v =
-            super::super::positions::write_positions(&stream, &path, &dir.path().join("p.tmp"), &|_, _, _| {}).unwrap();
+            super::super::positions::write_positions(&stream, &path, &dir.path().join("p.tmp"), None, &|_, _, _| {})
+                .unwrap();
         let queries: Vec<usize> = vec![0, 17, 599, 150_000, 299_999];
-        let found =
-            search_whole(&v.positions, &stored, queries.iter().map(|&i| (i, Vec::new())).collect(), 16).unwrap();
+        let points: Vec<[f64; 3]> = queries.iter().map(|&i| stored[i]).collect();
+        let found = search_whole(&v.positions, &points, 16).unwrap();
+        assert_eq!(found.len(), queries.len());
         let index = NeighborIndex::build(&stored).unwrap();
-        for (q, (i, hood)) in queries.iter().zip(found) {
-            assert_eq!(*q, i);
+        for (&i, hood) in queries.iter().zip(found) {
             let want: Vec<(u32, f64)> = index.k_nearest(&stored[i], 16).iter().map(|&(j, d)| (j as u32, d)).collect();
             let got: Vec<(u32, f64)> = hood.iter().map(|h| (h.0, h.1)).collect();
             assert_eq!(got, want, "query {i}");

@@ -281,6 +281,7 @@ mod tests {
                 &stream,
                 &path,
                 &dir.path().join(format!("positions_{w}.tmp")),
+                None,
                 &|_, _, _| {},
             )
             .unwrap();

@@ -7,7 +7,7 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::cloud::{NORMAL_NEIGHBOURS, read_spacing, spacing_file, tile_neighbourhoods};
+use super::cloud::{read_spacing, spacing_file, tile_neighbourhoods};
 use super::digest::InputDigest;
 use super::files::{TileWriter, read_tile, write_depth};
 use super::fit::{FitInputs, GlobalFit, fit_global, needs_fit};
@@ -18,6 +18,7 @@ use crate::colorize::{ImageSource, mask_path, photo_paths};
 use crate::correction::CorrectionMode;
 use crate::error::{Error, Result};
 use crate::io::ply::PlyStream;
+use crate::normals::NORMAL_NEIGHBOURS;
 use crate::projection::ProjectionParams;
 use crate::projection::visibility::DepthBuffer;
 
@@ -234,7 +235,8 @@ pub fn plan_tiles(
     let stream = PlyStream::open(&resolved.scan)?;
     let header = stream.header();
     let cloud = header.face_records == 0;
-    if cloud && header.vertices < NORMAL_NEIGHBOURS && !header.has_normals {
+    let estimate_normals = cloud && !header.has_normals;
+    if estimate_normals && header.vertices < NORMAL_NEIGHBOURS {
         return Err(Error::TooFewPoints {
             what: format!("{}: a cloud without normals (they are estimated from neighbours)", inputs.scan.display()),
             found: header.vertices,
@@ -243,7 +245,7 @@ pub fn plan_tiles(
     }
     // A cloud without normals gets PCA normals, which have no sign: the tile jobs and the fit
     // run with the angle factor two-sided, as in memory (the digest keeps the caller's).
-    let effective = if cloud && !header.has_normals { params.for_normals_without_sign() } else { params.clone() };
+    let effective = if estimate_normals { params.for_normals_without_sign() } else { params.clone() };
     let requested = params;
     let params = &effective;
     let largest = resolved.cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
@@ -262,37 +264,31 @@ pub fn plan_tiles(
 
     // Vertices, to a file: the planner holds their positions only when they fit its room.
     let n = header.vertices;
-    let vertices = write_positions(&stream, &inputs.scan, &dir.join("positions.tmp"), progress)?;
+    // A cloud with normals: the file's, written beside the positions in the same pass.
+    let normals_path = dir.join("normals.tmp");
+    let file_normals = (cloud && header.has_normals).then_some(normals_path.as_path());
+    let vertices = write_positions(&stream, &inputs.scan, &dir.join("positions.tmp"), file_normals, progress)?;
     let bounds = vertices.bounds;
     if !(bounds.diagonal() > 0.0) {
         return Err(Error::DegenerateCloud { what: "projection points".into(), reason: "all points are equal".into() });
     }
-    let normals_path = dir.join("normals.tmp");
     let (tiles, depth_files, triangle_count, triangle_bytes) = if cloud {
         // A cloud: the file's normals, or PCA normals from each point's neighbours, and the
         // splat radii from them, tile by tile with halos; the depth buffers splat every tile.
-        let has_normals = header.has_normals && write_file_normals(&stream, &normals_path)?;
-        let tiles = write_tiles(
-            dir,
-            &vertices.positions,
-            has_normals.then_some(normals_path.as_path()),
-            &bounds,
-            tile_points,
-            progress,
-        )?;
-        let found = tile_neighbourhoods(
+        let tiles = write_tiles(dir, &vertices.positions, file_normals, &bounds, tile_points, progress)?;
+        let degenerate = tile_neighbourhoods(
             dir,
             &tiles,
             &vertices.positions,
             params.splat_neighbors,
-            !has_normals,
+            estimate_normals,
             budget,
             progress,
         )?;
-        if found.degenerate_normals * 2 > n {
+        if degenerate * 2 > n {
             return Err(Error::invalid_param(
                 "scan",
-                format!("{} of {n} points have no usable neighbourhood for a normal", found.degenerate_normals),
+                format!("{degenerate} of {n} points have no usable neighbourhood for a normal"),
             ));
         }
         let depth_files = write_splat_buffers(dir, &tiles, &resolved.cameras, params, budget, progress)?;
@@ -352,7 +348,7 @@ pub fn plan_tiles(
         tiles,
         depth_files,
         triangle_bytes,
-        normals_without_sign: cloud && !header.has_normals,
+        normals_without_sign: estimate_normals,
     };
     plan.save(dir)?;
     Ok(plan)
@@ -603,37 +599,6 @@ fn draw_in_passes(
         start = end;
     }
     Ok(names)
-}
-
-/// Writes the cloud's normals from the PLY (3 × f32 a vertex, in vertex order) to `path`;
-/// `false` when the file has none after all.
-fn write_file_normals(stream: &PlyStream, path: &Path) -> Result<bool> {
-    let mut all = true;
-    crate::io::atomic::write_atomic(path, |w| {
-        let mut failure = None;
-        let read = stream.read(
-            1 << 18,
-            Some(&mut |_, chunk| {
-                let Some(normals) = &chunk.cloud.normals else {
-                    all = false;
-                    return Ok(());
-                };
-                let mut buf = Vec::with_capacity(12 * normals.len());
-                normals.iter().flatten().for_each(|c| buf.extend_from_slice(&c.to_le_bytes()));
-                if let Err(e) = std::io::Write::write_all(w, &buf) {
-                    failure = Some(e);
-                }
-                Ok(())
-            }),
-            None,
-        );
-        match (read, failure) {
-            (Err(e), _) => Err(std::io::Error::other(e.to_string())),
-            (_, Some(e)) => Err(e),
-            _ => Ok(()),
-        }
-    })?;
-    Ok(all)
 }
 
 /// Splats every photo's depth buffer from every tile of a cloud (its normals and spacing), as

@@ -94,11 +94,24 @@ impl Precision {
     }
 }
 
-/// Streams the scan's vertices into `path` (each checked finite; `scan` names the file in errors).
-pub fn write_positions(stream: &PlyStream, scan: &Path, path: &Path, progress: Progress) -> Result<ScanVertices> {
+/// Streams the scan's vertices into `path` (each checked finite; `scan` names the file in errors)
+/// and, with `normals`, the file's vertex normals (3 × f32 a vertex, little-endian, in vertex
+/// order) into that path in the same pass.
+pub fn write_positions(
+    stream: &PlyStream,
+    scan: &Path,
+    path: &Path,
+    normals: Option<&Path>,
+    progress: Progress,
+) -> Result<ScanVertices> {
     let n = stream.header().vertices;
     let file = std::fs::File::create(path).map_err(|e| Error::io(path, e))?;
     let mut w = BufWriter::with_capacity(1 << 20, file);
+    let mut normals_out = match normals {
+        Some(p) => Some((BufWriter::with_capacity(1 << 20, std::fs::File::create(p).map_err(|e| Error::io(p, e))?), p)),
+        None => None,
+    };
+    let mut normal_buf = Vec::new();
     let mut bounds: Option<Bounds> = None;
     let mut double = false;
     let mut exact_f32 = true;
@@ -127,12 +140,22 @@ pub fn write_positions(stream: &PlyStream, scan: &Path, path: &Path, progress: P
                 p.iter().for_each(|c| buf.extend_from_slice(&c.to_le_bytes()));
             }
             w.write_all(&buf).map_err(|e| Error::io(path, e))?;
+            if let Some((nw, np)) = normals_out.as_mut() {
+                let normals =
+                    chunk.cloud.normals.as_ref().ok_or_else(|| Error::parse(scan, "the vertices have no normals"))?;
+                normal_buf.clear();
+                normals.iter().flatten().for_each(|c| normal_buf.extend_from_slice(&c.to_le_bytes()));
+                nw.write_all(&normal_buf).map_err(|e| Error::io(*np, e))?;
+            }
             progress("reading vertices", first + chunk.cloud.points.len(), n);
             Ok(())
         }),
         None,
     )?;
     w.flush().map_err(|e| Error::io(path, e))?;
+    if let Some((mut nw, np)) = normals_out {
+        nw.flush().map_err(|e| Error::io(np, e))?;
+    }
     let bounds = bounds.ok_or_else(|| Error::TooFewPoints { what: "projection".into(), found: 0, required: 1 })?;
     Ok(ScanVertices { positions: PositionFile { path: path.to_path_buf(), count: n }, bounds, double, exact_f32 })
 }
@@ -493,7 +516,8 @@ mod tests {
             // As stored.
             let points = crate::io::ply::read_ply(&path).unwrap().cloud.points;
             let stream = PlyStream::open(&path).unwrap();
-            let vertices = write_positions(&stream, &path, &dir.path().join("positions.tmp"), &|_, _, _| {}).unwrap();
+            let vertices =
+                write_positions(&stream, &path, &dir.path().join("positions.tmp"), None, &|_, _, _| {}).unwrap();
             assert_eq!(vertices.exact_f32, offset == 0.0);
             assert_eq!(vertices.positions.len(), points.len());
             assert!(vertices.positions.read_range(0, points.len()).unwrap() == points);
@@ -534,7 +558,8 @@ mod tests {
         };
         write_ply(&path, &ply).unwrap();
         let stream = PlyStream::open(&path).unwrap();
-        let e = write_positions(&stream, &path, &dir.path().join("p.tmp"), &|_, _, _| {}).unwrap_err().to_string();
+        let e =
+            write_positions(&stream, &path, &dir.path().join("p.tmp"), None, &|_, _, _| {}).unwrap_err().to_string();
         assert!(e.contains("bad.ply") && e.contains('1'), "{e}");
     }
 }
