@@ -109,8 +109,12 @@ pub fn normals_estimated(scan: &PlyData) -> bool {
 }
 
 /// The parameters the projection of `scan` runs with.
-fn params_for(scan: &PlyData, params: &ProjectionParams) -> ProjectionParams {
-    if normals_estimated(scan) { params.for_normals_without_sign() } else { params.clone() }
+/// The parameters for `inputs`: the angle factor two-sided where normals are estimated, and
+/// the wrong-pose check told of each photo's SfM support when the cameras carry SfM points.
+fn params_for(inputs: &ColorizeInputs, params: &ProjectionParams) -> ProjectionParams {
+    let mut p = if normals_estimated(&inputs.scan) { params.for_normals_without_sign() } else { params.clone() };
+    p.correction = p.correction.with_support_of(&inputs.cameras);
+    p
 }
 
 /// Normals for the projection: the mesh's (from its faces), else the file's, else estimated
@@ -156,7 +160,7 @@ pub fn colorize(
     crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
-    let params = &params_for(&inputs.scan, params);
+    let params = &params_for(inputs, params);
     let field = project_colors(&inputs.scan.cloud.points, &normals, faces, photos, params)?;
     let out = coloured_output(inputs, normals, &field, depth16);
     Ok((out, field))
@@ -199,7 +203,7 @@ pub fn colorize_streaming_timed(
     crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
-    let params = &params_for(&inputs.scan, params);
+    let params = &params_for(inputs, params);
     let done = AtomicUsize::new(0);
     let total = paths.len();
     let load = |i: usize| -> Result<Photo> {

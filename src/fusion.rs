@@ -242,13 +242,19 @@ impl Job<'_, '_> {
         get: &(dyn Fn(usize) -> Result<Cow<'p, Photo>> + Sync),
         params: &ProjectionParams,
     ) -> Result<(ColorField, ProjectionTimings)> {
+        params.correction.check_support(n_photos)?;
         let none = vec![false; n_photos];
         let (mut field, mut timings) = self.pass(normals, n_photos, get, params, &none)?;
-        let wrong: Vec<(usize, f64)> = field
+        let wrong: Vec<(usize, f64, bool)> = field
             .correction
             .as_ref()
             .map(|c| {
-                c.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, p)| (k, p.disagreement)).collect()
+                c.photos
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, p)| p.wrong_pose)
+                    .map(|(k, p)| (k, p.disagreement, p.weak_support))
+                    .collect()
             })
             .unwrap_or_default();
         if wrong.is_empty() {
@@ -260,22 +266,30 @@ impl Job<'_, '_> {
         let typical = typical[typical.len() / 2];
         let names: Vec<String> = (0..n_photos).map(|k| field_name(&field, k)).collect();
         let mut excluded = none;
-        for &(k, _) in &wrong {
+        for &(k, _, _) in &wrong {
             excluded[k] = true;
         }
+        let support = &params.correction.sfm_support;
+        let median_support = {
+            let mut s = support.clone();
+            s.sort_unstable();
+            s.get(s.len() / 2).copied().unwrap_or(0)
+        };
         let (second, t2) = self.pass(normals, n_photos, get, params, &excluded)?;
         field = second;
         field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));
-        for &(k, d) in &wrong {
+        for &(k, d, weak) in &wrong {
             field.warnings.push(ProjectionWarning::WrongPose {
                 photo: k,
                 name: names[k].clone(),
                 disagreement: d,
                 typical,
+                weak_support: weak.then(|| [support[k], median_support]),
             });
             if let Some(p) = field.correction.as_mut().and_then(|c| c.photos.get_mut(k)) {
                 p.wrong_pose = true;
                 p.disagreement = d;
+                p.weak_support = weak;
             }
         }
         timings.add(&t2);

@@ -273,3 +273,81 @@ fn masks_without_an_edge_are_named_and_used_safely() {
         .to_string();
     assert!(err.contains("mask") && err.contains("view02.png"), "{err}");
 }
+
+#[test]
+fn a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement() {
+    use photofuse::camera::{CameraSet, SfmPoints};
+    use photofuse::cloud::PointCloud;
+    use photofuse::colorize::{ColorizeInputs, ImageSource, colorize};
+    use photofuse::io::ply::PlyData;
+    let scene = textured_scene(&spec(8));
+    let mut photos = scene.photos.clone();
+    // Photo 5 placed 6° round the vase from where it was taken: the correction half mends it,
+    // and its colours disagree with the others' by 1.6 times the typical photo's, below the
+    // bar for colour alone (2.5 times).
+    let c = photos[5].camera.centre();
+    let t = 6f64.to_radians();
+    let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
+    photos[5].camera.camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
+    // SfM triangulated 117 of photo 5's observations, about 1,000 of every other's.
+    let tracks: Vec<Vec<(u32, [f64; 2])>> = (0..photos.len() as u32)
+        .flat_map(|k| {
+            let n = if k == 5 { 117 } else { 1000 + 7 * k as usize };
+            (0..n).map(move |j| vec![(k, [j as f64, 10.0])])
+        })
+        .collect();
+    let cameras = CameraSet {
+        cameras: photos.iter().map(|p| p.camera.clone()).collect(),
+        points: Some(SfmPoints { cloud: PointCloud::from_points(vec![[0.0, 0.0, 1.0]; tracks.len()]), tracks }),
+    };
+    let inputs = |cameras: CameraSet| ColorizeInputs {
+        scan: PlyData {
+            cloud: PointCloud::from_points(scene.points.clone()),
+            faces: scene.faces.clone(),
+            ..Default::default()
+        },
+        cameras,
+        cameras_path: "cameras.out".into(),
+        images: ImageSource::FromCameras,
+        masks: None,
+        scan_from_cameras: None,
+    };
+    let params = ProjectionParams {
+        correction: CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() },
+        ..Default::default()
+    };
+    // Without SfM points, colour alone: the photo stays.
+    let plain = CameraSet { points: None, ..cameras.clone() };
+    let (_, alone) = colorize(&inputs(plain), &photos, &params, false).unwrap();
+    let s = alone.correction.as_ref().unwrap();
+    assert!(s.photos.iter().all(|p| !p.wrong_pose && !p.weak_support));
+    let mut d: Vec<f64> = s.photos.iter().map(|p| p.disagreement).collect();
+    let d5 = d[5];
+    d.sort_unstable_by(f64::total_cmp);
+    let ratio = d5 / d[d.len() / 2];
+    assert!(ratio > 1.5 && ratio < 2.5, "photo 5 disagrees {ratio:.2} times the typical photo");
+    // With them: left out, named with both figures.
+    let (_, f) = colorize(&inputs(cameras.clone()), &photos, &params, false).unwrap();
+    let s = f.correction.as_ref().unwrap();
+    let left_out: Vec<usize> = s.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, _)| k).collect();
+    assert_eq!(left_out, vec![5]);
+    assert!(s.photos[5].weak_support && s.photos[5].sfm_support == Some(117));
+    assert_eq!(f.photo_points[5], 0, "the photo is not blended");
+    let named = f.warnings.iter().map(|w| w.to_string()).find(|w| w.contains("left out")).expect("a warning");
+    assert!(
+        named.contains(&photos[5].camera.name) && named.contains("117") && named.contains("median of 1"),
+        "{named}"
+    );
+    let notes = photofuse::correction::summary::describe(&s.photos, &f.photo_names, s.sizes.search_px);
+    assert!(notes.iter().any(|l| l.contains("weak SfM support")), "{notes:?}");
+    let (before, after) = (psnr(&scene, &alone), psnr(&scene, &f));
+    println!("6° off, weak SfM support: {before:.2} dB with the photo, {after:.2} dB without it");
+    assert!(after > before + 0.5, "{after:.2} dB left out vs {before:.2} dB kept");
+    // Counts that do not match the photos are refused, naming the parameter.
+    let bad = ProjectionParams {
+        correction: CorrectionParams { sfm_support: vec![5; 3], ..params.correction.clone() },
+        ..params.clone()
+    };
+    let err = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &photos, &bad).unwrap_err();
+    assert!(err.to_string().contains("sfm_support"), "{err}");
+}

@@ -220,7 +220,8 @@ pub(crate) fn correct_consensus(
     let (colors, displacement_px) = results.into_iter().unzip();
     // Photos whose colours no field within the search range reconciles with the others'.
     let consistency = pose_check::disagreements(input, &anchors, applied);
-    let (wrong, _) = pose_check::wrong_poses(&consistency);
+    let (wrong, _) = pose_check::wrong_poses(&consistency, &params.sfm_support);
+    let weak = pose_check::weakly_supported(&params.sfm_support, n_photos);
     timings.blending = t_blend.elapsed().as_secs_f64();
     let photos = (0..n_photos)
         .map(|k| PhotoCorrection {
@@ -242,6 +243,8 @@ pub(crate) fn correct_consensus(
             local_check_px: verdicts_local[k].check_px,
             disagreement: consistency[k].median,
             wrong_pose: wrong.contains(&k),
+            sfm_support: params.sfm_support.get(k).copied(),
+            weak_support: weak[k],
         })
         .collect();
     Correction {

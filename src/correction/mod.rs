@@ -92,6 +92,11 @@ pub struct CorrectionParams {
     /// vertex, as in memory.
     #[serde(default)]
     pub fit_points: usize,
+    /// Consensus: per camera, the observations of triangulated SfM points it has (empty:
+    /// unknown). A photo SfM placed from a fraction of the others' observations is left out
+    /// for a wrong pose at a lower colour disagreement ([`pose_check::wrong_poses`]).
+    #[serde(default)]
+    pub sfm_support: Vec<usize>,
 }
 
 impl Default for CorrectionParams {
@@ -105,6 +110,7 @@ impl Default for CorrectionParams {
             max_anchors: 12_000,
             silhouettes: true,
             fit_points: 0,
+            sfm_support: Vec::new(),
         }
     }
 }
@@ -149,6 +155,27 @@ impl CorrectionParams {
             return Err(Error::invalid_param("max_anchors", "must be at least 1"));
         }
         Ok(())
+    }
+
+    /// `sfm_support` is empty or holds one count per photo of `n_photos`.
+    pub fn check_support(&self, n_photos: usize) -> Result<()> {
+        if !self.sfm_support.is_empty() && self.sfm_support.len() != n_photos {
+            return Err(Error::invalid_param(
+                "sfm_support",
+                format!("{} counts for {n_photos} photos (one per photo, or none)", self.sfm_support.len()),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The same parameters with `sfm_support` taken from the SfM points of `cameras` when it
+    /// is empty and they have any (cameras imported without points leave it empty).
+    pub fn with_support_of(&self, cameras: &crate::camera::CameraSet) -> CorrectionParams {
+        let mut out = self.clone();
+        if out.sfm_support.is_empty() {
+            out.sfm_support = crate::sfm::support::observations_per_camera(cameras).unwrap_or_default();
+        }
+        out
     }
 
     /// The vertices the tiled colouring's global fit samples, at most.
@@ -263,6 +290,13 @@ pub struct PhotoCorrection {
     /// Its disagreement is far above every other photo's: its pose is wrong, and the projection
     /// leaves it out.
     pub wrong_pose: bool,
+    /// The observations of triangulated SfM points the photo has, when known, and whether that
+    /// is weak (below a fifth of the median over the photos): weak support lowers the bar of
+    /// disagreement at which the photo is left out.
+    #[serde(default)]
+    pub sfm_support: Option<usize>,
+    #[serde(default)]
+    pub weak_support: bool,
 }
 
 impl PhotoCorrection {
@@ -296,6 +330,7 @@ pub fn correct(input: &CorrectionInput<'_>, params: &CorrectionParams) -> Result
     if input.blended.len() != n {
         return Err(Error::invalid_param("correction", "blend of a different length"));
     }
+    params.check_support(input.cameras.len())?;
     if !input.normals.is_empty() && input.normals.len() != n {
         return Err(Error::invalid_param("normals", format!("{} normals for {n} points", input.normals.len())));
     }

@@ -78,9 +78,12 @@ pub fn disagreements(
 
 /// Photos to leave out: measured on at least `MIN_POINTS` points, with a disagreement above
 /// both 2.5 times the typical photo's (the median over photos) and the typical plus six robust
-/// standard deviations (1.4826 × the median absolute deviation over photos). Needs at least
-/// four measured photos; returns (indices, typical disagreement).
-pub fn wrong_poses(d: &[Disagreement]) -> (Vec<usize>, f64) {
+/// standard deviations (1.4826 × the median absolute deviation over photos). A photo SfM
+/// supports weakly (`support`: per photo, its observations of triangulated points, or empty;
+/// weak below [`crate::sfm::support::WEAK_FRACTION`] of the median) has two pieces of evidence
+/// against it, so a lower bar: 1.5 times the typical and the typical plus three robust standard
+/// deviations. Needs at least four measured photos; returns (indices, typical disagreement).
+pub fn wrong_poses(d: &[Disagreement], support: &[usize]) -> (Vec<usize>, f64) {
     const MIN_POINTS: usize = 50;
     let mut measured: Vec<f64> = d.iter().filter(|x| x.points >= MIN_POINTS).map(|x| x.median).collect();
     if measured.len() < 4 {
@@ -92,9 +95,26 @@ pub fn wrong_poses(d: &[Disagreement]) -> (Vec<usize>, f64) {
     dev.sort_unstable_by(f64::total_cmp);
     let sigma = 1.4826 * dev[dev.len() / 2];
     let limit = (2.5 * typical).max(typical + 6.0 * sigma);
-    let out =
-        d.iter().enumerate().filter(|(_, x)| x.points >= MIN_POINTS && x.median > limit).map(|(k, _)| k).collect();
+    let weak_limit = (1.5 * typical).max(typical + 3.0 * sigma);
+    let weak = weakly_supported(support, d.len());
+    let out = d
+        .iter()
+        .enumerate()
+        .filter(|(k, x)| x.points >= MIN_POINTS && x.median > if weak[*k] { weak_limit } else { limit })
+        .map(|(k, _)| k)
+        .collect();
     (out, typical)
+}
+
+/// Per photo of `n`, whether `support` (empty, or one count per photo) names it weakly supported.
+pub fn weakly_supported(support: &[usize], n: usize) -> Vec<bool> {
+    let mut weak = vec![false; n];
+    if support.len() == n {
+        for k in crate::sfm::support::weakly_supported(support).0 {
+            weak[k] = true;
+        }
+    }
+    weak
 }
 
 #[cfg(test)]
@@ -105,13 +125,33 @@ mod tests {
     fn flags_only_the_photo_far_above_the_others() {
         let mut d: Vec<Disagreement> =
             (0..12).map(|k| Disagreement { median: 0.05 + 0.002 * k as f64, points: 500 }).collect();
-        assert!(wrong_poses(&d).0.is_empty());
+        assert!(wrong_poses(&d, &[]).0.is_empty());
         d[7].median = 0.4;
-        let (out, typical) = wrong_poses(&d);
+        let (out, typical) = wrong_poses(&d, &[]);
         assert_eq!(out, vec![7]);
         assert!((typical - 0.062).abs() < 0.01);
         // Too few points to judge: never flagged.
         d[7].points = 10;
-        assert!(wrong_poses(&d).0.is_empty());
+        assert!(wrong_poses(&d, &[]).0.is_empty());
+    }
+
+    #[test]
+    fn weak_sfm_support_lowers_the_bar_for_that_photo_only() {
+        let mut d: Vec<Disagreement> =
+            (0..12).map(|k| Disagreement { median: 0.05 + 0.002 * k as f64, points: 500 }).collect();
+        // Twice the typical photo's: not enough on colour alone.
+        d[3].median = 0.125;
+        d[9].median = 0.125;
+        let mut support = vec![1000usize; 12];
+        assert!(wrong_poses(&d, &support).0.is_empty());
+        // Photo 3 triangulated 117 observations against a median of 1000: left out; photo 9,
+        // as far off in colour but well supported, stays; so does a weak photo whose colours agree.
+        support[3] = 117;
+        support[5] = 90;
+        assert_eq!(wrong_poses(&d, &support).0, vec![3]);
+        // Support of the wrong length (or none) is not used.
+        assert!(wrong_poses(&d, &support[..11]).0.is_empty());
+        assert_eq!(weakly_supported(&support, 12).iter().filter(|w| **w).count(), 2);
+        assert_eq!(weakly_supported(&[], 12), vec![false; 12]);
     }
 }

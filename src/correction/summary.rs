@@ -27,6 +27,9 @@ pub struct PhotoReport {
     pub silhouette_inconsistent: usize,
     pub disagreement: f64,
     pub wrong_pose: bool,
+    /// SfM's triangulated observations of the photo (when known), and whether that is weak.
+    pub sfm_support: Option<usize>,
+    pub weak_support: bool,
 }
 
 /// The per-photo data, with the photos' names.
@@ -49,6 +52,8 @@ pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoR
             silhouette_inconsistent: p.silhouette_inconsistent,
             disagreement: p.disagreement,
             wrong_pose: p.wrong_pose,
+            sfm_support: p.sfm_support,
+            weak_support: p.weak_support,
         })
         .collect()
 }
@@ -98,7 +103,9 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
     }
     let wrong = list(&|p| p.wrong_pose);
     if !wrong.is_empty() {
-        out.push(format!("left out for a wrong pose: {}", short(&wrong)));
+        let weak = list(&|p| p.wrong_pose && p.weak_support);
+        let also = if weak.is_empty() { String::new() } else { format!(" (weak SfM support too: {})", short(&weak)) };
+        out.push(format!("left out for a wrong pose: {}{also}", short(&wrong)));
     }
     out
 }

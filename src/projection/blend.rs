@@ -30,8 +30,10 @@ pub enum ProjectionWarning {
     PhotoSeesNoPoint { photo: usize, name: String },
     /// The photo's colours disagree with the other photos of its points far beyond any other
     /// photo's (median L1 difference `disagreement` against the typical photo's `typical`):
-    /// its pose is wrong; it was left out of blending and correction.
-    WrongPose { photo: usize, name: String, disagreement: f64, typical: f64 },
+    /// its pose is wrong; it was left out of blending and correction. `weak_support`: SfM
+    /// triangulated this many of its observations against this median over the photos, when
+    /// that was weak (and lowered the bar).
+    WrongPose { photo: usize, name: String, disagreement: f64, typical: f64, weak_support: Option<[usize; 2]> },
     /// The photo's mask marks every pixel as object (`all_object`) or none: it gives the
     /// correction no outline, and an all-background mask takes the photo out of the blend.
     MaskWithoutEdge { photo: usize, name: String, all_object: bool },
@@ -49,12 +51,18 @@ impl std::fmt::Display for ProjectionWarning {
                 if *all_object { "object" } else { "background" },
                 if *all_object { "" } else { "; the photo colours nothing" }
             ),
-            ProjectionWarning::WrongPose { photo, name, disagreement, typical } => write!(
-                f,
-                "photo {photo} `{name}` left out: its pose is wrong (its colours differ from the other photos of \
-                 its points by {disagreement:.3} against {typical:.3} for the typical photo; no correction \
-                 within the search range reconciles them)"
-            ),
+            ProjectionWarning::WrongPose { photo, name, disagreement, typical, weak_support } => {
+                write!(
+                    f,
+                    "photo {photo} `{name}` left out: its pose is wrong (its colours differ from the other photos of \
+                     its points by {disagreement:.3} against {typical:.3} for the typical photo; no correction \
+                     within the search range reconciles them"
+                )?;
+                if let Some([own, median]) = weak_support {
+                    write!(f, "; SfM triangulated {own} of its observations against a median of {median}")?;
+                }
+                write!(f, ")")
+            }
         }
     }
 }

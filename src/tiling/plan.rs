@@ -232,6 +232,10 @@ pub fn plan_tiles(
 ) -> Result<TilePlan> {
     check_tiled_params(params)?;
     let resolved = resolve(inputs)?;
+    // The wrong-pose check hears of each photo's SfM support (as in memory).
+    let with_support =
+        ProjectionParams { correction: params.correction.with_support_of(&resolved.cameras), ..params.clone() };
+    let params = &with_support;
     let stream = PlyStream::open(&resolved.scan)?;
     let header = stream.header();
     let cloud = header.face_records == 0;
