@@ -91,9 +91,7 @@ fn open_scan_with_masks_of_the_closed_object() {
                 "open scan seed {seed} masks {masks}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
             );
             assert!((exact_corr - exact).abs() < 0.3, "exact cameras: {exact_corr:.2} vs blend {exact:.2} dB");
-            // Without masks nothing sees the error the cameras share (their mean): 2 dB there.
-            let bound = if masks { 1.5 } else { 2.0 };
-            assert!(corr > exact - bound, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+            assert!(corr > exact - 1.5, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
         }
     }
 }
@@ -150,10 +148,12 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
         let blend = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
         let corr = colour(&scene, &scene.photos, CorrectionMode::Consensus);
         let p = psnr(&scene, &corr);
-        println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB");
-        // What every photo of a point shares (the mean of their warps) no photo-consistency sees,
-        // and the local grids do not move it (their gauge): the bound is below the 6 dB.
-        assert!(p > blend + 3.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
+        let gauge = corr.correction.as_ref().unwrap().photos[0].local_gauge;
+        println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB, local gauge {gauge:.4}");
+        // The mean of a point's photos' warps is not zero: the held-out matches ask for a gauge
+        // weaker than a match row, which lets the silhouettes and the grids' smoothness place it.
+        assert!(gauge < 0.1, "local gauge {gauge}");
+        assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
     }
 }
 

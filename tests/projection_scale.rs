@@ -462,10 +462,11 @@ fn colorize_corrected() {
                 );
                 let wrong: Vec<usize> = (0..c.photos.len()).filter(|&i| c.photos[i].wrong_pose).collect();
                 eprintln!(
-                    "  photos: {} fields accepted of {}, {} local fields accepted, wrong pose {:?}",
+                    "  photos: {} fields accepted of {}, {} local fields accepted (gauge weight {}), wrong pose {:?}",
                     acc,
                     c.photos.len(),
                     loc,
+                    c.photos.first().map_or(0.0, |p| p.local_gauge),
                     wrong
                 );
                 for (i, p) in c.photos.iter().enumerate() {

@@ -45,11 +45,17 @@ const DISTINCT_RATIO: f32 = 0.5;
 const HUBER_PX: f64 = 1.0;
 /// Ridge of the fit, relative to the mean diagonal of the normal matrix.
 const RIDGE: f64 = 1e-6;
-/// Weight of a gauge row in the local fit: as much as a match row, so the local grids mend what
-/// the photos disagree on without moving the mean of a point's photos (the silhouettes' small
-/// biases would otherwise bend the grids near the outline and drag the texture: on the
-/// FZ36147-scale scene 28.5 dB with the weak gauge against 30.0 dB with this one).
+/// Weight of a gauge row in the local fit at first: as much as a match row, so the local grids
+/// mend what the photos disagree on without moving the mean of a point's photos. Weaker only
+/// where the held-out matches confirm it ([`weaker_local_gauge`]): on the FZ36147-scale scene
+/// a weaker gauge fits the held-out matches worse (0.234 -> 0.237 px at 0.01) and loses 1.7 dB;
+/// on views warped by a smooth field it fits them better (0.352 -> 0.324 px) and gains 2.6 dB.
 const LOCAL_GAUGE_WEIGHT: f64 = 1.0;
+/// The weakest local gauge tried, and the factor between the weights tried.
+const WEAKEST_LOCAL_GAUGE: f64 = 0.001;
+const GAUGE_STEP: f64 = 0.316_227_766;
+/// A weaker local gauge is kept when it lowers the held-out matches' residual by this fraction.
+const GAUGE_STEP_GAIN: f64 = 0.001;
 /// One anchor (and one silhouette sample) in this many is held out of the fit, to check it.
 const HOLD_OUT: usize = 5;
 /// Weight of a gauge row against a match or silhouette row (1): enough to settle what nothing
@@ -151,8 +157,11 @@ pub(crate) fn correct_consensus(
             [a[0] + b[0], a[1] + b[1]]
         };
         pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
-        locals = fit_locals(&pass, &held_out, &fields, &locals, input.silhouettes, block);
+        locals = fit_locals(&pass, &held_out, &fields, &locals, input.silhouettes, block, LOCAL_GAUGE_WEIGHT);
     }
+    // How strongly the gauge holds the grids: as weakly as the held-out matches confirm.
+    let (chosen, local_gauge) = weaker_local_gauge(input, &pass, &held_out, &fields, locals, block);
+    locals = chosen;
     // The check: on the last pass's held-out matches (and held-out silhouettes), photo by
     // photo, with its local grid and without it.
     let total_with = |locals: &[LocalField], k: usize, u: [f64; 2]| {
@@ -241,6 +250,7 @@ pub(crate) fn correct_consensus(
             local_spacing_px: verdicts_local[k].spacing_px,
             local_accepted: verdicts_local[k].accepted,
             local_check_px: verdicts_local[k].check_px,
+            local_gauge,
             disagreement: consistency[k].median,
             wrong_pose: wrong.contains(&k),
             sfm_support: params.sfm_support.get(k).copied(),
@@ -370,7 +380,7 @@ struct LocalVerdict {
 /// parametric fields: L_k(u_k) − A L_ref(u_ref) = left), the fitted silhouette samples
 /// (n · L_k(u) = offset − n · field_k(u)), each grid's smoothness and a weak gauge per anchor
 /// (the weighted mean of its matched photos' grids, in the reference's frame, is zero, weight
-/// [`LOCAL_GAUGE_WEIGHT`]); Huber
+/// `gauge_weight`); Huber
 /// weights on matches and silhouettes, three rounds. A photo keeps the grid it had (or gets
 /// one spanning its samples); one with too few samples has none.
 fn fit_locals(
@@ -380,6 +390,7 @@ fn fit_locals(
     old: &[LocalField],
     silhouettes: &[super::Silhouette],
     block: f64,
+    gauge_weight: f64,
 ) -> Vec<LocalField> {
     let n_photos = fields.len();
     let param = |k: usize, u: [f64; 2]| fields[k].eval(u);
@@ -459,7 +470,7 @@ fn fit_locals(
                 // Row `row` of A⁻¹ applied to photo k's grid.
                 e.extend(term(k, m.pixel, inv[row], m.weight as f64 / wsum));
             }
-            rows.push(e, 0.0, LOCAL_GAUGE_WEIGHT);
+            rows.push(e, 0.0, gauge_weight);
         }
     }
     for k in 0..n_photos {
@@ -509,6 +520,68 @@ fn fit_locals(
         }
     }
     grids
+}
+
+/// The local grids refitted to `pass` (the last matching pass) with the gauge weaker and weaker,
+/// from [`LOCAL_GAUGE_WEIGHT`] down to [`WEAKEST_LOCAL_GAUGE`], while each step lowers the mean
+/// capped residual of the held-out matches by [`GAUGE_STEP_GAIN`] and does not raise that of
+/// the held-out silhouette samples: a strong gauge keeps the grids from drifting where nothing
+/// observes them, but also holds back a residual that every photo of a point has (a lens or
+/// rolling-shutter warp: the mean of the photos' warps is not zero). Returns the grids and the
+/// weight chosen.
+fn weaker_local_gauge(
+    input: &CorrectionInput<'_>,
+    pass: &AnchorMatches,
+    held_out: &[bool],
+    fields: &[PhotoField],
+    locals: Vec<LocalField>,
+    block: f64,
+) -> (Vec<LocalField>, f64) {
+    let held: Vec<&MatchRecord> =
+        pass.anchors().zip(held_out).filter(|(_, h)| **h).flat_map(|(c, _)| c.iter().flatten()).collect();
+    let held_sil: Vec<(usize, &super::silhouette::SilhouetteSample)> = input
+        .silhouettes
+        .iter()
+        .enumerate()
+        .flat_map(|(k, s)| s.samples.iter().skip(HOLD_OUT - 1).step_by(HOLD_OUT).map(move |smp| (k, smp)))
+        .collect();
+    // (held-out matches, held-out silhouettes): mean capped residuals, pixels.
+    let cost = |locals: &[LocalField]| {
+        let shift = |j: usize, u: [f64; 2]| {
+            let (a, b) = (fields[j].eval(u), locals[j].eval(u));
+            [a[0] + b[0], a[1] + b[1]]
+        };
+        let matches: f64 = held
+            .iter()
+            .map(|m| {
+                let l = m.left(&shift);
+                l[0].hypot(l[1]).min(CHECK_CAP_PX)
+            })
+            .sum();
+        let outline: f64 = held_sil
+            .iter()
+            .map(|&(k, smp)| {
+                let e = shift(k, [smp.pixel[0] as f64, smp.pixel[1] as f64]);
+                (smp.normal[0] as f64 * e[0] + smp.normal[1] as f64 * e[1] - smp.offset as f64).abs().min(CHECK_CAP_PX)
+            })
+            .sum();
+        [matches / held.len().max(1) as f64, outline / held_sil.len().max(1) as f64]
+    };
+    let mut best = (cost(&locals), LOCAL_GAUGE_WEIGHT, locals);
+    if held.len() < MIN_CHECKS {
+        return (best.2, best.1);
+    }
+    let mut weight = LOCAL_GAUGE_WEIGHT;
+    while weight * GAUGE_STEP > WEAKEST_LOCAL_GAUGE * 0.999 {
+        weight *= GAUGE_STEP;
+        let candidate = fit_locals(pass, held_out, fields, &best.2, input.silhouettes, block, weight);
+        let c = cost(&candidate);
+        if !(c[0] < (1.0 - GAUGE_STEP_GAIN) * best.0[0] && c[1] <= best.0[1]) {
+            break;
+        }
+        best = (c, weight, candidate);
+    }
+    (best.2, best.1)
 }
 
 /// A photo's verdict from the held-out check.

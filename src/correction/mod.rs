@@ -285,6 +285,11 @@ pub struct PhotoCorrection {
     pub local_spacing_px: f64,
     pub local_accepted: bool,
     pub local_check_px: [f64; 2],
+    /// The weight the local grids' gauge was fitted with (the same for every photo): as weak
+    /// as the held-out matches confirmed, from 1 (a gauge row weighs as much as a match row)
+    /// down to 0.001.
+    #[serde(default)]
+    pub local_gauge: f64,
     /// The photo's colour disagreement with the other photos of its points (median L1, 0..3).
     pub disagreement: f64,
     /// Its disagreement is far above every other photo's: its pose is wrong, and the projection

@@ -18,6 +18,8 @@ pub struct PhotoReport {
     pub local_kept: bool,
     pub local_check_px: [f64; 2],
     pub local_nodes: usize,
+    /// The local grids' gauge weight (see `PhotoCorrection::local_gauge`).
+    pub local_gauge: f64,
     pub matches: usize,
     /// Coarse searches that hit the search limit, of those made.
     pub saturated: usize,
@@ -44,6 +46,7 @@ pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoR
             local_kept: p.local_accepted,
             local_check_px: p.local_check_px,
             local_nodes: p.local_nodes,
+            local_gauge: p.local_gauge,
             matches: p.matches,
             saturated: p.saturated,
             searched: p.attempted,
@@ -83,7 +86,10 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
         )
     });
     let locals = photos.iter().filter(|p| p.local_accepted).count();
-    out.push(format!("local grids kept for {locals} of {n} photos"));
+    out.push(format!(
+        "local grids kept for {locals} of {n} photos (gauge weight {:.3}: as weak as the held-out matches confirmed)",
+        photos[0].local_gauge
+    ));
     let saturated = list(&|p| p.is_saturated());
     if !saturated.is_empty() {
         out.push(format!(
