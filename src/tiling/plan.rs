@@ -201,7 +201,11 @@ pub fn digest(r: &Resolved, params: &ProjectionParams, depth16: bool) -> Result<
     for m in r.masks.iter().flatten() {
         d.metadata("mask", m)?;
     }
-    d.text("params", &serde_json::to_string(params).map_err(|e| Error::invalid_param("params", e.to_string()))?);
+    // The SfM support is left out: it follows from the cameras' file, whose contents are in
+    // (and a plan stores it where the caller gave none).
+    let mut params = params.clone();
+    params.correction.sfm_support.clear();
+    d.text("params", &serde_json::to_string(&params).map_err(|e| Error::invalid_param("params", e.to_string()))?);
     d.text("depth16", if depth16 { "16" } else { "8" });
     Ok(d.finish())
 }
