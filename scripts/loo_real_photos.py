@@ -249,6 +249,7 @@ def main():
     ap.add_argument('--work', default='/tmp/loo_work')
     ap.add_argument('--holdout', type=int, nargs='+', default=[0, 8, 16, 24])
     ap.add_argument('--subdiv', type=int, default=3, help='midpoint subdivision levels (default 3)')
+    ap.add_argument('--correction-args', default='', help='more colorize arguments for the corrected run ("--search 24")')
     ap.add_argument('--crops', default=None, help='folder for held-out | blended | corrected crops')
     ap.add_argument('--crop-size', type=int, default=200)
     args = ap.parse_args()
@@ -274,6 +275,8 @@ def main():
             out = os.path.join(args.work, f'hold{k:02d}', f'{mode}.ply')
             cmd = [args.photofuse, 'colorize', '--scan', mesh_path, '--cameras', cam_dir,
                    '--images', os.path.join(args.dataset, 'image'), '--correction', mode, '--quiet', '--out', out]
+            if mode != 'off':
+                cmd += args.correction_args.split()
             t0 = time.time()
             p = subprocess.run(cmd, capture_output=True, text=True)
             dt = time.time() - t0
