@@ -117,28 +117,34 @@ fn meander_band_and_near_symmetric_body() {
 
 #[test]
 fn colour_casts_and_radial_distortion() {
-    let scene = textured_scene(&TexturedSceneSpec {
-        gain_spread: 0.15,
-        cast_spread: 0.06,
-        distortion: Distortion::Radial { k1: -0.12, k2: 0.02 },
-        ..spec(5)
-    });
-    let d = disturbed(&scene, &errors(31));
-    let params = |mode| ProjectionParams {
-        exposure_iterations: 3,
-        correction: CorrectionParams { mode, ..Default::default() },
-        ..Default::default()
-    };
-    let run = |photos: &[Photo], mode| {
-        psnr(&scene, &project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap())
-    };
-    let (exact, blur) = (run(&scene.photos, CorrectionMode::Off), run(&d, CorrectionMode::Off));
-    let (corr, exact_corr) = (run(&d, CorrectionMode::Consensus), run(&scene.photos, CorrectionMode::Consensus));
-    println!(
-        "colour casts + distortion: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
-    );
-    assert!((exact_corr - exact).abs() < 0.3, "exact cameras: {exact_corr:.2} vs {exact:.2} dB");
-    assert!(corr > exact - 1.5, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+    // Barrel and pincushion distortion, each with exposure and a colour cast per view.
+    for (seed, k1, k2, e) in [(5, -0.12, 0.02, 31), (15, 0.08, -0.01, 32)] {
+        let scene = textured_scene(&TexturedSceneSpec {
+            gain_spread: 0.15,
+            cast_spread: 0.06,
+            distortion: Distortion::Radial { k1, k2 },
+            ..spec(seed)
+        });
+        let d = disturbed(&scene, &errors(e));
+        let params = |mode| ProjectionParams {
+            exposure_iterations: 3,
+            correction: CorrectionParams { mode, ..Default::default() },
+            ..Default::default()
+        };
+        let run = |photos: &[Photo], mode| {
+            psnr(
+                &scene,
+                &project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap(),
+            )
+        };
+        let (exact, blur) = (run(&scene.photos, CorrectionMode::Off), run(&d, CorrectionMode::Off));
+        let (corr, exact_corr) = (run(&d, CorrectionMode::Consensus), run(&scene.photos, CorrectionMode::Consensus));
+        println!(
+            "colour casts + distortion k1 {k1}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
+        );
+        assert!((exact_corr - exact).abs() < 0.3, "k1 {k1}, exact cameras: {exact_corr:.2} vs {exact:.2} dB");
+        assert!(corr > exact - 1.5, "k1 {k1}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+    }
 }
 
 #[test]
@@ -159,34 +165,39 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
 
 #[test]
 fn a_photo_with_a_pose_20_degrees_off_is_left_out_and_named() {
-    let scene = textured_scene(&spec(8));
-    let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
-    let mut photos = scene.photos.clone();
-    // Photo 5 placed 20° further round the vase than where it was taken, as SfM sometimes does.
-    let c = photos[5].camera.centre();
-    let t = 20f64.to_radians();
-    let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
-    photos[5].camera.camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
-    let blend = psnr(&scene, &colour(&scene, &photos, CorrectionMode::Off));
-    let f = colour(&scene, &photos, CorrectionMode::Consensus);
-    let corr = psnr(&scene, &f);
-    println!("wrong pose: exact blend {exact:.2}, blend with the wrong photo {blend:.2}, corrected {corr:.2} dB");
-    let summary = f.correction.as_ref().expect("summary");
-    let left_out: Vec<usize> =
-        summary.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, _)| k).collect();
-    assert_eq!(
-        left_out,
-        vec![5],
-        "disagreements {:?}",
-        summary.photos.iter().map(|p| p.disagreement).collect::<Vec<_>>()
-    );
-    assert_eq!(f.photo_points[5], 0, "the photo is not blended");
-    let named = f.warnings.iter().map(|w| w.to_string()).find(|w| w.contains("left out")).expect("a warning");
-    assert!(named.contains(&photos[5].camera.name), "{named}");
-    assert!(corr > blend + 1.0 && corr > exact - 1.0, "corrected {corr:.2} dB, blend {blend:.2}, exact {exact:.2}");
-    // With every pose right, no photo is left out.
-    let fine = colour(&scene, &scene.photos, CorrectionMode::Consensus);
-    assert!(fine.correction.as_ref().unwrap().photos.iter().all(|p| !p.wrong_pose));
+    // Photo 5 placed 20° further round the vase than where it was taken, as SfM sometimes does;
+    // in another scene photo 11, 20° back.
+    for (seed, wrong, degrees) in [(8u64, 5usize, 20f64), (18, 11, -20.0)] {
+        let scene = textured_scene(&spec(seed));
+        let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+        let mut photos = scene.photos.clone();
+        let c = photos[wrong].camera.centre();
+        let t = degrees.to_radians();
+        let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
+        photos[wrong].camera.camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
+        let blend = psnr(&scene, &colour(&scene, &photos, CorrectionMode::Off));
+        let f = colour(&scene, &photos, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &f);
+        println!(
+            "wrong pose (seed {seed}, photo {wrong}): exact blend {exact:.2}, blend with the wrong photo {blend:.2}, corrected {corr:.2} dB"
+        );
+        let summary = f.correction.as_ref().expect("summary");
+        let left_out: Vec<usize> =
+            summary.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, _)| k).collect();
+        assert_eq!(
+            left_out,
+            vec![wrong],
+            "disagreements {:?}",
+            summary.photos.iter().map(|p| p.disagreement).collect::<Vec<_>>()
+        );
+        assert_eq!(f.photo_points[wrong], 0, "the photo is not blended");
+        let named = f.warnings.iter().map(|w| w.to_string()).find(|w| w.contains("left out")).expect("a warning");
+        assert!(named.contains(&photos[wrong].camera.name), "{named}");
+        assert!(corr > blend + 1.0 && corr > exact - 1.0, "corrected {corr:.2} dB, blend {blend:.2}, exact {exact:.2}");
+        // With every pose right, no photo is left out.
+        let fine = colour(&scene, &scene.photos, CorrectionMode::Consensus);
+        assert!(fine.correction.as_ref().unwrap().photos.iter().all(|p| !p.wrong_pose));
+    }
 }
 
 #[test]
