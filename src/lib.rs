@@ -14,6 +14,7 @@ pub mod camera;
 pub mod cloud;
 pub mod colorize;
 pub mod correction;
+pub mod correction_params;
 pub mod error;
 pub mod ffi;
 pub mod fusion;

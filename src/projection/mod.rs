@@ -26,7 +26,7 @@ pub use photo::{Photo, PhotoImage};
 pub use visibility::DepthBuffer;
 pub use weights::PhotoMaps;
 
-use crate::correction::CorrectionParams;
+use crate::correction_params::CorrectionParams;
 use crate::error::{Error, Result};
 
 /// Switches and parameters of the projection. Ramp widths are fractions of the image diagonal;
