@@ -108,7 +108,6 @@ pub fn normals_estimated(scan: &PlyData) -> bool {
     scan.faces.is_empty() && scan.cloud.normals.is_none()
 }
 
-/// The parameters the projection of `scan` runs with.
 /// The parameters for `inputs`: the angle factor two-sided where normals are estimated, and
 /// the wrong-pose check told of each photo's SfM support when the cameras carry SfM points.
 fn params_for(inputs: &ColorizeInputs, params: &ProjectionParams) -> ProjectionParams {

@@ -249,12 +249,8 @@ impl Job<'_, '_> {
             .correction
             .as_ref()
             .map(|c| {
-                c.photos
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, p)| p.wrong_pose)
-                    .map(|(k, p)| (k, p.disagreement, p.weak_support))
-                    .collect()
+                let wrong = c.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose);
+                wrong.map(|(k, p)| (k, p.disagreement, p.weak_support)).collect()
             })
             .unwrap_or_default();
         if wrong.is_empty() {
@@ -270,11 +266,7 @@ impl Job<'_, '_> {
             excluded[k] = true;
         }
         let support = &params.correction.sfm_support;
-        let median_support = {
-            let mut s = support.clone();
-            s.sort_unstable();
-            s.get(s.len() / 2).copied().unwrap_or(0)
-        };
+        let (_, median_support) = crate::sfm::support::weakly_supported(support);
         let (second, t2) = self.pass(normals, n_photos, get, params, &excluded)?;
         field = second;
         field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));

@@ -159,8 +159,10 @@ pub(crate) fn correct_consensus(
         pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
         locals = fit_locals(&pass, &held_out, &fields, &locals, input.silhouettes, block, LOCAL_GAUGE_WEIGHT);
     }
+    let held: Vec<&MatchRecord> =
+        pass.anchors().zip(&held_out).filter(|(_, h)| **h).flat_map(|(c, _)| c.iter().flatten()).collect();
     // How strongly the gauge holds the grids: as weakly as the held-out matches confirm.
-    let (chosen, local_gauge) = weaker_local_gauge(input, &pass, &held_out, &fields, locals, block);
+    let (chosen, local_gauge) = weaker_local_gauge(input, &pass, &held_out, &held, &fields, locals, block);
     locals = chosen;
     // The check: on the last pass's held-out matches (and held-out silhouettes), photo by
     // photo, with its local grid and without it.
@@ -168,8 +170,6 @@ pub(crate) fn correct_consensus(
         let (a, b) = (fields[k].eval(u), locals[k].eval(u));
         [a[0] + b[0], a[1] + b[1]]
     };
-    let held: Vec<&MatchRecord> =
-        pass.anchors().zip(&held_out).filter(|(_, h)| **h).flat_map(|(c, _)| c.iter().flatten()).collect();
     let mut verdicts_local = vec![LocalVerdict::default(); n_photos];
     let mut applied = locals.clone();
     for k in 0..n_photos {
@@ -178,34 +178,17 @@ pub(crate) fn correct_consensus(
         }
         let involved: Vec<&&MatchRecord> =
             held.iter().filter(|m| m.photo as usize == k || m.reference as usize == k).collect();
-        // Held-out silhouette samples: |n · (field + local)(u) − offset|.
         let held_sil: Vec<_> = input
             .silhouettes
             .get(k)
             .map(|s| s.samples.iter().skip(HOLD_OUT - 1).step_by(HOLD_OUT).collect())
             .unwrap_or_default();
-        let sil = |locals: &[LocalField]| -> Vec<f64> {
-            held_sil
-                .iter()
-                .map(|smp| {
-                    let u = [smp.pixel[0] as f64, smp.pixel[1] as f64];
-                    let e = total_with(locals, k, u);
-                    (smp.normal[0] as f64 * e[0] + smp.normal[1] as f64 * e[1] - smp.offset as f64).abs()
-                })
-                .collect()
-        };
         let cost = |locals: &[LocalField]| {
             let shift = |j: usize, u: [f64; 2]| total_with(locals, j, u);
-            let mut sum: f64 = involved
-                .iter()
-                .map(|m| {
-                    let l = m.left(&shift);
-                    l[0].hypot(l[1]).min(CHECK_CAP_PX)
-                })
-                .sum();
-            let s = sil(locals);
-            sum += s.iter().map(|v| v.min(CHECK_CAP_PX)).sum::<f64>();
-            (sum / (involved.len() + s.len()).max(1) as f64, involved.len() + s.len())
+            let sum = involved.iter().map(|m| match_check(m, &shift)).sum::<f64>()
+                + held_sil.iter().map(|smp| outline_check(smp, k, &shift)).sum::<f64>();
+            let count = involved.len() + held_sil.len();
+            (sum / count.max(1) as f64, count)
         };
         let (with, count) = cost(&applied);
         let kept = std::mem::replace(&mut applied[k], LocalField::zero());
@@ -229,8 +212,8 @@ pub(crate) fn correct_consensus(
     let (colors, displacement_px) = results.into_iter().unzip();
     // Photos whose colours no field within the search range reconciles with the others'.
     let consistency = pose_check::disagreements(input, &anchors, applied);
-    let (wrong, _) = pose_check::wrong_poses(&consistency, &params.sfm_support);
     let weak = pose_check::weakly_supported(&params.sfm_support, n_photos);
+    let (wrong, _) = pose_check::wrong_poses(&consistency, &weak);
     timings.blending = t_blend.elapsed().as_secs_f64();
     let photos = (0..n_photos)
         .map(|k| PhotoCorrection {
@@ -533,13 +516,12 @@ fn weaker_local_gauge(
     input: &CorrectionInput<'_>,
     pass: &AnchorMatches,
     held_out: &[bool],
+    held: &[&MatchRecord],
     fields: &[PhotoField],
     locals: Vec<LocalField>,
     block: f64,
 ) -> (Vec<LocalField>, f64) {
-    let held: Vec<&MatchRecord> =
-        pass.anchors().zip(held_out).filter(|(_, h)| **h).flat_map(|(c, _)| c.iter().flatten()).collect();
-    let held_sil: Vec<(usize, &super::silhouette::SilhouetteSample)> = input
+    let held_sil: Vec<(usize, &super::SilhouetteSample)> = input
         .silhouettes
         .iter()
         .enumerate()
@@ -551,20 +533,8 @@ fn weaker_local_gauge(
             let (a, b) = (fields[j].eval(u), locals[j].eval(u));
             [a[0] + b[0], a[1] + b[1]]
         };
-        let matches: f64 = held
-            .iter()
-            .map(|m| {
-                let l = m.left(&shift);
-                l[0].hypot(l[1]).min(CHECK_CAP_PX)
-            })
-            .sum();
-        let outline: f64 = held_sil
-            .iter()
-            .map(|&(k, smp)| {
-                let e = shift(k, [smp.pixel[0] as f64, smp.pixel[1] as f64]);
-                (smp.normal[0] as f64 * e[0] + smp.normal[1] as f64 * e[1] - smp.offset as f64).abs().min(CHECK_CAP_PX)
-            })
-            .sum();
+        let matches: f64 = held.iter().map(|m| match_check(m, &shift)).sum();
+        let outline: f64 = held_sil.iter().map(|&(k, smp)| outline_check(smp, k, &shift)).sum();
         [matches / held.len().max(1) as f64, outline / held_sil.len().max(1) as f64]
     };
     let mut best = (cost(&locals), LOCAL_GAUGE_WEIGHT, locals);
@@ -582,6 +552,20 @@ fn weaker_local_gauge(
         best = (c, weight, candidate);
     }
     (best.2, best.1)
+}
+
+/// A held-out match's residual (pixels) under `shift` (each photo's field plus local grid),
+/// capped at [`CHECK_CAP_PX`]: a wrong match costs no more.
+fn match_check(m: &MatchRecord, shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2]) -> f64 {
+    let l = m.left(shift);
+    l[0].hypot(l[1]).min(CHECK_CAP_PX)
+}
+
+/// A held-out silhouette sample's residual |n · shift(u) − offset| (pixels) in photo `k`, capped
+/// at [`CHECK_CAP_PX`].
+fn outline_check(smp: &super::SilhouetteSample, k: usize, shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2]) -> f64 {
+    let e = shift(k, [smp.pixel[0] as f64, smp.pixel[1] as f64]);
+    (smp.normal[0] as f64 * e[0] + smp.normal[1] as f64 * e[1] - smp.offset as f64).abs().min(CHECK_CAP_PX)
 }
 
 /// A photo's verdict from the held-out check.

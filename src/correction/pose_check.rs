@@ -79,11 +79,10 @@ pub fn disagreements(
 /// Photos to leave out: measured on at least `MIN_POINTS` points, with a disagreement above
 /// both 2.5 times the typical photo's (the median over photos) and the typical plus six robust
 /// standard deviations (1.4826 × the median absolute deviation over photos). A photo SfM
-/// supports weakly (`support`: per photo, its observations of triangulated points, or empty;
-/// weak below [`crate::sfm::support::WEAK_FRACTION`] of the median) has two pieces of evidence
+/// supports weakly (`weak`, from [`weakly_supported`]; empty: none) has two pieces of evidence
 /// against it, so a lower bar: 1.5 times the typical and the typical plus three robust standard
 /// deviations. Needs at least four measured photos; returns (indices, typical disagreement).
-pub fn wrong_poses(d: &[Disagreement], support: &[usize]) -> (Vec<usize>, f64) {
+pub fn wrong_poses(d: &[Disagreement], weak: &[bool]) -> (Vec<usize>, f64) {
     const MIN_POINTS: usize = 50;
     let mut measured: Vec<f64> = d.iter().filter(|x| x.points >= MIN_POINTS).map(|x| x.median).collect();
     if measured.len() < 4 {
@@ -96,17 +95,18 @@ pub fn wrong_poses(d: &[Disagreement], support: &[usize]) -> (Vec<usize>, f64) {
     let sigma = 1.4826 * dev[dev.len() / 2];
     let limit = (2.5 * typical).max(typical + 6.0 * sigma);
     let weak_limit = (1.5 * typical).max(typical + 3.0 * sigma);
-    let weak = weakly_supported(support, d.len());
+    let is_weak = |k: usize| weak.get(k).copied().unwrap_or(false);
     let out = d
         .iter()
         .enumerate()
-        .filter(|(k, x)| x.points >= MIN_POINTS && x.median > if weak[*k] { weak_limit } else { limit })
+        .filter(|(k, x)| x.points >= MIN_POINTS && x.median > if is_weak(*k) { weak_limit } else { limit })
         .map(|(k, _)| k)
         .collect();
     (out, typical)
 }
 
-/// Per photo of `n`, whether `support` (empty, or one count per photo) names it weakly supported.
+/// Per photo of `n`, whether `support` (per photo, its observations of triangulated points, or
+/// empty) names it weakly supported: below [`crate::sfm::support::WEAK_FRACTION`] of the median.
 pub fn weakly_supported(support: &[usize], n: usize) -> Vec<bool> {
     let mut weak = vec![false; n];
     if support.len() == n {
@@ -143,14 +143,14 @@ mod tests {
         d[3].median = 0.125;
         d[9].median = 0.125;
         let mut support = vec![1000usize; 12];
-        assert!(wrong_poses(&d, &support).0.is_empty());
+        assert!(wrong_poses(&d, &weakly_supported(&support, 12)).0.is_empty());
         // Photo 3 triangulated 117 observations against a median of 1000: left out; photo 9,
         // as far off in colour but well supported, stays; so does a weak photo whose colours agree.
         support[3] = 117;
         support[5] = 90;
-        assert_eq!(wrong_poses(&d, &support).0, vec![3]);
+        assert_eq!(wrong_poses(&d, &weakly_supported(&support, 12)).0, vec![3]);
         // Support of the wrong length (or none) is not used.
-        assert!(wrong_poses(&d, &support[..11]).0.is_empty());
+        assert!(wrong_poses(&d, &weakly_supported(&support[..11], 12)).0.is_empty());
         assert_eq!(weakly_supported(&support, 12).iter().filter(|w| **w).count(), 2);
         assert_eq!(weakly_supported(&[], 12), vec![false; 12]);
     }
