@@ -9,7 +9,6 @@
 
 mod common;
 
-use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
@@ -234,8 +233,7 @@ fn fake_colmap(dir: &Path, name: &str, body: &str) -> PathBuf {
         "#!/bin/sh\ncmd=$1; shift\nout=\nwhile [ $# -gt 0 ]; do [ \"$1\" = --output_path ] && out=$2; shift; done\n\
          case \"$cmd\" in\n  help) echo 'COLMAP 3.8 -- fake for photofuse tests';;\n{body}\n  *) echo \"fake $cmd\";;\nesac\n"
     );
-    std::fs::write(&path, script).unwrap();
-    std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o755)).unwrap();
+    common::write_executable(&path, &script);
     path
 }
 

@@ -240,6 +240,20 @@ fn fraction(s: &str) -> Option<(usize, usize)> {
 mod tests {
     use super::*;
 
+    /// Writes an executable script from a child `sh` (as `tests/common::write_executable`
+    /// does): a file this threaded process held open for writing could be inherited by a child
+    /// another test forks, and running it then fails with ETXTBSY.
+    fn write_executable(path: &Path, text: &str) {
+        let mut child = Command::new("sh")
+            .args(["-c", "cat > \"$1\" && chmod 755 \"$1\"", "sh"])
+            .arg(path)
+            .stdin(Stdio::piped())
+            .spawn()
+            .unwrap();
+        child.stdin.take().unwrap().write_all(text.as_bytes()).unwrap();
+        assert!(child.wait().unwrap().success(), "writing {} failed", path.display());
+    }
+
     #[test]
     fn progress_lines_of_colmap_3_8() {
         assert_eq!(parse_progress("Processed file [3/11]"), Some(LineProgress::Extracted { done: 3, total: 11 }));
@@ -272,13 +286,10 @@ mod tests {
     fn failed_step_quotes_its_output_and_logs_everything() {
         let d = tempfile::tempdir().unwrap();
         let script = d.path().join("fake");
-        std::fs::write(
+        write_executable(
             &script,
             "#!/bin/sh\necho \"step $1\"\nfor i in $(seq 1 30); do echo line$i >&2; done\nexit 3\n",
-        )
-        .unwrap();
-        use std::os::unix::fs::PermissionsExt;
-        std::fs::set_permissions(&script, std::fs::Permissions::from_mode(0o755)).unwrap();
+        );
         let log_path = d.path().join("colmap.log");
         let log = open_log(&log_path).unwrap();
         let mut seen = 0usize;

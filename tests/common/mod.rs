@@ -14,6 +14,24 @@ pub fn photofuse(args: &[&str]) -> (bool, String, String) {
     )
 }
 
+/// Writes `text` to `path` as an executable file (mode 755), from a child `sh`. A script
+/// this process wrote itself could not be run reliably: while its write descriptor is open,
+/// another test thread may fork a child that inherits it and holds it until that child execs,
+/// and running the script meanwhile fails with ETXTBSY ("Text file busy"). Written by a child
+/// that has exited, no descriptor of this process ever refers to the file for writing.
+pub fn write_executable(path: &Path, text: &str) {
+    use std::io::Write;
+    let mut child = Command::new("sh")
+        .args(["-c", "cat > \"$1\" && chmod 755 \"$1\"", "sh"])
+        .arg(path)
+        .stdin(std::process::Stdio::piped())
+        .spawn()
+        .expect("run sh to write an executable");
+    child.stdin.take().expect("stdin").write_all(text.as_bytes()).expect("write the script to sh");
+    let status = child.wait().expect("wait for sh");
+    assert!(status.success(), "writing {} failed: {status}", path.display());
+}
+
 /// A path as an argument.
 pub fn s(p: &Path) -> &str {
     p.to_str().expect("UTF-8 path")
