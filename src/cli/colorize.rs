@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use indicatif::{ProgressBar, ProgressStyle};
 
-use photofuse::correction::{CorrectionMode, CorrectionParams};
+use photofuse::correction::CorrectionMode;
 use photofuse::io::cameras;
 use photofuse::io::ply;
 use photofuse::io::transform_json;
@@ -21,7 +21,7 @@ pub struct ColorizeArgs {
     #[arg(long, default_value_t = 0)]
     best: usize,
     #[command(flatten)]
-    correction: CorrectionArgs,
+    correction: super::inputs::CorrectionArgs,
     /// Write before/after crops of the most corrected regions here (PNG).
     #[arg(long)]
     report: Option<PathBuf>,
@@ -35,49 +35,7 @@ pub struct ColorizeArgs {
     #[arg(long)]
     out: PathBuf,
     #[command(flatten)]
-    tiling: super::tiles::TilingArgs,
-}
-
-/// The local correction's options, shared by `colorize` and `tiles plan`.
-#[derive(clap::Args, Clone)]
-pub struct CorrectionArgs {
-    /// Blending only, without the local error correction (the same as `--correction off`).
-    #[arg(long, conflicts_with = "correction")]
-    no_correction: bool,
-    /// Local error correction: `consensus` (joint per-photo displacement fields from block
-    /// matches and silhouettes), `paper` (the paper's per-point matching in the best three
-    /// photos) or `off`.
-    #[arg(long, default_value = "consensus")]
-    correction: String,
-    /// Correction block side in pixels, odd (0: 1 % of the photo diagonal, 7 to 15).
-    #[arg(long, default_value_t = 0)]
-    block: usize,
-    /// Largest displacement the correction searches, pixels (0: max(12, 0.3 % of the diagonal)).
-    #[arg(long, default_value_t = 0.0)]
-    search: f64,
-    /// Photos per point the correction matches and re-blends (0: 3 for paper, 6 for consensus).
-    #[arg(long, default_value_t = 0)]
-    correction_photos: usize,
-    /// Tile by tile, consensus: the scan's vertices its one global fit samples, at most (0: 16
-    /// times the anchors, 192 000; a scan this small is fitted on every vertex, as in memory).
-    #[arg(long, default_value_t = 0)]
-    fit_points: usize,
-}
-
-impl CorrectionArgs {
-    pub fn params(&self) -> Result<CorrectionParams> {
-        let mode = if self.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&self.correction)? };
-        let correction = CorrectionParams {
-            mode,
-            block_px: self.block,
-            search_px: self.search,
-            max_photos: self.correction_photos,
-            fit_points: self.fit_points,
-            ..Default::default()
-        };
-        correction.validate()?;
-        Ok(correction)
-    }
+    tiling: super::inputs::TilingArgs,
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {

@@ -1,10 +1,15 @@
-//! The scan, cameras, photos, masks and transform a colouring reads: the arguments `colorize`
-//! and `tiles plan` share.
+//! The argument groups more than one subcommand flattens in, below the subcommands that share
+//! them: the scan, cameras, photos, masks and transform a colouring reads (`colorize` and
+//! `tiles plan`), the local correction's options (`colorize` and `tiles plan`), and the memory
+//! and tiling options (`colorize` and `run`).
 
 use std::path::PathBuf;
 
+use photofuse::Result;
 use photofuse::colorize::ImageSource;
+use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::tiling::TileInputs;
+use photofuse::tiling::memory::{MemoryBudget, parse_bytes};
 
 #[derive(clap::Args, Clone)]
 pub struct ScanInputArgs {
@@ -45,5 +50,73 @@ impl ScanInputArgs {
             masks: self.masks.clone(),
             transform: self.transform.clone(),
         }
+    }
+}
+
+/// The local correction's options, shared by `colorize` and `tiles plan`.
+#[derive(clap::Args, Clone)]
+pub struct CorrectionArgs {
+    /// Blending only, without the local error correction (the same as `--correction off`).
+    #[arg(long, conflicts_with = "correction")]
+    no_correction: bool,
+    /// Local error correction: `consensus` (joint per-photo displacement fields from block
+    /// matches and silhouettes), `paper` (the paper's per-point matching in the best three
+    /// photos) or `off`.
+    #[arg(long, default_value = "consensus")]
+    correction: String,
+    /// Correction block side in pixels, odd (0: 1 % of the photo diagonal, 7 to 15).
+    #[arg(long, default_value_t = 0)]
+    block: usize,
+    /// Largest displacement the correction searches, pixels (0: max(12, 0.3 % of the diagonal)).
+    #[arg(long, default_value_t = 0.0)]
+    search: f64,
+    /// Photos per point the correction matches and re-blends (0: 3 for paper, 6 for consensus).
+    #[arg(long, default_value_t = 0)]
+    correction_photos: usize,
+    /// Tile by tile, consensus: the scan's vertices its one global fit samples, at most (0: 16
+    /// times the anchors, 192 000; a scan this small is fitted on every vertex, as in memory).
+    #[arg(long, default_value_t = 0)]
+    fit_points: usize,
+}
+
+impl CorrectionArgs {
+    pub fn params(&self) -> Result<CorrectionParams> {
+        let mode = if self.no_correction { CorrectionMode::Off } else { CorrectionMode::parse(&self.correction)? };
+        let correction = CorrectionParams {
+            mode,
+            block_px: self.block,
+            search_px: self.search,
+            max_photos: self.correction_photos,
+            fit_points: self.fit_points,
+            ..Default::default()
+        };
+        correction.validate()?;
+        Ok(correction)
+    }
+}
+
+/// Memory and tiling options, shared by `colorize` and `tiles`.
+#[derive(clap::Args, Clone)]
+pub struct TilingArgs {
+    /// Memory the colouring may hold at once (`6GiB`, `512MiB`; default: 60 % of the memory
+    /// available). A scan that does not fit is coloured tile by tile.
+    #[arg(long)]
+    pub max_memory: Option<String>,
+    /// Folder for the tiles (default: `<out>.tiles` beside colorize's output, `<out>/work/tiles`
+    /// for run); a killed run resumes from it, and it is kept after the run.
+    #[arg(long)]
+    pub work_dir: Option<PathBuf>,
+    /// Colour tile by tile, at most this many points a tile (default: as the memory cap allows).
+    #[arg(long)]
+    pub tile_points: Option<usize>,
+}
+
+impl TilingArgs {
+    pub fn budget(&self) -> Result<MemoryBudget> {
+        let cap = match &self.max_memory {
+            Some(s) => parse_bytes(s)?,
+            None => MemoryBudget::default_cap(),
+        };
+        Ok(MemoryBudget::new(cap))
     }
 }

@@ -62,7 +62,7 @@ pub struct RunArgs {
     #[arg(long)]
     pub json: bool,
     #[command(flatten)]
-    pub tiling: super::tiles::TilingArgs,
+    pub tiling: super::inputs::TilingArgs,
 }
 
 impl RunArgs {

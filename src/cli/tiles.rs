@@ -9,36 +9,12 @@ use indicatif::{ProgressBar, ProgressStyle};
 use photofuse::Result;
 use photofuse::projection::ProjectionParams;
 use photofuse::tiling::job::{TileState, colour_tile, tile_state};
-use photofuse::tiling::memory::{MemoryBudget, format_bytes, parse_bytes};
+use photofuse::tiling::memory::{MemoryBudget, format_bytes};
 use photofuse::tiling::merge::merge_tiles;
 use photofuse::tiling::run::{TileEvent, colour_tiled};
 use photofuse::tiling::{TileInputs, TilePlan};
 
-/// Memory and tiling options, shared by `colorize` and `tiles`.
-#[derive(clap::Args, Clone)]
-pub struct TilingArgs {
-    /// Memory the colouring may hold at once (`6GiB`, `512MiB`; default: 60 % of the memory
-    /// available). A scan that does not fit is coloured tile by tile.
-    #[arg(long)]
-    pub max_memory: Option<String>,
-    /// Folder for the tiles (default: `<out>.tiles` beside colorize's output, `<out>/work/tiles`
-    /// for run); a killed run resumes from it, and it is kept after the run.
-    #[arg(long)]
-    pub work_dir: Option<PathBuf>,
-    /// Colour tile by tile, at most this many points a tile (default: as the memory cap allows).
-    #[arg(long)]
-    pub tile_points: Option<usize>,
-}
-
-impl TilingArgs {
-    pub fn budget(&self) -> Result<MemoryBudget> {
-        let cap = match &self.max_memory {
-            Some(s) => parse_bytes(s)?,
-            None => MemoryBudget::default_cap(),
-        };
-        Ok(MemoryBudget::new(cap))
-    }
-}
+use super::inputs::TilingArgs;
 
 /// Progress of a tiled run: a bar on a terminal; otherwise (a batch job's log) one line, with
 /// the elapsed time, each time the step or the tile changes.
@@ -181,7 +157,7 @@ pub struct PlanArgs {
     #[arg(long, default_value_t = 0)]
     best: usize,
     #[command(flatten)]
-    correction: super::colorize::CorrectionArgs,
+    correction: super::inputs::CorrectionArgs,
     /// Write 16-bit colours (ushort red green blue).
     #[arg(long)]
     depth16: bool,
