@@ -20,8 +20,8 @@ use rayon::prelude::*;
 
 use super::files::{read_tile, write_tile};
 use super::memory::{BASE_BYTES, MemoryBudget, PLAN_FIXED_BYTES};
-use super::plan::{Progress, TileEntry};
 use super::positions::PositionFile;
+use super::types::{Progress, TileEntry};
 use crate::error::{Error, Result};
 use crate::neighbors::NeighborIndex;
 

@@ -12,8 +12,8 @@ use serde::{Deserialize, Serialize};
 
 use super::files::read_depth;
 use super::memory::MemoryBudget;
-use super::plan::{Progress, TileEntry};
 use super::positions::PositionFile;
+use super::types::{Progress, TileEntry};
 use crate::camera::CameraSet;
 use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
 use crate::error::{Error, Result};

@@ -27,6 +27,7 @@ pub mod merge;
 pub mod plan;
 pub mod positions;
 pub mod run;
+pub mod types;
 
 pub use memory::MemoryBudget;
 pub use plan::{TileInputs, TilePlan};

@@ -13,6 +13,7 @@ use super::files::{TileWriter, read_tile, write_depth};
 use super::fit::{FitInputs, GlobalFit, fit_global, needs_fit};
 use super::memory::MemoryBudget;
 use super::positions::{PositionFile, Triangles, write_positions};
+use super::types::{Progress, TileEntry};
 use crate::camera::CameraSet;
 use crate::colorize::{ImageSource, mask_path, photo_paths};
 use crate::correction::CorrectionMode;
@@ -34,17 +35,6 @@ pub struct TileInputs {
     pub masks: Option<PathBuf>,
     /// A `register` result that moves the cameras into the scan's frame.
     pub transform: Option<PathBuf>,
-}
-
-/// One tile: its points' file, count and bounds.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct TileEntry {
-    pub id: usize,
-    pub points: usize,
-    /// Relative to the tile folder.
-    pub file: String,
-    pub min: [f64; 3],
-    pub max: [f64; 3],
 }
 
 /// `plan.json`: everything a tile job and the merge need, and the digest of the inputs.
@@ -215,9 +205,6 @@ pub fn digest(r: &Resolved, params: &ProjectionParams, depth16: bool) -> Result<
 pub fn check_tiled_params(params: &ProjectionParams) -> Result<()> {
     params.validate()
 }
-
-/// Progress of a long step: (what, done, total).
-pub type Progress<'a> = &'a (dyn Fn(&str, usize, usize) + Sync);
 
 /// Makes the tile folder `dir` for `inputs`: tiles of at most `tile_points` points (or as many
 /// as the budget allows a tile job), depth buffers, `plan.json` last (a folder without it is

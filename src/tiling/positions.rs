@@ -15,7 +15,7 @@
 use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use super::plan::Progress;
+use super::types::Progress;
 use crate::cloud::Bounds;
 use crate::error::{Error, Result};
 use crate::io::ply::PlyStream;
