@@ -2,29 +2,21 @@
 //! Resolves photo and mask files, chooses the normals, runs the projection and builds the
 //! output with its per-point scalar fields.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use crate::camera::CameraSet;
 use crate::cloud::Colors;
 use crate::error::{Error, Result};
 use crate::fusion::{ColorField, project_colors, project_colors_streaming_timed};
+// `ColorizeInputs::images` is one: the colorize API offers it beside the struct.
+pub use crate::io::photo_files::ImageSource;
+use crate::io::photo_files::{mask_path, photo_paths};
 use crate::io::ply::{PlyData, ScalarField};
 use crate::neighbors::NeighborIndex;
 use crate::normals::NORMAL_NEIGHBOURS;
 use crate::projection::{Photo, ProjectionParams, ProjectionTimings, mesh};
 use crate::transform::Similarity;
-
-/// Where each camera's photo is.
-#[derive(Debug, Clone)]
-pub enum ImageSource {
-    /// As the camera file names it, relative to the camera file's folder.
-    FromCameras,
-    /// In this folder, by the file name the camera file gives.
-    Folder(PathBuf),
-    /// One path per line, in camera order (relative to the list's folder).
-    List(PathBuf),
-}
 
 /// The job's inputs besides the projection parameters.
 #[derive(Debug, Clone)]
@@ -38,49 +30,6 @@ pub struct ColorizeInputs {
     pub masks: Option<PathBuf>,
     /// Moves the cameras into the scan's frame (a `register` result).
     pub scan_from_cameras: Option<Similarity>,
-}
-
-/// The photo path of each camera.
-pub fn photo_paths(cameras: &CameraSet, cameras_path: &Path, images: &ImageSource) -> Result<Vec<PathBuf>> {
-    let camera_dir = if cameras_path.is_dir() { cameras_path.to_path_buf() } else { parent(cameras_path) };
-    match images {
-        ImageSource::FromCameras => {
-            Ok(cameras.cameras.iter().map(|c| crate::io::text::resolve_image_path(&camera_dir, &c.name)).collect())
-        }
-        ImageSource::Folder(dir) => {
-            Ok(cameras.cameras.iter().map(|c| dir.join(Path::new(&c.name).file_name().unwrap_or_default())).collect())
-        }
-        ImageSource::List(list) => {
-            let text = std::fs::read_to_string(list).map_err(|e| Error::io(list, e))?;
-            let lines: Vec<&str> = text.lines().map(str::trim).filter(|l| !l.is_empty()).collect();
-            if lines.len() != cameras.cameras.len() {
-                return Err(Error::parse(
-                    list,
-                    format!("{} images listed for {} cameras", lines.len(), cameras.cameras.len()),
-                ));
-            }
-            let dir = parent(list);
-            Ok(lines.iter().map(|l| dir.join(l.split_whitespace().next().unwrap_or(l))).collect())
-        }
-    }
-}
-
-fn parent(p: &Path) -> PathBuf {
-    p.parent().map(Path::to_path_buf).unwrap_or_default()
-}
-
-/// The mask file for a photo: the first file in `dir` whose stem is the photo's stem.
-pub fn mask_path(dir: &Path, photo: &Path) -> Result<PathBuf> {
-    let stem = photo.file_stem().unwrap_or_default();
-    let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
-    let mut hits: Vec<PathBuf> = entries.flatten().map(|e| e.path()).filter(|p| p.file_stem() == Some(stem)).collect();
-    hits.sort();
-    hits.into_iter().next().ok_or_else(|| {
-        Error::parse(
-            dir,
-            format!("no mask for photo {} (expected a file named {}.*)", photo.display(), stem.to_string_lossy()),
-        )
-    })
 }
 
 /// Loads every photo (and its mask), in camera order.

@@ -6,8 +6,8 @@
 use std::path::PathBuf;
 
 use photofuse::Result;
-use photofuse::colorize::ImageSource;
 use photofuse::correction::{CorrectionMode, CorrectionParams};
+use photofuse::io::photo_files::ImageSource;
 use photofuse::tiling::TileInputs;
 use photofuse::tiling::memory::{MemoryBudget, parse_bytes};
 

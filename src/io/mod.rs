@@ -7,6 +7,7 @@ pub mod colmap;
 pub mod image_decode;
 pub mod image_size;
 pub mod mlp;
+pub mod photo_files;
 pub mod ply;
 pub mod text;
 pub mod transform_json;

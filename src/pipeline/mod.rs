@@ -24,10 +24,11 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::camera::CameraSet;
-use crate::colorize::{ColorizeInputs, ImageSource};
+use crate::colorize::ColorizeInputs;
 use crate::error::{Error, Result};
 use crate::fusion::ColorField;
 use crate::io::mlp::{MlpMesh, MlpProject};
+use crate::io::photo_files::ImageSource;
 use crate::io::ply::{self, PlyData};
 use crate::io::transform_json::{self, TransformFile};
 use crate::preprocess::equalize::{EqualizeParams, equalize_folder};
@@ -348,7 +349,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     // Colour projection from the original photos.
     let t = Instant::now();
     let images = ImageSource::Folder(config.images.clone());
-    let paths = crate::colorize::photo_paths(&aligned, &cameras_path, &images)?;
+    let paths = crate::io::photo_files::photo_paths(&aligned, &cameras_path, &images)?;
     let n_cams = aligned.cameras.len();
     let colouring = if tiled {
         // The tile jobs read the cameras as SfM (or the user) gave them and this run's

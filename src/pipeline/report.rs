@@ -159,7 +159,7 @@ fn weight_masks(dir: &Path, a: &RunArtifacts<'_>) -> Result<Vec<(String, String)
     for (camera, path) in a.cameras.cameras.iter().zip(a.photo_paths).take(n) {
         let mut p = Photo::load(camera.clone(), path)?;
         if let Some(m) = &a.config.masks {
-            p.load_mask(&crate::colorize::mask_path(m, path)?)?;
+            p.load_mask(&crate::io::photo_files::mask_path(m, path)?)?;
         }
         photos.push(p);
     }

@@ -42,7 +42,7 @@ pub fn find_masks(photos: &[PathBuf], masks_dir: &Path) -> Result<Vec<PathBuf>> 
     if !masks_dir.is_dir() {
         return Err(Error::io(masks_dir, std::io::Error::new(std::io::ErrorKind::NotFound, "no such mask folder")));
     }
-    photos.iter().map(|p| crate::colorize::mask_path(masks_dir, p)).collect()
+    photos.iter().map(|p| crate::io::photo_files::mask_path(masks_dir, p)).collect()
 }
 
 /// Reads a mask (its alpha when it has one, else its luminance; 8-bit, 255 = object) and checks

@@ -85,7 +85,7 @@ pub fn check_same_size(photos: &[PhotoFile], dir: &Path) -> Result<()> {
 pub fn convert_masks(photos: &[PhotoFile], images_dir: &Path, masks_dir: &Path, out_dir: &Path) -> Result<()> {
     std::fs::create_dir_all(out_dir).map_err(|e| Error::io(out_dir, e))?;
     for p in photos {
-        let src = crate::colorize::mask_path(masks_dir, &images_dir.join(&p.name))?;
+        let src = crate::io::photo_files::mask_path(masks_dir, &images_dir.join(&p.name))?;
         let (w, h, values) = crate::projection::photo::load_mask(&src)?;
         if (w, h) != (p.width, p.height) {
             return Err(Error::invalid_param(
