@@ -141,7 +141,7 @@ impl CorrectionParams {
     pub fn with_support_of(&self, cameras: &crate::camera::CameraSet) -> CorrectionParams {
         let mut out = self.clone();
         if out.sfm_support.is_empty() {
-            out.sfm_support = crate::sfm::support::observations_per_camera(cameras).unwrap_or_default();
+            out.sfm_support = crate::sfm_support::observations_per_camera(cameras).unwrap_or_default();
         }
         out
     }

@@ -266,7 +266,7 @@ impl Job<'_, '_> {
             excluded[k] = true;
         }
         let support = &params.correction.sfm_support;
-        let (_, median_support) = crate::sfm::support::weakly_supported(support);
+        let (_, median_support) = crate::sfm_support::weakly_supported(support);
         let (second, t2) = self.pass(normals, n_photos, get, params, &excluded)?;
         field = second;
         field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));

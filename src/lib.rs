@@ -26,6 +26,7 @@ pub mod preprocess;
 pub mod projection;
 pub mod registration;
 pub mod sfm;
+pub mod sfm_support;
 pub mod synthetic;
 pub mod tiling;
 pub mod transform;

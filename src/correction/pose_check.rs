@@ -106,11 +106,11 @@ pub fn wrong_poses(d: &[Disagreement], weak: &[bool]) -> (Vec<usize>, f64) {
 }
 
 /// Per photo of `n`, whether `support` (per photo, its observations of triangulated points, or
-/// empty) names it weakly supported: below [`crate::sfm::support::WEAK_FRACTION`] of the median.
+/// empty) names it weakly supported: below [`crate::sfm_support::WEAK_FRACTION`] of the median.
 pub fn weakly_supported(support: &[usize], n: usize) -> Vec<bool> {
     let mut weak = vec![false; n];
     if support.len() == n {
-        for k in crate::sfm::support::weakly_supported(support).0 {
+        for k in crate::sfm_support::weakly_supported(support).0 {
             weak[k] = true;
         }
     }

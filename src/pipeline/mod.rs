@@ -279,8 +279,8 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     let sfm_points: Vec<[f64; 3]> = cameras.points.as_ref().map(|p| p.cloud.points.clone()).unwrap_or_default();
     // A pose SfM placed from a fraction of the others' observations is named beside the colour
     // check (which decides what is left out).
-    let sfm_support = crate::sfm::support::observations_per_camera(&cameras).unwrap_or_default();
-    let (weak, median_support) = crate::sfm::support::weakly_supported(&sfm_support);
+    let sfm_support = crate::sfm_support::observations_per_camera(&cameras).unwrap_or_default();
+    let (weak, median_support) = crate::sfm_support::weakly_supported(&sfm_support);
     for k in weak {
         warnings.push(format!(
             "photo {k} ({}): SfM triangulated {} of its observations, against a median of {median_support} over the photos: its pose is weakly supported",

@@ -30,7 +30,6 @@ pub mod model;
 pub mod params;
 pub mod photos;
 pub mod strecha;
-pub mod support;
 
 use std::fs::File;
 use std::path::{Path, PathBuf};

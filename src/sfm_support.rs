@@ -2,6 +2,8 @@
 //! COLMAP registered from a fraction of the observations the others have is the one whose pose
 //! is most likely wrong (a photo placed 1.3 m and 63° off had 117 against about 1,000); the
 //! colour check decides what is left out, this names the weak support beside it.
+//! A leaf below `sfm`, the pipeline and the correction (it needs only the camera set), so the
+//! correction's wrong-pose check reads it without importing `sfm`.
 
 use crate::camera::CameraSet;
 
