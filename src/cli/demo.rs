@@ -144,7 +144,7 @@ fn run_registration_demo(args: &DemoArgs, quiet: bool) -> Result<()> {
         let aligned: Vec<[f64; 3]> = scene.source.iter().map(|p| result.target_from_source.apply(p)).collect();
         ply::write_ply(&dir.join("sfm_aligned.ply"), &cloud(&aligned))?;
         transform_json::write_transform(&dir.join("truth.json"), &TransformFile::from_similarity(truth))?;
-        transform_json::write_transform(&dir.join("transform.json"), &TransformFile::from_result(&result))?;
+        transform_json::write_transform(&dir.join("transform.json"), &result.to_transform_file())?;
         println!("files:      {} (scan.ply, sfm.ply, sfm_aligned.ply, truth.json, transform.json)", dir.display());
     }
     Ok(())

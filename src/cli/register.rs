@@ -6,7 +6,7 @@ use std::time::Instant;
 
 use photofuse::io::atomic::Staged;
 use photofuse::io::ply::{self, PlyData};
-use photofuse::io::transform_json::{self, TransformFile};
+use photofuse::io::transform_json;
 use photofuse::registration::{self, IcpParams, IcpResult};
 use photofuse::{Error, Result};
 
@@ -90,7 +90,7 @@ pub fn run_register(args: &RegisterArgs, quiet: bool) -> Result<()> {
     // The two outputs go in together: when either cannot be written, neither changes.
     let mut staged = Staged::default();
     if let Some(path) = &args.out_transform {
-        let text = transform_json::transform_text(&TransformFile::from_result(&result))?;
+        let text = transform_json::transform_text(&result.to_transform_file())?;
         staged.write(path, |w| w.write_all(text.as_bytes()))?;
     }
     if let Some(path) = &args.out {

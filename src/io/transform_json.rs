@@ -1,13 +1,13 @@
 //! Transform JSON: `scale`, `rotation` (three rows), `translation`, with
 //! x_target = scale * rotation * x_source + translation, plus the registration figures
-//! (`rmse`, `fitness`, `iterations`, `stop_reason`) when written by `register`.
+//! (`rmse`, `fitness`, `iterations`, `stop_reason`) when written by `register` (the registration
+//! fills them in, `IcpResult::to_transform_file`: a file format knows no algorithm).
 
 use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::registration::IcpResult;
 use crate::transform::Similarity;
 
 /// The file's contents. Reading needs only the transform; the figures are optional.
@@ -50,17 +50,6 @@ impl TransformFile {
             fitness: None,
             iterations: None,
             stop_reason: None,
-        }
-    }
-
-    /// The file for a registration result.
-    pub fn from_result(r: &IcpResult) -> Self {
-        TransformFile {
-            rmse: Some(r.rmse),
-            fitness: Some(r.fitness),
-            iterations: Some(r.iterations),
-            stop_reason: Some(r.stop_reason.as_str().to_string()),
-            ..Self::from_similarity(&r.target_from_source)
         }
     }
 }

@@ -451,7 +451,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         crate::io::colmap::write_colmap(&cams_dir, &aligned, crate::io::colmap::ColmapFormat::Text)?;
         names.push("cameras".into());
         let tf = match &registration {
-            Some(r) => TransformFile { maps: "scan_from_cameras".into(), ..TransformFile::from_result(r) },
+            Some(r) => TransformFile { maps: "scan_from_cameras".into(), ..r.to_transform_file() },
             None => {
                 TransformFile { maps: "scan_from_cameras".into(), ..TransformFile::from_similarity(&scan_from_cameras) }
             }

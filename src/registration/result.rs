@@ -1,5 +1,6 @@
 //! What registration returns.
 
+use crate::io::transform_json::TransformFile;
 use crate::transform::Similarity;
 
 /// Which convergence criterion stopped the refinement.
@@ -50,4 +51,17 @@ pub struct IcpResult {
     pub scale_at_bound: bool,
     /// Robust energy after each refinement iteration (for convergence plots).
     pub energy_history: Vec<f64>,
+}
+
+impl IcpResult {
+    /// The file for a registration result.
+    pub fn to_transform_file(&self) -> TransformFile {
+        TransformFile {
+            rmse: Some(self.rmse),
+            fitness: Some(self.fitness),
+            iterations: Some(self.iterations),
+            stop_reason: Some(self.stop_reason.as_str().to_string()),
+            ..TransformFile::from_similarity(&self.target_from_source)
+        }
+    }
 }
