@@ -793,7 +793,9 @@ pf_status pf_photo_set_set_mask(struct pf_photo_set *set,
  * without) from the photos of `photos`, with per-photo depth-buffer visibility and weighted
  * blending. `normals_or_null`: one normal per point (3 scalars each; count must equal
  * `points->count`), or NULL: estimated (area-weighted mesh normals when faces are given, else
- * from the 16 nearest neighbours). `faces_or_null`: `face_count` triangles of three vertex
+ * from the 16 nearest neighbours, as `photofuse colorize` estimates them: a cloud of fewer
+ * points needs normals or use_angle = false, else PF_STATUS_TOO_FEW_POINTS; one where most
+ * points have no usable neighbourhood is PF_STATUS_INVALID_ARGUMENT). `faces_or_null`: `face_count` triangles of three vertex
  * indices (3 * face_count uint32_t), NULL only when face_count is 0; an index out of range is
  * PF_STATUS_INVALID_ARGUMENT naming the face. `params_or_null`: NULL for the defaults.
  *

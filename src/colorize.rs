@@ -68,17 +68,44 @@ fn params_for(inputs: &ColorizeInputs, params: &ProjectionParams) -> ProjectionP
 /// Normals for the projection: the mesh's (from its faces), else the file's, else estimated
 /// from neighbours; a cloud too small or too sparse for that is an error.
 pub fn scan_normals(scan: &PlyData) -> Result<Vec<[f32; 3]>> {
-    let points = &scan.cloud.points;
-    if !scan.faces.is_empty() {
-        mesh::check_faces(&scan.faces, points.len())?;
-        return Ok(mesh::vertex_normals(points, &scan.faces));
-    }
-    if let Some(n) = &scan.cloud.normals {
+    if scan.faces.is_empty()
+        && let Some(n) = &scan.cloud.normals
+    {
         return Ok(n.clone());
+    }
+    geometry_normals(&scan.cloud.points, &scan.faces, "scan")
+}
+
+/// The normals of `points` (a mesh's vertices with `faces`, a cloud with none) and the
+/// parameters to project them with, for a caller that has no normals (the C ABI): the mesh's
+/// from its faces, else estimated from each point's neighbours, as [`scan_normals`] makes them
+/// (the same errors, naming `what`); estimated normals have no sign, so the parameters become
+/// [`ProjectionParams::for_normals_without_sign`]. A cloud too small to estimate normals goes
+/// without when the angle factor is off (the projection needs them for nothing else).
+pub fn normals_of_geometry(
+    points: &[[f64; 3]],
+    faces: &[[u32; 3]],
+    params: &ProjectionParams,
+    what: &str,
+) -> Result<(Vec<[f32; 3]>, ProjectionParams)> {
+    if faces.is_empty() && points.len() < NORMAL_NEIGHBOURS && !params.use_angle {
+        return Ok((Vec::new(), params.clone()));
+    }
+    let normals = geometry_normals(points, faces, what)?;
+    let params = if faces.is_empty() { params.for_normals_without_sign() } else { params.clone() };
+    Ok((normals, params))
+}
+
+/// The mesh's normals (from its faces), else normals estimated from neighbours; a cloud too
+/// small or too sparse for that is an error naming `what`.
+fn geometry_normals(points: &[[f64; 3]], faces: &[[u32; 3]], what: &str) -> Result<Vec<[f32; 3]>> {
+    if !faces.is_empty() {
+        mesh::check_faces(faces, points.len())?;
+        return Ok(mesh::vertex_normals(points, faces));
     }
     if points.len() < NORMAL_NEIGHBOURS {
         return Err(Error::TooFewPoints {
-            what: "scan without faces or normals (normals are estimated from neighbours)".into(),
+            what: format!("{what} without faces or normals (normals are estimated from neighbours)"),
             found: points.len(),
             required: NORMAL_NEIGHBOURS,
         });
@@ -88,7 +115,7 @@ pub fn scan_normals(scan: &PlyData) -> Result<Vec<[f32; 3]>> {
     let degenerate = normals.iter().filter(|n| **n == [0.0; 3]).count();
     if degenerate * 2 > normals.len() {
         return Err(Error::invalid_param(
-            "scan",
+            what,
             format!("{degenerate} of {} points have no usable neighbourhood for a normal", normals.len()),
         ));
     }

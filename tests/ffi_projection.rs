@@ -688,3 +688,78 @@ fn progress_reports_each_photo_and_can_cancel() {
     assert!(rgb.iter().all(|&v| v == -1.0), "a cancelled call wrote colours");
     assert_eq!(calls.len(), 2, "{calls:?}");
 }
+
+/// `pf_project_colors` with NULL normals on a cloud takes the library's normals
+/// (`colorize::normals_of_geometry`, as `colorize` chooses them): a cloud whose points have no
+/// usable neighbourhood (three points, each repeated 20 times: every point's 16 neighbours are
+/// copies of it) is refused as `colorize` refuses such a scan, where the C ABI used to colour it
+/// with zero normals; a cloud too small to estimate normals is PF_STATUS_TOO_FEW_POINTS with
+/// the angle factor on and is coloured without normals with it off; a healthy cloud still is.
+#[test]
+fn null_normals_get_the_library_checks() {
+    let dir = tempfile::tempdir().unwrap();
+    let photos = photos_from_bgr_view(dir.path(), 3 * W as usize);
+    let call = |xyz: &[f32], params: &pf_projection_params| {
+        let n = xyz.len() / 3;
+        let (mut rgb, mut written) = (vec![-1.0f32; 3 * n], 0usize);
+        let status = unsafe {
+            pf_project_colors(
+                &view(xyz),
+                null(),
+                null(),
+                0,
+                photos.0,
+                params,
+                rgb.as_mut_ptr(),
+                rgb.len(),
+                null_mut(),
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        };
+        (status, last_message(), rgb)
+    };
+    let defaults = pf_projection_params_default();
+    let mut stacked = Vec::new();
+    for p in [[-0.5f32, 0.2, 0.0], [0.5, -0.2, 0.0], [0.1, 0.4, 0.0]] {
+        for _ in 0..20 {
+            stacked.extend_from_slice(&p);
+        }
+    }
+    let (status, message, rgb) = call(&stacked, &defaults);
+    assert_eq!(status, pf_status::InvalidArgument, "{message}");
+    assert!(
+        message.contains("points") && message.contains("60 of 60 points have no usable neighbourhood"),
+        "{message}"
+    );
+    assert!(rgb.iter().all(|&v| v == -1.0), "nothing is written on failure");
+    // The library's own check, word for word, on the same points as a scan.
+    let scan = photofuse::io::ply::PlyData {
+        cloud: photofuse::PointCloud::from_points(
+            stacked.chunks_exact(3).map(|p| [p[0] as f64, p[1] as f64, p[2] as f64]).collect(),
+        ),
+        ..Default::default()
+    };
+    let library = photofuse::colorize::scan_normals(&scan).unwrap_err().to_string();
+    assert_eq!(library.replace("scan", "points"), message);
+
+    let few: Vec<f32> = (0..5).flat_map(|k| [-0.5 + 0.05 * k as f32, 0.1, 0.0]).collect();
+    let few = &few[..];
+    let (status, message, _) = call(few, &defaults);
+    assert_eq!(status, pf_status::TooFewPoints, "{message}");
+    assert!(message.contains("5 points, at least 16 required"), "{message}");
+    let (status, message, rgb) = call(few, &pf_projection_params { use_angle: false, ..defaults });
+    assert_eq!(status, pf_status::Ok, "{message}");
+    for c in rgb.chunks_exact(3) {
+        assert!((c[0] - 1.0).abs() < 1e-5 && c[1].abs() < 1e-5 && c[2].abs() < 1e-5, "x < 0 is red: {c:?}");
+    }
+
+    let (xyz, _) = plane(20);
+    let (status, message, rgb) = call(&xyz, &defaults);
+    assert_eq!(status, pf_status::Ok, "{message}");
+    let near = |c: &[f32], want: [f32; 3]| (0..3).all(|k| (c[k] - want[k]).abs() < 1e-5);
+    let red = rgb.chunks_exact(3).filter(|c| near(c, [1.0, 0.0, 0.0])).count();
+    let blue = rgb.chunks_exact(3).filter(|c| near(c, [0.0, 0.0, 1.0])).count();
+    assert!(red > 100 && blue > 100, "{red} red and {blue} blue of 400 points");
+}

@@ -14,10 +14,10 @@ use super::points::{pf_points, read_points};
 use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
+use crate::colorize::normals_of_geometry;
 use crate::correction::{CorrectionMode, CorrectionParams};
 use crate::fusion::project_colors_from;
-use crate::normals::NORMAL_NEIGHBOURS;
-use crate::projection::{Photo, PhotoImage, ProjectionParams, mesh};
+use crate::projection::{Photo, PhotoImage, ProjectionParams};
 
 /// Pixel layout of a `pf_image_view`: 8 bits per channel unless named otherwise.
 #[repr(u32)]
@@ -559,7 +559,9 @@ pub unsafe extern "C" fn pf_photo_set_set_mask(
 /// without) from the photos of `photos`, with per-photo depth-buffer visibility and weighted
 /// blending. `normals_or_null`: one normal per point (3 scalars each; count must equal
 /// `points->count`), or NULL: estimated (area-weighted mesh normals when faces are given, else
-/// from the 16 nearest neighbours). `faces_or_null`: `face_count` triangles of three vertex
+/// from the 16 nearest neighbours, as `photofuse colorize` estimates them: a cloud of fewer
+/// points needs normals or use_angle = false, else PF_STATUS_TOO_FEW_POINTS; one where most
+/// points have no usable neighbourhood is PF_STATUS_INVALID_ARGUMENT). `faces_or_null`: `face_count` triangles of three vertex
 /// indices (3 * face_count uint32_t), NULL only when face_count is 0; an index out of range is
 /// PF_STATUS_INVALID_ARGUMENT naming the face. `params_or_null`: NULL for the defaults.
 ///
@@ -689,7 +691,7 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
         if written.is_null() {
             return Err(FfiError::Null("written"));
         }
-        let params = match unsafe { params_or_null.as_ref() } {
+        let mut params = match unsafe { params_or_null.as_ref() } {
             Some(p) => ProjectionParams::try_from(p)?,
             None => ProjectionParams::default(),
         };
@@ -743,27 +745,15 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
                 crate::cloud::validate_finite(&v, "normals_or_null")?;
                 v.iter().map(|p| [p[0] as f32, p[1] as f32, p[2] as f32]).collect()
             }
-            None => match &faces {
-                Some(f) => mesh::vertex_normals(&world, f),
-                None if world.len() >= NORMAL_NEIGHBOURS => {
-                    let index = crate::neighbors::NeighborIndex::build(&world)?;
-                    crate::normals::estimate_normals(&index, &world, NORMAL_NEIGHBOURS)
-                        .iter()
-                        .map(|p| [p[0] as f32, p[1] as f32, p[2] as f32])
-                        .collect()
-                }
-                None if !params.use_angle => Vec::new(),
-                None => {
-                    return Err(FfiError::Invalid(format!(
-                        "`normals_or_null` is NULL for a cloud of {n} points: estimating normals needs at \
-                         least {NORMAL_NEIGHBOURS} points (or faces, or use_angle = false)"
-                    )));
-                }
-            },
+            None => {
+                // The library's choice for points without normals: the mesh's, else estimated
+                // (checked for degenerate neighbourhoods), with the angle factor two-sided then.
+                let (normals, with_normals) =
+                    normals_of_geometry(&world, faces.as_deref().unwrap_or(&[]), &params, "points")?;
+                params = with_normals;
+                normals
+            }
         };
-        // Estimated normals have no sign: the angle factor is two-sided for them.
-        let estimated = normals_or_null.is_null() && faces.is_none() && !normals.is_empty();
-        let params = if estimated { params.for_normals_without_sign() } else { params };
         // Photo files are decoded as the projection reaches them and dropped after.
         let field = project_colors_from(
             &world,
