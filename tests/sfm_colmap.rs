@@ -237,6 +237,36 @@ fn fake_colmap(dir: &Path, name: &str, body: &str) -> PathBuf {
     path
 }
 
+/// The fake tools run even while other threads fork children without pause: 200 scripts
+/// written by `write_executable` and run at once, beside 8 threads spawning `true` in a loop,
+/// never meet ETXTBSY. (Written with `std::fs::write` and `set_permissions` instead, 20 of
+/// 1000 such runs failed with "Text file busy" on a shared two-core machine.)
+#[test]
+fn scripts_written_while_other_threads_spawn_always_run() {
+    let d = tempfile::tempdir().unwrap();
+    let stop = std::sync::atomic::AtomicBool::new(false);
+    std::thread::scope(|scope| {
+        for _ in 0..8 {
+            scope.spawn(|| {
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    Command::new("true").status().unwrap();
+                }
+            });
+        }
+        let mut failures = Vec::new();
+        for k in 0..200 {
+            let path = d.path().join(format!("tool{k}"));
+            common::write_executable(&path, "#!/bin/sh\nexit 0\n");
+            match Command::new(&path).status() {
+                Ok(status) if status.success() => {}
+                other => failures.push(format!("{}: {other:?}", path.display())),
+            }
+        }
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        assert!(failures.is_empty(), "{} of 200 runs failed:\n{}", failures.len(), failures.join("\n"));
+    });
+}
+
 /// A model of the photos `names` (ring cameras renamed), with three coloured points.
 fn model_of(names: &[String], dir: &Path) {
     let cameras: Vec<Camera> = photofuse::synthetic::textured::ring_cameras(names.len(), 32, 24)
