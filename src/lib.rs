@@ -25,6 +25,7 @@ pub mod pipeline;
 pub mod preprocess;
 pub mod projection;
 pub mod registration;
+pub mod render;
 pub mod sfm;
 pub mod synthetic;
 pub mod tiling;

@@ -78,9 +78,29 @@ impl DepthBuffer {
             if front_only && edge(a, b, c) > 0.0 {
                 continue;
             }
-            buf.triangle(a, b, c);
+            buf.triangle(a, b, c, |_| {});
         }
         buf
+    }
+
+    /// Draws `faces` into the buffer as [`DepthBuffer::rasterise_mesh`] does (same coverage,
+    /// same depths), given the vertices' projections `proj` (from [`project_all`] with this
+    /// buffer's camera), and calls `on_nearer(pixel, face)` each time face number `face` becomes
+    /// the nearest at `pixel` (row · width + col): after the call the last face named for a pixel
+    /// is the one it shows (the renderer's visibility buffer, `crate::render`). Faces are drawn in
+    /// order, so of two at exactly the same depth the first keeps the pixel.
+    pub fn add_faces_with(
+        &mut self,
+        proj: &[Option<[f64; 3]>],
+        faces: &[[u32; 3]],
+        mut on_nearer: impl FnMut(usize, u32),
+    ) {
+        for (k, f) in faces.iter().enumerate() {
+            let (Some(a), Some(b), Some(c)) = (proj[f[0] as usize], proj[f[1] as usize], proj[f[2] as usize]) else {
+                continue;
+            };
+            self.triangle(a, b, c, |pixel| on_nearer(pixel, k as u32));
+        }
     }
 
     /// Draws triangles given by their corners' positions into the buffer as
@@ -91,7 +111,7 @@ impl DepthBuffer {
         for t in corners {
             let [a, b, c] = t.map(|p| project_one(camera, p));
             if let (Some(a), Some(b), Some(c)) = (a, b, c) {
-                self.triangle(a, b, c);
+                self.triangle(a, b, c, |_| {});
             }
         }
     }
@@ -123,6 +143,22 @@ impl DepthBuffer {
         normals: Option<&[[f32; 3]]>,
         spacing: &[f64],
         radius_factor: f64,
+    ) {
+        self.add_splats_with(camera, points, normals, spacing, radius_factor, |_, _| {});
+    }
+
+    /// Splats `points` as [`DepthBuffer::add_splats`] does (same discs, same depths) and calls
+    /// `on_nearer(pixel, point)` each time point number `point` becomes the nearest at `pixel`
+    /// (row · width + col): the last point named for a pixel is the one it shows. Points are
+    /// splatted in order, so of two at exactly the same depth the first keeps the pixel.
+    pub fn add_splats_with(
+        &mut self,
+        camera: &Camera,
+        points: &[[f64; 3]],
+        normals: Option<&[[f32; 3]]>,
+        spacing: &[f64],
+        radius_factor: f64,
+        mut on_nearer: impl FnMut(usize, usize),
     ) {
         let proj = project_all(camera, points);
         let k = &camera.intrinsics;
@@ -181,17 +217,20 @@ impl DepthBuffer {
                         None => continue,
                     };
                     let zf = depth as f32;
-                    let cell = &mut buf.depth[row as usize * camera.width as usize + col as usize];
+                    let pixel = row as usize * camera.width as usize + col as usize;
+                    let cell = &mut buf.depth[pixel];
                     if zf < *cell {
                         *cell = zf;
+                        on_nearer(pixel, i);
                     }
                 }
             }
         }
     }
 
-    /// Rasterises one triangle given as projected (u, v, z).
-    fn triangle(&mut self, a: [f64; 3], b: [f64; 3], c: [f64; 3]) {
+    /// Rasterises one triangle given as projected (u, v, z), calling `on_nearer(pixel)` where it
+    /// becomes the nearest.
+    fn triangle(&mut self, a: [f64; 3], b: [f64; 3], c: [f64; 3], mut on_nearer: impl FnMut(usize)) {
         let (w, h) = (self.width as f64, self.height as f64);
         let minx = a[0].min(b[0]).min(c[0]);
         let maxx = a[0].max(b[0]).max(c[0]);
@@ -233,6 +272,7 @@ impl DepthBuffer {
                         let z = (1.0 / iz) as f32;
                         if z < *d {
                             *d = z;
+                            on_nearer(row * width + col);
                         }
                     }
                 }
@@ -255,8 +295,9 @@ fn ceil_to_i64(x: f64) -> i64 {
     if (t as f64) < x { t + 1 } else { t }
 }
 
+/// Twice the signed area of the image triangle (a, b, p), from the x and y of each.
 #[inline]
-fn edge(a: [f64; 3], b: [f64; 3], p: [f64; 3]) -> f64 {
+pub(crate) fn edge(a: [f64; 3], b: [f64; 3], p: [f64; 3]) -> f64 {
     (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0])
 }
 
