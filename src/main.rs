@@ -38,6 +38,9 @@ enum Command {
     /// Prepare photos: V-channel equalisation for SfM, colour-chart calibration, background masks.
     #[command(subcommand)]
     Preprocess(cli::preprocess::PreprocessCommand),
+    /// Render a scan with photofuse's CPU renderer: views around it and from cameras, vertex
+    /// colours unlit or the shaded geometry, as PNGs (headless, no OpenGL).
+    Render(cli::render::RenderArgs),
     /// Tiled colouring for scans larger than memory, step by step for a cluster: plan the
     /// tiles, colour each tile (one job each), merge.
     #[command(subcommand)]
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
         Command::Sfm(args) => cli::sfm::run_sfm(&args, cli.quiet),
         Command::Preprocess(command) => cli::preprocess::run_preprocess(&command, cli.quiet),
         Command::Tiles(command) => cli::tiles::run_tiles(&command, cli.quiet),
+        Command::Render(args) => cli::render::run_render(&args),
     };
     match outcome {
         Ok(()) => ExitCode::SUCCESS,

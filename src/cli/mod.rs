@@ -8,6 +8,7 @@ pub mod inputs;
 pub mod preprocess;
 pub mod progress;
 pub mod register;
+pub mod render;
 pub mod run;
 pub mod sfm;
 pub mod tiles;
