@@ -17,6 +17,7 @@
 pub mod demo;
 pub mod plot;
 pub mod report;
+mod report_views;
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
