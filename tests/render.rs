@@ -171,15 +171,16 @@ fn shaded_geometry_follows_lamberts_law_under_a_headlight() {
     assert_ne!(shaded.image, unlit.image);
 }
 
+/// Points, faces and vertex colours.
+type ColouredMesh = (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<[f32; 3]>);
+
 /// A vase whose vertex colours encode their positions (smoothly, 0..1).
-fn position_coloured_vase() -> (Vec<[f64; 3]>, Vec<[u32; 3]>, Vec<[f32; 3]>) {
+fn position_coloured_vase() -> ColouredMesh {
     let (mut points, faces) = photofuse::synthetic::textured::vase_mesh(240, 120);
     photofuse::synthetic::textured::add_relief(&mut points, 3, 0.1, 4);
     let b = photofuse::cloud::bounds_of(&points).unwrap();
-    let colours = points
-        .iter()
-        .map(|p| [0, 1, 2].map(|k| ((p[k] - b.min[k]) / (b.max[k] - b.min[k])) as f32))
-        .collect();
+    let colours =
+        points.iter().map(|p| [0, 1, 2].map(|k| ((p[k] - b.min[k]) / (b.max[k] - b.min[k])) as f32)).collect();
     (points, faces, colours)
 }
 
@@ -201,7 +202,7 @@ fn a_distorted_cameras_rendering_puts_each_vertex_where_camera_project_does() {
         let Some(uv) = cam.project(*p) else { continue };
         let Some(d) = r.depth.depth_at(uv) else { continue };
         // Visible vertices only (not hidden behind the vase's near side).
-        if !((d as f64 - z).abs() < 1e-3 * z) {
+        if (d as f64 - z).abs() >= 1e-3 * z {
             continue;
         }
         let err = colour_error(uv, c);
@@ -218,7 +219,12 @@ fn a_distorted_cameras_rendering_puts_each_vertex_where_camera_project_does() {
     }
     assert!(checked > 5000, "{checked} visible vertices checked");
     assert!(moved > 500, "{moved} vertices moved by the distortion");
-    assert!(at_pinhole > 3.0 * at_distorted, "mean error {} at the pinhole pixel vs {}", at_pinhole / moved as f64, at_distorted / moved as f64);
+    assert!(
+        at_pinhole > 3.0 * at_distorted,
+        "mean error {} at the pinhole pixel vs {}",
+        at_pinhole / moved as f64,
+        at_distorted / moved as f64
+    );
 }
 
 #[test]
@@ -249,7 +255,9 @@ fn orbit_views_frame_the_whole_model_and_see_its_top() {
             assert!(covered > 400 * 300 / 10, "view {k}: {covered} pixels of the model");
         }
         if views >= 6 {
-            assert!(cams.iter().any(|c| sub(c.centre(), centre)[2] > 0.8 * dot(sub(c.centre(), centre), sub(c.centre(), centre)).sqrt()));
+            assert!(cams.iter().any(
+                |c| sub(c.centre(), centre)[2] > 0.8 * dot(sub(c.centre(), centre), sub(c.centre(), centre)).sqrt()
+            ));
         }
     }
     // Image up follows `up`: the vase's top (high z) is drawn above its foot.
@@ -270,8 +278,12 @@ fn orbit_views_frame_the_whole_model_and_see_its_top() {
 fn a_photos_camera_scaled_to_a_thumbnail_sees_the_same() {
     let (points, faces, colours) = position_coloured_vase();
     let model = Model::new("vase", points.clone(), faces, Some(colours), None).unwrap();
-    let cam = photofuse::synthetic::textured::ring_cameras(4, 1600, 1200)[2]
-        .with_distortion(Distortion::OpenCv { k1: -0.1, k2: 0.01, p1: 0.001, p2: -0.002 });
+    let cam = photofuse::synthetic::textured::ring_cameras(4, 1600, 1200)[2].with_distortion(Distortion::OpenCv {
+        k1: -0.1,
+        k2: 0.01,
+        p1: 0.001,
+        p2: -0.002,
+    });
     let thumb = fit_width(&cam, 400);
     assert_eq!((thumb.width, thumb.height), (400, 300));
     assert_eq!(fit_width(&thumb, 800), thumb, "never enlarged");
@@ -300,7 +312,13 @@ fn clouds_without_faces_are_splatted_in_their_colours() {
     for row in 50..100 {
         for col in 72..128 {
             let px = r.image.get_pixel(col, row).0;
-            let expect = if col < 99 { [255, 0, 0, 255] } else if col > 101 { [0, 0, 255, 255] } else { continue };
+            let expect = if col < 99 {
+                [255, 0, 0, 255]
+            } else if col > 101 {
+                [0, 0, 255, 255]
+            } else {
+                continue;
+            };
             assert_eq!(px, expect, "({col}, {row})");
         }
     }
@@ -342,7 +360,10 @@ fn the_overlay_draws_the_points_the_surface_does_not_hide() {
     let hidden = cam.project(sfm[1]).unwrap();
     assert_eq!(a.image.get_pixel(hidden[0] as u32, hidden[1] as u32).0, [128, 128, 128, 255]);
     let mut b = base.clone();
-    assert_eq!(draw_points(&mut b, &cam, &sfm, &OverlayParams { outline: None, ..OverlayParams::default() }).unwrap(), 2);
+    assert_eq!(
+        draw_points(&mut b, &cam, &sfm, &OverlayParams { outline: None, ..OverlayParams::default() }).unwrap(),
+        2
+    );
     assert_eq!(b.image.get_pixel(hidden[0] as u32, hidden[1] as u32).0, occluding.colour);
     // Only pixels near the two dots changed.
     let changed = base.image.pixels().zip(b.image.pixels()).filter(|(x, y)| x != y).count();
@@ -384,7 +405,8 @@ fn write_vase(dir: &std::path::Path, name: &str, colours: bool) -> std::path::Pa
     let (points, faces, c) = position_coloured_vase();
     let colors = colours.then(|| Colors::Rgb8(c.iter().map(|v| v.map(|x| (x * 255.0).round() as u8)).collect()));
     let path = dir.join(name);
-    write_ply(&path, &PlyData { cloud: PointCloud { points, normals: None, colors }, faces, ..Default::default() }).unwrap();
+    write_ply(&path, &PlyData { cloud: PointCloud { points, normals: None, colors }, faces, ..Default::default() })
+        .unwrap();
     path
 }
 
@@ -397,8 +419,19 @@ fn the_render_subcommand_writes_one_png_per_view_and_camera() {
     photofuse::io::cameras::write_camera_set(&model_dir, &photofuse::camera::CameraSet { cameras: cams, points: None })
         .unwrap();
     let out = dir.path().join("out");
-    let (ok, stdout, stderr) =
-        photofuse(&["render", "--scan", s(&scan), "--out", s(&out), "--views", "4", "--camera", s(&model_dir), "--width", "800"]);
+    let (ok, stdout, stderr) = photofuse(&[
+        "render",
+        "--scan",
+        s(&scan),
+        "--out",
+        s(&out),
+        "--views",
+        "4",
+        "--camera",
+        s(&model_dir),
+        "--width",
+        "800",
+    ]);
     assert!(ok, "{stderr}");
     let mut names: Vec<String> =
         std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
@@ -426,7 +459,8 @@ fn the_render_subcommand_writes_one_png_per_view_and_camera() {
 
     // A PLY without colours is rendered shaded, with a note.
     let bare = write_vase(dir.path(), "bare.ply", false);
-    let (ok, _, stderr) = photofuse(&["render", "--scan", s(&bare), "--out", s(&out), "--views", "1", "--width", "200"]);
+    let (ok, _, stderr) =
+        photofuse(&["render", "--scan", s(&bare), "--out", s(&out), "--views", "1", "--width", "200"]);
     assert!(ok && stderr.contains("no vertex colours") && stderr.contains("shaded"), "{stderr}");
 }
 

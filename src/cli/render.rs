@@ -108,7 +108,13 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
     if n_views > 0 {
         let (centre, radius) = model.bounding_sphere();
         let up = args.up.or_else(|| views::up_from_cameras(&photo_cameras)).unwrap_or([0.0, 0.0, 1.0]);
-        let orbit = OrbitParams { views: n_views, width: args.width, height: (args.width * 3 / 4).max(1), up, ..Default::default() };
+        let orbit = OrbitParams {
+            views: n_views,
+            width: args.width,
+            height: (args.width * 3 / 4).max(1),
+            up,
+            ..Default::default()
+        };
         // The orbit's parameters are the arguments; its model is the scan.
         let cams = views::orbit_cameras(centre, radius, &orbit).map_err(|e| match e {
             Error::InvalidParam { name, reason } if name == "model" => Error::invalid_param(&what, reason),
@@ -132,10 +138,16 @@ pub fn run_render(args: &RenderArgs) -> Result<()> {
             image::DynamicImage::ImageRgb8(r.rgb())
         };
         photofuse::io::atomic::save_png_atomic(&path, &img)?;
-        println!("wrote {} ({}x{}, {})", path.display(), camera.width, camera.height, match shading {
-            Shading::Colour => "vertex colours",
-            Shading::Geometry => "shaded geometry",
-        });
+        println!(
+            "wrote {} ({}x{}, {})",
+            path.display(),
+            camera.width,
+            camera.height,
+            match shading {
+                Shading::Colour => "vertex colours",
+                Shading::Geometry => "shaded geometry",
+            }
+        );
     }
     println!("rendered {} image(s) of {} into {}", jobs.len(), what, args.out.display());
     Ok(())

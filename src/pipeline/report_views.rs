@@ -73,12 +73,12 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
     let with_unseen = |c: &[[f32; 3]]| -> Vec<[f32; 3]> {
         c.iter().zip(s.seen).map(|(c, &k)| if k > 0 { *c } else { UNSEEN_GREY }).collect()
     };
-    let after =
-        Model::new("scan", s.points.to_vec(), s.faces.to_vec(), Some(with_unseen(s.after)), s.normals.clone())?;
+    let after = Model::new("scan", s.points.to_vec(), s.faces.to_vec(), Some(with_unseen(s.after)), s.normals.clone())?;
     let before = s.before.map(|b| after.with_colors(with_unseen(b))).transpose()?;
     let (centre, radius) = after.bounding_sphere();
     let up = views::up_from_cameras(s.cameras).unwrap_or([0.0, 0.0, 1.0]);
-    let orbit = OrbitParams { views: ORBIT_VIEWS, width: VIEW_WIDTH, height: VIEW_WIDTH * 3 / 4, up, ..Default::default() };
+    let orbit =
+        OrbitParams { views: ORBIT_VIEWS, width: VIEW_WIDTH, height: VIEW_WIDTH * 3 / 4, up, ..Default::default() };
     let cameras = views::orbit_cameras(centre, radius, &orbit)?;
     let colour = RenderParams { samples_per_side: 2, ..RenderParams::default() };
     let shaded = RenderParams { shading: Shading::Geometry, ..colour };
@@ -90,7 +90,11 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
         "<p>The coloured model from {ORBIT_VIEWS} views around it, rendered by photofuse's CPU renderer ({VIEW_WIDTH} × {} \
          pixels each, unlit: colour is colour; points no photo saw are grey){}. Click a figure for full size.</p>",
         VIEW_WIDTH * 3 / 4,
-        if before.is_some() { ": the plain blend (before correction) on the left, the corrected colours on the right" } else { "" }
+        if before.is_some() {
+            ": the plain blend (before correction) on the left, the corrected colours on the right"
+        } else {
+            ""
+        }
     );
     for cam in &cameras {
         let corrected = render(&after, cam, &colour)?.rgb();
@@ -134,7 +138,8 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
 
     // A few photos beside the model seen from their cameras, on demand.
     let n = s.cameras.len().min(s.photo_paths.len());
-    let picks: Vec<usize> = if n <= PHOTO_VIEWS { (0..n).collect() } else { (0..PHOTO_VIEWS).map(|k| k * n / PHOTO_VIEWS).collect() };
+    let picks: Vec<usize> =
+        if n <= PHOTO_VIEWS { (0..n).collect() } else { (0..PHOTO_VIEWS).map(|k| k * n / PHOTO_VIEWS).collect() };
     if !picks.is_empty() {
         let _ = writeln!(
             html,

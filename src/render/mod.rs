@@ -22,10 +22,10 @@
 //! bytes do not depend on the thread count.
 
 pub mod compose;
-pub mod views;
 pub mod overlay;
 pub mod raster;
 pub mod shade;
+pub mod views;
 
 use image::RgbaImage;
 
@@ -66,7 +66,12 @@ pub const SPLAT_NEIGHBOURS: usize = 8;
 
 impl Default for RenderParams {
     fn default() -> Self {
-        RenderParams { shading: Shading::Colour, background: [255, 255, 255, 255], samples_per_side: 1, splat_radius_factor: 1.0 }
+        RenderParams {
+            shading: Shading::Colour,
+            background: [255, 255, 255, 255],
+            samples_per_side: 1,
+            splat_radius_factor: 1.0,
+        }
     }
 }
 
@@ -225,10 +230,7 @@ pub fn render(model: &Model, camera: &Camera, params: &RenderParams) -> Result<R
     params.validate()?;
     camera.validate()?;
     if params.shading == Shading::Colour && model.colors.is_none() {
-        return Err(Error::invalid_param(
-            "shading",
-            "the model has no colours: render it with the geometry shading",
-        ));
+        return Err(Error::invalid_param("shading", "the model has no colours: render it with the geometry shading"));
     }
     let s = params.samples_per_side;
     let sampled = if s == 1 { camera.clone() } else { views::resized(camera, camera.width * s, camera.height * s) };

@@ -24,7 +24,12 @@ pub struct OverlayParams {
 
 impl Default for OverlayParams {
     fn default() -> Self {
-        OverlayParams { radius_px: 2.5, colour: [230, 30, 30, 255], outline: Some([0, 0, 0, 255]), occlusion_tolerance: None }
+        OverlayParams {
+            radius_px: 2.5,
+            colour: [230, 30, 30, 255],
+            outline: Some([0, 0, 0, 255]),
+            occlusion_tolerance: None,
+        }
     }
 }
 
@@ -32,7 +37,12 @@ impl Default for OverlayParams {
 /// order; returns how many were drawn (in front of the camera, inside the frame and, with
 /// occlusion, not hidden). Errors name the parameter: a camera of another size than the
 /// rendering, a radius or tolerance that is not positive and finite.
-pub fn draw_points(rendering: &mut Rendering, camera: &Camera, points: &[[f64; 3]], params: &OverlayParams) -> Result<usize> {
+pub fn draw_points(
+    rendering: &mut Rendering,
+    camera: &Camera,
+    points: &[[f64; 3]],
+    params: &OverlayParams,
+) -> Result<usize> {
     let (w, h) = rendering.image.dimensions();
     if (camera.width, camera.height) != (w, h) {
         return Err(Error::invalid_param(
@@ -41,7 +51,10 @@ pub fn draw_points(rendering: &mut Rendering, camera: &Camera, points: &[[f64; 3
         ));
     }
     if !(params.radius_px > 0.0 && params.radius_px.is_finite()) {
-        return Err(Error::invalid_param("radius_px", format!("must be positive and finite, got {}", params.radius_px)));
+        return Err(Error::invalid_param(
+            "radius_px",
+            format!("must be positive and finite, got {}", params.radius_px),
+        ));
     }
     if let Some(t) = params.occlusion_tolerance
         && !(t >= 0.0 && t.is_finite())

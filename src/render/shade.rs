@@ -65,7 +65,14 @@ pub fn barycentric(model: &Model, cover: &Coverage, face: usize, p: [f64; 3]) ->
     l.map(|v| v / sum)
 }
 
-fn face_colour(model: &Model, cover: &Coverage, face: usize, p: [f64; 3], centre: [f64; 3], shading: Shading) -> [f32; 3] {
+fn face_colour(
+    model: &Model,
+    cover: &Coverage,
+    face: usize,
+    p: [f64; 3],
+    centre: [f64; 3],
+    shading: Shading,
+) -> [f32; 3] {
     let f = model.faces()[face];
     let l = barycentric(model, cover, face, p);
     match shading {
@@ -116,7 +123,8 @@ fn point_colour(model: &Model, point: usize, centre: [f64; 3], shading: Shading)
 /// zero normal is lit as if it faced the camera).
 fn lambert(n: [f64; 3], v: [f64; 3]) -> f32 {
     let (ln, lv) = (norm(n), norm(v));
-    let cos = if ln > 0.0 && lv > 0.0 { ((n[0] * v[0] + n[1] * v[1] + n[2] * v[2]) / (ln * lv)).abs().min(1.0) } else { 1.0 };
+    let cos =
+        if ln > 0.0 && lv > 0.0 { ((n[0] * v[0] + n[1] * v[1] + n[2] * v[2]) / (ln * lv)).abs().min(1.0) } else { 1.0 };
     ALBEDO * (AMBIENT + (1.0 - AMBIENT) * cos as f32)
 }
 
