@@ -15,7 +15,7 @@ use photofuse::render::overlay::{OverlayParams, draw_points};
 use photofuse::render::raster::Coverage;
 use photofuse::render::shade::{ALBEDO, AMBIENT};
 use photofuse::render::views::{ELEVATIONS_DEG, OrbitParams, fit_width, orbit_cameras, up_from_cameras};
-use photofuse::render::{Model, RenderParams, Shading, render};
+use photofuse::render::{Model, RenderParams, Shading, render, render_each};
 
 const W: u32 = 200;
 const H: u32 = 150;
@@ -373,6 +373,23 @@ fn the_overlay_draws_the_points_the_surface_does_not_hide() {
 }
 
 #[test]
+fn several_colourings_from_one_rasterisation_equal_separate_renderings() {
+    let (points, faces, colours) = position_coloured_vase();
+    let model = Model::new("vase", points, faces, Some(colours.clone()), None).unwrap();
+    let other: Vec<[f32; 3]> = colours.iter().map(|c| [c[2], c[0], c[1]]).collect();
+    let cam = &photofuse::synthetic::textured::ring_cameras(3, 400, 300)[1];
+    let params = RenderParams::default();
+    let each = render_each(&model, cam, &params, &[Some(&colours), None, Some(&other)]).unwrap();
+    let one = |m: &Model, shading| render(m, cam, &RenderParams { shading, ..params }).unwrap().image;
+    assert_eq!(each[0].image, one(&model, Shading::Colour));
+    assert_eq!(each[1].image, one(&model, Shading::Geometry));
+    assert_eq!(each[2].image, one(&model.with_colors(other.clone()).unwrap(), Shading::Colour));
+    assert_ne!(each[0].image, each[2].image);
+    let e = render_each(&model, cam, &params, &[None, Some(&other[1..])]).unwrap_err().to_string();
+    assert!(e.contains("colourings[1]"), "{e}");
+}
+
+#[test]
 fn bad_inputs_are_refused_naming_what_is_wrong() {
     let tri = vec![[0.0, 0.0, 5.0], [1.0, 0.0, 5.0], [0.0, 1.0, 5.0]];
     let e = Model::new("empty.ply", Vec::new(), Vec::new(), None, None).unwrap_err().to_string();
@@ -388,9 +405,13 @@ fn bad_inputs_are_refused_naming_what_is_wrong() {
     let bare = Model::new("bare.ply", tri.clone(), vec![[0, 1, 2]], None, None).unwrap();
     let e = render(&bare, &front_camera(), &RenderParams::default()).unwrap_err().to_string();
     assert!(e.contains("shading") && e.contains("no colours"), "{e}");
-    let e = render(&bare, &front_camera(), &RenderParams { samples_per_side: 9, ..RenderParams::default() })
-        .unwrap_err()
-        .to_string();
+    let e = render(
+        &bare,
+        &front_camera(),
+        &RenderParams { samples_per_side: 9, shading: Shading::Geometry, ..RenderParams::default() },
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("samples_per_side"), "{e}");
     let e = orbit_cameras([0.0; 3], 1.0, &OrbitParams { views: 0, ..Default::default() }).unwrap_err().to_string();
     assert!(e.contains("views"), "{e}");

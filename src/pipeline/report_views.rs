@@ -13,7 +13,7 @@ use crate::error::Result;
 use crate::render::compose::{side_by_side, thumbnail};
 use crate::render::overlay::{OverlayParams, draw_points};
 use crate::render::views::{self, OrbitParams};
-use crate::render::{Model, RenderParams, Rendering, Shading, render};
+use crate::render::{Model, RenderParams, Rendering, render_each};
 
 /// Width of each rendering, pixels (height 3/4 of it).
 pub const VIEW_WIDTH: u32 = 800;
@@ -73,15 +73,15 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
     let with_unseen = |c: &[[f32; 3]]| -> Vec<[f32; 3]> {
         c.iter().zip(s.seen).map(|(c, &k)| if k > 0 { *c } else { UNSEEN_GREY }).collect()
     };
-    let after = Model::new("scan", s.points.to_vec(), s.faces.to_vec(), Some(with_unseen(s.after)), s.normals.clone())?;
-    let before = s.before.map(|b| after.with_colors(with_unseen(b))).transpose()?;
-    let (centre, radius) = after.bounding_sphere();
+    let after = with_unseen(s.after);
+    let before = s.before.map(with_unseen);
+    let model = Model::new("scan", s.points.to_vec(), s.faces.to_vec(), None, s.normals.clone())?;
+    let (centre, radius) = model.bounding_sphere();
     let up = views::up_from_cameras(s.cameras).unwrap_or([0.0, 0.0, 1.0]);
     let orbit =
         OrbitParams { views: ORBIT_VIEWS, width: VIEW_WIDTH, height: VIEW_WIDTH * 3 / 4, up, ..Default::default() };
     let cameras = views::orbit_cameras(centre, radius, &orbit)?;
-    let colour = RenderParams { samples_per_side: 2, ..RenderParams::default() };
-    let shaded = RenderParams { shading: Shading::Geometry, ..colour };
+    let params = RenderParams { samples_per_side: 2, ..RenderParams::default() };
     let white = [255, 255, 255];
 
     let mut html = String::from("<h2>Renderings</h2>\n");
@@ -96,20 +96,29 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
             ""
         }
     );
-    for cam in &cameras {
-        let corrected = render(&after, cam, &colour)?.rgb();
-        let img = match &before {
-            Some(b) => side_by_side(&[&render(b, cam, &colour)?.rgb(), &corrected], GAP, white),
-            None => corrected,
-        };
+    // Each view rasterised once for the blend, the correction and (two opposite views) the bare
+    // geometry.
+    let geometry_views = [0, ORBIT_VIEWS / 2];
+    let mut geometry: Vec<Rendering> = Vec::new();
+    for (k, cam) in cameras.iter().enumerate() {
+        let mut looks: Vec<Option<&[[f32; 3]]>> = before.iter().map(|b| Some(b.as_slice())).collect();
+        looks.push(Some(after.as_slice()));
+        if geometry_views.contains(&k) {
+            looks.push(None);
+        }
+        let mut renders = render_each(&model, cam, &params, &looks)?;
+        if geometry_views.contains(&k) {
+            geometry.extend(renders.pop());
+        }
+        let rgb: Vec<RgbImage> = renders.iter().map(|r| r.rgb()).collect();
+        let img = side_by_side(&rgb.iter().collect::<Vec<_>>(), GAP, white);
         let file = format!("render_{}.png", cam.name);
         save(dir, &file, &img)?;
         let _ = writeln!(html, "<p><a href=\"report/{file}\"><img src=\"report/{file}\"></a></p>");
     }
 
     // The bare geometry from two opposite views, and the SfM points over it.
-    let pair = [&cameras[0], &cameras[ORBIT_VIEWS / 2]];
-    let geometry: Vec<Rendering> = pair.iter().map(|c| render(&after, c, &shaded)).collect::<Result<_>>()?;
+    let pair = geometry_views.map(|k| &cameras[k]);
     let rgb: Vec<RgbImage> = geometry.iter().map(|r| r.rgb()).collect();
     save(dir, "render_geometry.png", &side_by_side(&[&rgb[0], &rgb[1]], GAP, white))?;
     html.push_str(
@@ -120,8 +129,7 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
         let overlay = OverlayParams { occlusion_tolerance: Some(0.02 * radius), ..OverlayParams::default() };
         let mut drawn = 0;
         let mut panels = Vec::new();
-        for (r, cam) in geometry.into_iter().zip(pair) {
-            let mut r = r;
+        for (mut r, cam) in geometry.into_iter().zip(pair) {
             drawn += draw_points(&mut r, cam, sfm, &overlay)?;
             panels.push(r.rgb());
         }
@@ -151,7 +159,7 @@ fn write_section(dir: &Path, s: &SectionInputs<'_>) -> Result<String> {
             let cam = views::fit_width(&s.cameras[k], VIEW_WIDTH);
             let photo = crate::io::image_decode::decode_file(&s.photo_paths[k])?.to_rgb8();
             let photo = thumbnail(&photo, cam.width, cam.height);
-            let rendering = render(&after, &cam, &colour)?.rgb();
+            let rendering = render_each(&model, &cam, &params, &[Some(after.as_slice())])?.remove(0).rgb();
             let stem = Path::new(&s.cameras[k].name).file_stem().unwrap_or_default().to_string_lossy().into_owned();
             let file = format!("render_photo_{k:02}_{}.png", file_safe(&stem));
             save(dir, &file, &side_by_side(&[&photo, &rendering], GAP, white))?;

@@ -227,14 +227,45 @@ impl Rendering {
 /// colours (an error naming `shading` otherwise: render a model without colours with
 /// [`Shading::Geometry`]).
 pub fn render(model: &Model, camera: &Camera, params: &RenderParams) -> Result<Rendering> {
+    let colours = match params.shading {
+        Shading::Colour => Some(model.colors.as_deref().ok_or_else(|| {
+            Error::invalid_param("shading", "the model has no colours: render it with the geometry shading")
+        })?),
+        Shading::Geometry => None,
+    };
+    Ok(render_each(model, camera, params, &[colours])?.remove(0))
+}
+
+/// Renders `model` from `camera` once per entry of `colourings`: `Some(colours)` (one per point,
+/// 0..1) unlit as [`Shading::Colour`], `None` the shaded geometry; `params.shading` is not used.
+/// The model is rasterised once for all of them, and each image has the bytes [`render`] gives
+/// for the same colours. Errors name the camera, the parameter or the colouring at fault.
+pub fn render_each(
+    model: &Model,
+    camera: &Camera,
+    params: &RenderParams,
+    colourings: &[Option<&[[f32; 3]]>],
+) -> Result<Vec<Rendering>> {
     params.validate()?;
     camera.validate()?;
-    if params.shading == Shading::Colour && model.colors.is_none() {
-        return Err(Error::invalid_param("shading", "the model has no colours: render it with the geometry shading"));
+    for (k, c) in colourings.iter().enumerate() {
+        if let Some(c) = c
+            && c.len() != model.points.len()
+        {
+            return Err(Error::invalid_param(
+                format!("colourings[{k}]"),
+                format!("{} colours for {} points", c.len(), model.points.len()),
+            ));
+        }
     }
     let s = params.samples_per_side;
     let sampled = if s == 1 { camera.clone() } else { views::resized(camera, camera.width * s, camera.height * s) };
     let cover = raster::Coverage::new(model, &sampled, params.splat_radius_factor);
-    let samples = shade::shade(model, &sampled, &cover, params);
-    Ok(shade::downsample(&samples, &cover.depth, camera.width, camera.height, s))
+    Ok(colourings
+        .iter()
+        .map(|colours| {
+            let samples = shade::shade(model, *colours, &sampled, &cover, params.background);
+            shade::downsample(&samples, &cover.depth, camera.width, camera.height, s)
+        })
+        .collect())
 }

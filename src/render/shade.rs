@@ -4,7 +4,7 @@
 //! A mesh pixel's barycentric weights are those of its centre in the projected triangle,
 //! corrected for perspective (each divided by its vertex's depth, then normalised): exact for a
 //! pinhole camera, and what the straight image edges of a distorted one give. With them,
-//! [`Shading::Colour`] interpolates the vertex colours and [`Shading::Geometry`] the vertex
+//! [`Shading::Colour`](super::Shading::Colour) interpolates the vertex colours and [`Shading::Geometry`](super::Shading::Geometry) the vertex
 //! normals and the surface point, lit by a headlight: grey = [`ALBEDO`] · ([`AMBIENT`] + (1 −
 //! [`AMBIENT`]) · |n̂ · v̂|), v̂ the direction from the point to the camera centre.
 
@@ -12,7 +12,7 @@ use image::RgbaImage;
 use rayon::prelude::*;
 
 use super::raster::{Coverage, NONE};
-use super::{Model, RenderParams, Rendering, Shading};
+use super::{Model, Rendering};
 use crate::camera::Camera;
 use crate::projection::DepthBuffer;
 use crate::projection::visibility::edge;
@@ -23,11 +23,18 @@ pub const ALBEDO: f32 = 0.9;
 /// The share of light that reaches a surface seen edge-on.
 pub const AMBIENT: f32 = 0.12;
 
-/// Each sample (pixel of `camera`) as linear RGBA, 0..1: the model's colour with alpha 1 where it
-/// covers the sample, the background elsewhere.
-pub fn shade(model: &Model, camera: &Camera, cover: &Coverage, params: &RenderParams) -> Vec<[f32; 4]> {
+/// Each sample (pixel of `camera`) as linear RGBA, 0..1: where the model covers it, alpha 1 and
+/// the colour interpolated from `colours` (one per point; [`Shading::Colour`](super::Shading::Colour)) or, with `None`,
+/// the shaded geometry ([`Shading::Geometry`](super::Shading::Geometry)); `background` (RGBA) elsewhere.
+pub fn shade(
+    model: &Model,
+    colours: Option<&[[f32; 3]]>,
+    camera: &Camera,
+    cover: &Coverage,
+    background: [u8; 4],
+) -> Vec<[f32; 4]> {
     let (w, h) = (camera.width as usize, camera.height as usize);
-    let bg = params.background.map(|v| v as f32 / 255.0);
+    let bg = background.map(|v| v as f32 / 255.0);
     let centre = camera.centre();
     let mut out = vec![bg; w * h];
     out.par_chunks_mut(w).enumerate().for_each(|(row, line)| {
@@ -37,10 +44,10 @@ pub fn shade(model: &Model, camera: &Camera, cover: &Coverage, params: &RenderPa
                 continue;
             }
             let rgb = if model.faces().is_empty() {
-                point_colour(model, prim as usize, centre, params.shading)
+                point_colour(model, colours, prim as usize, centre)
             } else {
                 let p = [col as f64 + 0.5, row as f64 + 0.5, 0.0];
-                face_colour(model, cover, prim as usize, p, centre, params.shading)
+                face_colour(model, colours, cover, prim as usize, p, centre)
             };
             *px = [rgb[0], rgb[1], rgb[2], 1.0];
         }
@@ -67,17 +74,16 @@ pub fn barycentric(model: &Model, cover: &Coverage, face: usize, p: [f64; 3]) ->
 
 fn face_colour(
     model: &Model,
+    colours: Option<&[[f32; 3]]>,
     cover: &Coverage,
     face: usize,
     p: [f64; 3],
     centre: [f64; 3],
-    shading: Shading,
 ) -> [f32; 3] {
     let f = model.faces()[face];
     let l = barycentric(model, cover, face, p);
-    match shading {
-        Shading::Colour => {
-            let colors = model.colors().unwrap_or_default();
+    match colours {
+        Some(colors) => {
             let mut rgb = [0.0f32; 3];
             for k in 0..3 {
                 let c = colors[f[k] as usize];
@@ -87,7 +93,7 @@ fn face_colour(
             }
             rgb
         }
-        Shading::Geometry => {
+        None => {
             let (points, normals) = (model.points(), model.normals());
             let mut n = [0.0f64; 3];
             let mut x = [0.0f64; 3];
@@ -109,10 +115,10 @@ fn face_colour(
     }
 }
 
-fn point_colour(model: &Model, point: usize, centre: [f64; 3], shading: Shading) -> [f32; 3] {
-    match shading {
-        Shading::Colour => model.colors().map_or([0.0; 3], |c| c[point]),
-        Shading::Geometry => {
+fn point_colour(model: &Model, colours: Option<&[[f32; 3]]>, point: usize, centre: [f64; 3]) -> [f32; 3] {
+    match colours {
+        Some(c) => c[point],
+        None => {
             let n = model.normals()[point].map(|v| v as f64);
             [lambert(n, sub(centre, model.points()[point])); 3]
         }
