@@ -270,6 +270,13 @@ typedef uint32_t pf_correction_mode;
 typedef struct pf_camera_set pf_camera_set;
 
 /**
+ * An opaque scan: vertices (finite coordinates), optional triangles, normals, colours (8 or 16
+ * bits per channel) and float scalar fields, as a PLY file holds them. Made by
+ * `pf_mesh_new_from_ply` or `pf_mesh_new`, freed by `pf_mesh_free`.
+ */
+typedef struct pf_mesh pf_mesh;
+
+/**
  * An opaque, ordered set of photos (camera + image) for `pf_project_colors`. Made by
  * `pf_photo_set_new`, freed by `pf_photo_set_free`.
  */
@@ -685,6 +692,239 @@ pf_status pf_camera_set_write(const struct pf_camera_set *set, const char *path)
  * empty string when the last call succeeded. Valid until the next `pf_` call on this thread.
  */
 const char *pf_last_error_message(void);
+
+/**
+ * Reads the PLY file at `path` (NUL-terminated UTF-8; ascii, binary little- or big-endian;
+ * properties matched by name; polygons fan-triangulated; float and double vertex properties
+ * other than coordinates, normals and colours kept as scalar fields, alpha kept for writing,
+ * other elements and integer properties skipped). On success `*out` is a new handle, to be freed
+ * with `pf_mesh_free`; on any failure `*out` is set to NULL (when `out` is not NULL) and the
+ * message names the file: PF_STATUS_IO (missing or unreadable), PF_STATUS_PARSE (malformed or
+ * truncated: the element, index and line), PF_STATUS_UNSUPPORTED (a property type or format
+ * photofuse does not read), PF_STATUS_NON_FINITE_INPUT (a NaN or infinite coordinate: the
+ * vertex's index).
+ *
+ * # Safety
+ * `path` is NULL or a NUL-terminated string; `out` is NULL or valid for writing a pointer.
+ */
+pf_status pf_mesh_new_from_ply(const char *path, struct pf_mesh **out);
+
+/**
+ * Makes a mesh from borrowed arrays (copied): `points` the vertices (finite, else
+ * PF_STATUS_NON_FINITE_INPUT naming the index); `normals_or_null` one normal per vertex (a
+ * `pf_points` view, stored as float; count other than `points->count` is
+ * PF_STATUS_INVALID_ARGUMENT) or NULL for none; `faces_or_null` `face_count` triangles of three
+ * vertex indices (3 * face_count uint32_t; NULL only with 0 for a cloud; an index out of range
+ * is PF_STATUS_INVALID_ARGUMENT naming the face). Colours and scalar fields are added with
+ * `pf_mesh_set_rgb8`, `pf_mesh_set_rgb16` and `pf_mesh_add_scalar_field`. On success `*out` is
+ * a new handle, to be freed with `pf_mesh_free`; on failure `*out` is NULL (when `out` is not
+ * NULL).
+ *
+ * # Safety
+ * The point and normal data as `pf_points` states; `faces_or_null` NULL or valid for
+ * 3 * face_count reads; `out` NULL or valid for writing a pointer.
+ */
+pf_status pf_mesh_new(const struct pf_points *points,
+                      const struct pf_points *normals_or_null,
+                      const uint32_t *faces_or_null,
+                      size_t face_count,
+                      struct pf_mesh **out);
+
+/**
+ * Frees a mesh and every name its accessors returned. NULL is a no-op.
+ *
+ * # Safety
+ * `mesh` is NULL or a handle from `pf_mesh_new_from_ply` / `pf_mesh_new` not freed before
+ * (freeing twice, or using the handle after this call, is undefined behaviour: it is not
+ * detected).
+ */
+void pf_mesh_free(struct pf_mesh *mesh);
+
+/**
+ * The number of vertices; 0 for NULL.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+size_t pf_mesh_vertex_count(const struct pf_mesh *mesh);
+
+/**
+ * The number of triangles (0 for a cloud); 0 for NULL.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+size_t pf_mesh_face_count(const struct pf_mesh *mesh);
+
+/**
+ * Whether the mesh has per-vertex normals; false for NULL.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+bool pf_mesh_has_normals(const struct pf_mesh *mesh);
+
+/**
+ * The bits per channel of the mesh's colours: 8, 16, or 0 when it has none (and for NULL).
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+uint32_t pf_mesh_color_depth(const struct pf_mesh *mesh);
+
+/**
+ * The number of scalar fields; 0 for NULL.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+size_t pf_mesh_scalar_field_count(const struct pf_mesh *mesh);
+
+/**
+ * The name of scalar field `index` (NUL-terminated UTF-8, borrowed from the mesh: valid until
+ * it is freed or a field is added); NULL when `mesh` is NULL or `index` is out of range.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle.
+ */
+const char *pf_mesh_scalar_field_name(const struct pf_mesh *mesh, size_t index);
+
+/**
+ * Copies the vertices as doubles, vertex i at out[3i..3i+2]: `capacity` counts doubles;
+ * 3 * vertex count are needed, with less nothing is copied, `*written` is set to the number
+ * needed and the status is PF_STATUS_BUFFER_TOO_SMALL (pass 0 and NULL to ask). On success
+ * `*written` = 3 * vertex count.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle; `out` is NULL or valid for writing `capacity` doubles;
+ * `written` is NULL or valid for a write.
+ */
+pf_status pf_mesh_copy_xyz_f64(const struct pf_mesh *mesh,
+                               double *out,
+                               size_t capacity,
+                               size_t *written);
+
+/**
+ * As `pf_mesh_copy_xyz_f64`, as floats (each coordinate rounded to the nearest float; a PCL
+ * `PointXYZ` cloud needs its own stride, so copy into a packed buffer first).
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` floats.
+ */
+pf_status pf_mesh_copy_xyz_f32(const struct pf_mesh *mesh,
+                               float *out,
+                               size_t capacity,
+                               size_t *written);
+
+/**
+ * Copies the triangles, triangle i's vertex indices at out[3i..3i+2]: `capacity` counts
+ * uint32_t values, 3 * face count are needed (0 for a cloud: `out` may then be NULL); too small
+ * as for `pf_mesh_copy_xyz_f64`.
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` uint32_t values.
+ */
+pf_status pf_mesh_copy_faces(const struct pf_mesh *mesh,
+                             uint32_t *out,
+                             size_t capacity,
+                             size_t *written);
+
+/**
+ * Copies the normals as floats, vertex i's at out[3i..3i+2], as the file has them (not
+ * normalised); too small as for `pf_mesh_copy_xyz_f64`. A mesh without normals
+ * (`pf_mesh_has_normals`) is PF_STATUS_INVALID_ARGUMENT.
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` floats.
+ */
+pf_status pf_mesh_copy_normals(const struct pf_mesh *mesh,
+                               float *out,
+                               size_t capacity,
+                               size_t *written);
+
+/**
+ * Copies 8-bit colours, vertex i's R, G, B at out[3i..3i+2]; too small as for
+ * `pf_mesh_copy_xyz_f64` (`capacity` in bytes). A mesh without 8-bit colours
+ * (`pf_mesh_color_depth` other than 8) is PF_STATUS_INVALID_ARGUMENT.
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` bytes.
+ */
+pf_status pf_mesh_copy_rgb8(const struct pf_mesh *mesh,
+                            uint8_t *out,
+                            size_t capacity,
+                            size_t *written);
+
+/**
+ * Copies 16-bit colours (0..65535), as `pf_mesh_copy_rgb8` (`capacity` in uint16_t values); a
+ * mesh without 16-bit colours is PF_STATUS_INVALID_ARGUMENT.
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` uint16_t values.
+ */
+pf_status pf_mesh_copy_rgb16(const struct pf_mesh *mesh,
+                             uint16_t *out,
+                             size_t capacity,
+                             size_t *written);
+
+/**
+ * Copies scalar field `index` (one float per vertex); too small as for `pf_mesh_copy_xyz_f64`
+ * (vertex count floats needed). An index out of range is PF_STATUS_INVALID_ARGUMENT.
+ *
+ * # Safety
+ * As for `pf_mesh_copy_xyz_f64`, with `capacity` floats.
+ */
+pf_status pf_mesh_copy_scalar_field(const struct pf_mesh *mesh,
+                                    size_t index,
+                                    float *out,
+                                    size_t capacity,
+                                    size_t *written);
+
+/**
+ * Sets 8-bit colours: `count` R, G, B byte triples (3 * count bytes at `rgb`); `count` must be
+ * the vertex count, else PF_STATUS_INVALID_ARGUMENT. Replaces any colours (and drops any alpha
+ * the file had). On failure the mesh is unchanged.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle no other call is using; `rgb` is NULL or valid for
+ * 3 * count reads.
+ */
+pf_status pf_mesh_set_rgb8(struct pf_mesh *mesh, const uint8_t *rgb, size_t count);
+
+/**
+ * Sets 16-bit colours (0..65535), as `pf_mesh_set_rgb8` with 3 * count uint16_t values.
+ *
+ * # Safety
+ * As for `pf_mesh_set_rgb8`, with 3 * count uint16_t values at `rgb`.
+ */
+pf_status pf_mesh_set_rgb16(struct pf_mesh *mesh, const uint16_t *rgb, size_t count);
+
+/**
+ * Adds a scalar field (written as `property float <name>`; CloudCompare shows `scalar_*` names,
+ * MeshLab `quality`): `name` NUL-terminated UTF-8, non-empty, without whitespace, not a standard
+ * property name (x, nx, red, alpha, ...) and not the name of a field the mesh has; `count`
+ * floats at `values`, one per vertex. A violation is PF_STATUS_INVALID_ARGUMENT naming it; on
+ * failure the mesh is unchanged.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle no other call is using; `name` is NULL or a NUL-terminated
+ * string; `values` is NULL or valid for `count` reads.
+ */
+pf_status pf_mesh_add_scalar_field(struct pf_mesh *mesh,
+                                   const char *name,
+                                   const float *values,
+                                   size_t count);
+
+/**
+ * Writes the mesh to `path` as binary little-endian PLY (what `photofuse colorize` writes:
+ * float coordinates, double beyond 1e5; normals, colours, alpha, scalar fields and triangles
+ * where the mesh has them) through a temporary file renamed into place, so a failure never
+ * leaves a partial file. PF_STATUS_IO names the path.
+ *
+ * # Safety
+ * `mesh` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
+ */
+pf_status pf_mesh_write_ply(const struct pf_mesh *mesh, const char *path);
 
 /**
  * The library's default projection parameters.

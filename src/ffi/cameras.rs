@@ -132,7 +132,7 @@ impl pf_camera_set {
 ///
 /// # Safety
 /// `path` is NULL or points to a NUL-terminated string valid for the call.
-unsafe fn path_arg<'a>(path: *const c_char, name: &'static str) -> Result<&'a Path, FfiError> {
+pub(crate) unsafe fn path_arg<'a>(path: *const c_char, name: &'static str) -> Result<&'a Path, FfiError> {
     // SAFETY: the caller's contract.
     let c = unsafe { non_null(path, name).map(|p| CStr::from_ptr(p)) }?;
     let s = c.to_str().map_err(|e| {
@@ -146,7 +146,7 @@ unsafe fn path_arg<'a>(path: *const c_char, name: &'static str) -> Result<&'a Pa
 
 /// Runs an entry point that returns no status: a panic gives `fallback` (and never crosses the
 /// boundary); this thread's last-error message is left as it was.
-fn quiet<R>(fallback: R, body: impl FnOnce() -> R) -> R {
+pub(crate) fn quiet<R>(fallback: R, body: impl FnOnce() -> R) -> R {
     catch_unwind(AssertUnwindSafe(body)).unwrap_or(fallback)
 }
 

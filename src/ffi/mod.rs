@@ -8,6 +8,7 @@
 pub mod cameras;
 pub mod handles;
 pub mod last_error;
+pub mod mesh;
 pub mod points;
 pub mod projection;
 pub mod registration;

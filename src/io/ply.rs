@@ -94,6 +94,12 @@ pub fn write_ply(path: &Path, data: &PlyData) -> Result<()> {
     write_atomic(path, |w| write_body(w, data, &layout))
 }
 
+/// Checks that [`write_ply`] can write `data` (the rules it states), without writing anything:
+/// the same [`Error::InvalidParam`] it would return.
+pub fn check_writable(data: &PlyData) -> Result<()> {
+    Layout::check(data).map(|_| ())
+}
+
 /// Writes `data` as binary little-endian PLY to any writer; see [`write_ply`]. Invalid data is an
 /// error of kind [`std::io::ErrorKind::InvalidInput`], and then nothing is written.
 pub fn write_ply_to(w: &mut impl Write, data: &PlyData) -> std::io::Result<()> {
