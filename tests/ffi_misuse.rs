@@ -23,12 +23,15 @@ use std::ptr::{null, null_mut};
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
 use photofuse::ffi::cameras::*;
 use photofuse::ffi::last_error::pf_last_error_message;
+use photofuse::ffi::mesh::*;
 use photofuse::ffi::points::pf_points;
 use photofuse::ffi::projection::*;
 use photofuse::ffi::registration::*;
 use photofuse::ffi::status::{pf_status, pf_status_str};
 use photofuse::ffi::version::{pf_abi_version, pf_version_string};
+use photofuse::cloud::{Colors, PointCloud};
 use photofuse::io::colmap::{ColmapFormat, write_colmap};
+use photofuse::io::ply::{PlyData, ScalarField};
 
 const W: u32 = 16;
 const H: u32 = 12;
@@ -767,6 +770,346 @@ fn project_colors_via(c: &mut Checks, with_progress: bool) {
     unsafe { pf_camera_set_free(cams) };
 }
 
+// ---------------------------------------------------------------------------------------------
+// pf_mesh
+// ---------------------------------------------------------------------------------------------
+
+/// A small mesh file written by the library's writer (normals, 8-bit colours, two scalar
+/// fields, two triangles) in a temporary folder, with the data it holds.
+struct MeshFile {
+    dir: tempfile::TempDir,
+    data: PlyData,
+}
+
+impl MeshFile {
+    fn new() -> MeshFile {
+        let dir = tempfile::tempdir().unwrap();
+        let n = 6;
+        let data = PlyData {
+            cloud: PointCloud {
+                points: (0..n).map(|i| [i as f64 * 0.5, -(i as f64), 2.0 + i as f64 * 0.25]).collect(),
+                normals: Some((0..n).map(|i| [0.0, 1.0, i as f32 * 0.125]).collect()),
+                colors: Some(Colors::Rgb8((0..n).map(|i| [i as u8, 100, 255 - i as u8]).collect())),
+            },
+            alpha: None,
+            faces: vec![[0, 1, 2], [2, 3, 5]],
+            scalars: vec![
+                ScalarField { name: "quality".into(), values: (0..n).map(|i| i as f32 * 1.5).collect() },
+                ScalarField { name: "scalar_x".into(), values: vec![-1.0; n] },
+            ],
+        };
+        photofuse::io::ply::write_ply(&dir.path().join("mesh.ply"), &data).unwrap();
+        MeshFile { dir, data }
+    }
+
+    fn path(&self, name: &str) -> CString {
+        CString::new(self.dir.path().join(name).to_str().unwrap()).unwrap()
+    }
+
+    fn mesh(&self) -> *mut pf_mesh {
+        let mut out = null_mut();
+        let status = unsafe { pf_mesh_new_from_ply(self.path("mesh.ply").as_ptr(), &mut out) };
+        assert_eq!(status, pf_status::Ok, "{}", message());
+        out
+    }
+}
+
+fn mesh_new_from_ply(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mut out = SENTINEL_PTR as *mut pf_mesh;
+    c.null("path", unsafe { pf_mesh_new_from_ply(null(), &mut out) });
+    c.check(out.is_null(), "a failure did not set *out to NULL");
+    c.null("out", unsafe { pf_mesh_new_from_ply(f.path("mesh.ply").as_ptr(), null_mut()) });
+    let bytes = std::fs::read(f.dir.path().join("mesh.ply")).unwrap();
+    std::fs::write(f.dir.path().join("truncated.ply"), &bytes[..bytes.len() - 20]).unwrap();
+    let mut nan = f.data.clone();
+    nan.cloud.points[4][2] = f64::NAN;
+    photofuse::io::ply::write_ply(&f.dir.path().join("nan.ply"), &nan).unwrap();
+    for (case, path, want, names) in [
+        ("invalid UTF-8", invalid_utf8(), pf_status::InvalidArgument, "UTF-8"),
+        ("empty path", CString::new("").unwrap(), pf_status::InvalidArgument, "empty"),
+        ("missing file", f.path("nothing_here.ply"), pf_status::Io, "nothing_here.ply"),
+        ("truncated file", f.path("truncated.ply"), pf_status::Parse, "truncated.ply"),
+        ("NaN coordinate", f.path("nan.ply"), pf_status::NonFiniteInput, "nan.ply: point 4"),
+    ] {
+        let mut out = SENTINEL_PTR as *mut pf_mesh;
+        c.fails(case, unsafe { pf_mesh_new_from_ply(path.as_ptr(), &mut out) }, want, names);
+        c.check(out.is_null(), &format!("{case}: *out not set to NULL"));
+    }
+    let mesh = f.mesh();
+    c.check(unsafe { pf_mesh_vertex_count(mesh) } == 6 && unsafe { pf_mesh_face_count(mesh) } == 2, "counts");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_new(c: &mut Checks) {
+    let pts = plane();
+    let good = view(&pts);
+    let normals: Vec<[f64; 3]> = vec![[0.0, 0.0, 1.0]; pts.len()];
+    let nview = view(&normals);
+    let faces: [u32; 6] = [0, 1, 11, 0, 11, 10];
+    let f = faces.as_ptr();
+    let mut out = SENTINEL_PTR as *mut pf_mesh;
+    let call = |p: *const pf_points, n: *const pf_points, f: *const u32, nf, out: *mut *mut pf_mesh| unsafe {
+        pf_mesh_new(p, n, f, nf, out)
+    };
+    c.null("points", call(null(), &nview, f, 2, &mut out));
+    c.check(out.is_null(), "a failure did not set *out to NULL");
+    c.null("out", call(&good, &nview, f, 2, null_mut()));
+    c.null("faces_or_null", call(&good, &nview, null(), 2, &mut out));
+    for (case, bad, want, names) in bad_views(&good) {
+        c.fails(case, call(&bad, &nview, f, 2, &mut out), want, names);
+    }
+    for (case, p) in non_finite(&pts) {
+        c.fails(case, call(&view(&p), &nview, f, 2, &mut out), pf_status::NonFiniteInput, "point 37");
+        c.fails(case, call(&good, &view(&p), f, 2, &mut out), pf_status::NonFiniteInput, "normals_or_null");
+    }
+    c.fails("too few normals", call(&good, &view(&normals[1..]), f, 2, &mut out), pf_status::InvalidArgument, "99");
+    let bad_faces: [u32; 6] = [0, 1, 2, 0, 1, 100];
+    c.fails("face out of range", call(&good, null(), bad_faces.as_ptr(), 2, &mut out), pf_status::InvalidArgument, "face 1");
+    let dangling = std::ptr::NonNull::<u32>::dangling().as_ptr();
+    c.fails("face_count overflows", call(&good, null(), dangling, usize::MAX / 2, &mut out), pf_status::InvalidArgument, "overflow");
+    c.check(out.is_null(), "a failure left *out set");
+    c.nullable(&["normals_or_null"], call(&good, null(), null(), 0, &mut out));
+    c.check(unsafe { pf_mesh_vertex_count(out) } == 100 && !unsafe { pf_mesh_has_normals(out) }, "a bare cloud");
+    unsafe { pf_mesh_free(out) };
+    c.ok("mesh", call(&good, &nview, f, 2, &mut out));
+    c.check(unsafe { pf_mesh_face_count(out) } == 2 && unsafe { pf_mesh_has_normals(out) }, "a mesh with normals");
+    unsafe { pf_mesh_free(out) };
+}
+
+fn mesh_free(c: &mut Checks) {
+    unsafe { pf_mesh_free(null_mut()) };
+    c.null_default("mesh", true);
+}
+
+fn mesh_vertex_count(c: &mut Checks) {
+    c.null_default("mesh", unsafe { pf_mesh_vertex_count(null()) } == 0);
+}
+
+fn mesh_face_count(c: &mut Checks) {
+    c.null_default("mesh", unsafe { pf_mesh_face_count(null()) } == 0);
+}
+
+fn mesh_has_normals(c: &mut Checks) {
+    c.null_default("mesh", !unsafe { pf_mesh_has_normals(null()) });
+}
+
+fn mesh_color_depth(c: &mut Checks) {
+    c.null_default("mesh", unsafe { pf_mesh_color_depth(null()) } == 0);
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    c.check(unsafe { pf_mesh_color_depth(mesh) } == 8, "the file's colours are 8-bit");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_scalar_field_count(c: &mut Checks) {
+    c.null_default("mesh", unsafe { pf_mesh_scalar_field_count(null()) } == 0);
+}
+
+fn mesh_scalar_field_name(c: &mut Checks) {
+    c.null_default("mesh", unsafe { pf_mesh_scalar_field_name(null(), 0) }.is_null());
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let name = unsafe { pf_mesh_scalar_field_name(mesh, 1) };
+    c.check(!name.is_null() && unsafe { CStr::from_ptr(name) } == c"scalar_x", "field 1 is scalar_x");
+    for index in [2, usize::MAX] {
+        c.check(unsafe { pf_mesh_scalar_field_name(mesh, index) }.is_null(), "an index out of range is not NULL");
+    }
+    unsafe { pf_mesh_free(mesh) };
+}
+
+/// The copy-out misuses of one `pf_mesh_copy_*`: NULL mesh, written and out; too small
+/// (and the size query); then a copy that must equal `want`.
+fn copy_checks<T: Copy + PartialEq>(
+    c: &mut Checks,
+    mesh: *const pf_mesh,
+    sentinel: T,
+    want: &[T],
+    call: impl Fn(*const pf_mesh, *mut T, usize, *mut usize) -> pf_status,
+) {
+    let mut buf = vec![sentinel; want.len()];
+    let cap = buf.len();
+    let mut written = SENTINEL_LEN;
+    c.null("mesh", call(null(), buf.as_mut_ptr(), cap, &mut written));
+    c.null("written", call(mesh, buf.as_mut_ptr(), cap, null_mut()));
+    c.null("out", call(mesh, null_mut(), cap, &mut written));
+    c.check(written == SENTINEL_LEN, "a failure other than BUFFER_TOO_SMALL wrote *written");
+    for (out, cap) in [(buf.as_mut_ptr(), cap - 1), (null_mut(), 0)] {
+        written = SENTINEL_LEN;
+        let needed = want.len().to_string();
+        c.fails("capacity too small", call(mesh, out, cap, &mut written), pf_status::BufferTooSmall, &needed);
+        c.check(written == want.len(), "BUFFER_TOO_SMALL did not give the needed size");
+    }
+    c.check(buf.iter().all(|v| *v == sentinel), "a failure wrote out");
+    c.ok("copy", call(mesh, buf.as_mut_ptr(), cap, &mut written));
+    c.check(written == want.len() && buf == want, "the copy differs from the file");
+}
+
+fn mesh_copy_xyz_f64(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let want = f.data.cloud.points.as_flattened().to_vec();
+    copy_checks(c, mesh, -9.0, &want, |m, o, n, w| unsafe { pf_mesh_copy_xyz_f64(m, o, n, w) });
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_copy_xyz_f32(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let want: Vec<f32> = f.data.cloud.points.as_flattened().iter().map(|&v| v as f32).collect();
+    copy_checks(c, mesh, -9.0, &want, |m, o, n, w| unsafe { pf_mesh_copy_xyz_f32(m, o, n, w) });
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_copy_faces(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let want = f.data.faces.as_flattened().to_vec();
+    copy_checks(c, mesh, 0xffff, &want, |m, o, n, w| unsafe { pf_mesh_copy_faces(m, o, n, w) });
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_copy_normals(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let want = f.data.cloud.normals.as_ref().unwrap().as_flattened().to_vec();
+    copy_checks(c, mesh, -9.0, &want, |m, o, n, w| unsafe { pf_mesh_copy_normals(m, o, n, w) });
+    unsafe { pf_mesh_free(mesh) };
+    let pts = plane();
+    let mut bare = null_mut();
+    assert_eq!(unsafe { pf_mesh_new(&view(&pts), null(), null(), 0, &mut bare) }, pf_status::Ok);
+    let mut buf = vec![0.0f32; 300];
+    let mut written = SENTINEL_LEN;
+    let got = unsafe { pf_mesh_copy_normals(bare, buf.as_mut_ptr(), 300, &mut written) };
+    c.fails("no normals", got, pf_status::InvalidArgument, "no normals");
+    c.check(written == SENTINEL_LEN, "a failure wrote *written");
+    unsafe { pf_mesh_free(bare) };
+}
+
+fn mesh_copy_rgb8(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let Some(Colors::Rgb8(rgb)) = &f.data.cloud.colors else { unreachable!() };
+    copy_checks(c, mesh, 0xee, rgb.as_flattened(), |m, o, n, w| unsafe { pf_mesh_copy_rgb8(m, o, n, w) });
+    let mut buf = [0u8; 18];
+    let mut written = SENTINEL_LEN;
+    let rgb16 = [7u16; 18];
+    assert_eq!(unsafe { pf_mesh_set_rgb16(mesh, rgb16.as_ptr(), 6) }, pf_status::Ok);
+    let got = unsafe { pf_mesh_copy_rgb8(mesh, buf.as_mut_ptr(), 18, &mut written) };
+    c.fails("16-bit colours", got, pf_status::InvalidArgument, "16-bit");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_copy_rgb16(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let mut buf = [0u16; 18];
+    let mut written = SENTINEL_LEN;
+    let got = unsafe { pf_mesh_copy_rgb16(mesh, buf.as_mut_ptr(), 18, &mut written) };
+    c.fails("8-bit colours", got, pf_status::InvalidArgument, "8-bit");
+    let rgb16: Vec<u16> = (0..18).map(|i| i * 3000).collect();
+    assert_eq!(unsafe { pf_mesh_set_rgb16(mesh, rgb16.as_ptr(), 6) }, pf_status::Ok);
+    copy_checks(c, mesh, 0xeeee, &rgb16, |m, o, n, w| unsafe { pf_mesh_copy_rgb16(m, o, n, w) });
+    unsafe { pf_mesh_free(mesh) };
+    let pts = plane();
+    let mut bare = null_mut();
+    assert_eq!(unsafe { pf_mesh_new(&view(&pts), null(), null(), 0, &mut bare) }, pf_status::Ok);
+    let got = unsafe { pf_mesh_copy_rgb16(bare, buf.as_mut_ptr(), 18, &mut written) };
+    c.fails("no colours", got, pf_status::InvalidArgument, "no colours");
+    unsafe { pf_mesh_free(bare) };
+}
+
+fn mesh_copy_scalar_field(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let want = f.data.scalars[0].values.clone();
+    copy_checks(c, mesh, -9.0, &want, |m, o, n, w| unsafe { pf_mesh_copy_scalar_field(m, 0, o, n, w) });
+    let mut buf = [0f32; 6];
+    for index in [2, usize::MAX] {
+        let mut written = SENTINEL_LEN;
+        let got = unsafe { pf_mesh_copy_scalar_field(mesh, index, buf.as_mut_ptr(), 6, &mut written) };
+        c.fails(&format!("index {index}"), got, pf_status::InvalidArgument, &index.to_string());
+        c.check(written == SENTINEL_LEN, "a failure wrote *written");
+    }
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_set_rgb8(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let rgb = [200u8; 18];
+    c.null("mesh", unsafe { pf_mesh_set_rgb8(null_mut(), rgb.as_ptr(), 6) });
+    c.null("rgb", unsafe { pf_mesh_set_rgb8(mesh, null(), 6) });
+    for count in [5, 7, usize::MAX] {
+        let got = unsafe { pf_mesh_set_rgb8(mesh, rgb.as_ptr(), count) };
+        c.fails(&format!("count {count}"), got, pf_status::InvalidArgument, "6 vertices");
+    }
+    let mut buf = [0u8; 18];
+    let mut written = 0;
+    assert_eq!(unsafe { pf_mesh_copy_rgb8(mesh, buf.as_mut_ptr(), 18, &mut written) }, pf_status::Ok);
+    let Some(Colors::Rgb8(before)) = &f.data.cloud.colors else { unreachable!() };
+    c.check(buf == before.as_flattened(), "a failure changed the colours");
+    c.ok("set", unsafe { pf_mesh_set_rgb8(mesh, rgb.as_ptr(), 6) });
+    assert_eq!(unsafe { pf_mesh_copy_rgb8(mesh, buf.as_mut_ptr(), 18, &mut written) }, pf_status::Ok);
+    c.check(buf == rgb, "the colours were not set");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_set_rgb16(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let rgb = [60000u16; 18];
+    c.null("mesh", unsafe { pf_mesh_set_rgb16(null_mut(), rgb.as_ptr(), 6) });
+    c.null("rgb", unsafe { pf_mesh_set_rgb16(mesh, null(), 6) });
+    let got = unsafe { pf_mesh_set_rgb16(mesh, rgb.as_ptr(), 5) };
+    c.fails("count 5", got, pf_status::InvalidArgument, "6 vertices");
+    c.check(unsafe { pf_mesh_color_depth(mesh) } == 8, "a failure changed the colours");
+    c.ok("set", unsafe { pf_mesh_set_rgb16(mesh, rgb.as_ptr(), 6) });
+    c.check(unsafe { pf_mesh_color_depth(mesh) } == 16, "the colours were not set");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_add_scalar_field(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    let values = [0.25f32; 6];
+    let v = values.as_ptr();
+    let call = |m, name: *const c_char, v, n| unsafe { pf_mesh_add_scalar_field(m, name, v, n) };
+    c.null("mesh", call(null_mut(), c"scalar_y".as_ptr(), v, 6));
+    c.null("name", call(mesh, null(), v, 6));
+    c.null("values", call(mesh, c"scalar_y".as_ptr(), null(), 6));
+    for (case, name, count, names) in [
+        ("empty name", c"", 6, "empty"),
+        ("whitespace", c"two words", 6, "whitespace"),
+        ("a standard name", c"nx", 6, "standard property name"),
+        ("a field the mesh has", c"quality", 6, "two scalar fields"),
+        ("count 5", c"scalar_y", 5, "6 vertices"),
+    ] {
+        c.fails(case, call(mesh, name.as_ptr(), v, count), pf_status::InvalidArgument, names);
+    }
+    c.fails("invalid UTF-8", call(mesh, invalid_utf8().as_ptr(), v, 6), pf_status::InvalidArgument, "UTF-8");
+    c.check(unsafe { pf_mesh_scalar_field_count(mesh) } == 2, "a failure added a field");
+    c.ok("add", call(mesh, c"scalar_y".as_ptr(), v, 6));
+    let name = unsafe { pf_mesh_scalar_field_name(mesh, 2) };
+    c.check(!name.is_null() && unsafe { CStr::from_ptr(name) } == c"scalar_y", "the field was not added");
+    unsafe { pf_mesh_free(mesh) };
+}
+
+fn mesh_write_ply(c: &mut Checks) {
+    let f = MeshFile::new();
+    let mesh = f.mesh();
+    c.null("mesh", unsafe { pf_mesh_write_ply(null(), f.path("out.ply").as_ptr()) });
+    c.null("path", unsafe { pf_mesh_write_ply(mesh, null()) });
+    c.fails("invalid UTF-8", unsafe { pf_mesh_write_ply(mesh, invalid_utf8().as_ptr()) }, pf_status::InvalidArgument, "UTF-8");
+    c.fails("empty path", unsafe { pf_mesh_write_ply(mesh, c"".as_ptr()) }, pf_status::InvalidArgument, "empty");
+    let under_a_file = f.path("mesh.ply/out.ply");
+    c.fails("unwritable", unsafe { pf_mesh_write_ply(mesh, under_a_file.as_ptr()) }, pf_status::Io, "mesh.ply");
+    c.ok("write", unsafe { pf_mesh_write_ply(mesh, f.path("out.ply").as_ptr()) });
+    let back = photofuse::io::ply::read_ply(&f.dir.path().join("out.ply")).unwrap();
+    c.check(back == f.data, "the written file differs from the one read");
+    unsafe { pf_mesh_free(mesh) };
+}
+
 fn icp_params_default(c: &mut Checks) {
     let p = pf_icp_params_default();
     c.check(p.max_iterations > 0 && p.coarse_alignment, "defaults");
@@ -857,6 +1200,26 @@ const TABLE: &[Row] = &[
     ("pf_photo_set_set_mask", photo_set_set_mask),
     ("pf_project_colors", project_colors),
     ("pf_project_colors_with_progress", project_colors_with_progress),
+    ("pf_mesh_new_from_ply", mesh_new_from_ply),
+    ("pf_mesh_new", mesh_new),
+    ("pf_mesh_free", mesh_free),
+    ("pf_mesh_vertex_count", mesh_vertex_count),
+    ("pf_mesh_face_count", mesh_face_count),
+    ("pf_mesh_has_normals", mesh_has_normals),
+    ("pf_mesh_color_depth", mesh_color_depth),
+    ("pf_mesh_scalar_field_count", mesh_scalar_field_count),
+    ("pf_mesh_scalar_field_name", mesh_scalar_field_name),
+    ("pf_mesh_copy_xyz_f64", mesh_copy_xyz_f64),
+    ("pf_mesh_copy_xyz_f32", mesh_copy_xyz_f32),
+    ("pf_mesh_copy_faces", mesh_copy_faces),
+    ("pf_mesh_copy_normals", mesh_copy_normals),
+    ("pf_mesh_copy_rgb8", mesh_copy_rgb8),
+    ("pf_mesh_copy_rgb16", mesh_copy_rgb16),
+    ("pf_mesh_copy_scalar_field", mesh_copy_scalar_field),
+    ("pf_mesh_set_rgb8", mesh_set_rgb8),
+    ("pf_mesh_set_rgb16", mesh_set_rgb16),
+    ("pf_mesh_add_scalar_field", mesh_add_scalar_field),
+    ("pf_mesh_write_ply", mesh_write_ply),
     ("pf_icp_params_default", icp_params_default),
     ("pf_register", register),
     ("pf_status_str", status_str),
