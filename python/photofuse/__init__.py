@@ -4,10 +4,12 @@ projection with local error correction), through the same C ABI as the C++ host.
 Quick tour::
 
     import photofuse as pf
-    reg = pf.register(sfm_points, scan_points)          # (N, 3) float arrays
+    scan = pf.read_ply("scan.ply")                      # vertices, faces, normals, colors, scalars
+    reg = pf.register(sfm_points, scan.vertices)        # (N, 3) float arrays
     cams = pf.CameraSet.load("sparse/0").transformed(reg)
-    out = pf.colorize(scan_vertices, scan_faces, cameras=cams, photos="photos/")
+    out = pf.colorize("scan.ply", cameras=cams, photos="photos/")   # as `photofuse colorize`
     out.colors, out.weight_sum, out.n_photos
+    pf.write_ply("coloured.ply", scan.vertices, scan.faces, colors=out.colors)
 
 Every failure raises a :class:`photofuse.Error` subclass carrying the library's status and
 message. Library calls release the GIL (ctypes), so other Python threads keep running.
@@ -28,6 +30,7 @@ from ._errors import (
 from ._registration import Registration, Similarity, icp_defaults, register
 from ._cameras import Camera, CameraSet
 from ._colorize import Colorization, CorrectionSummary, colorize, projection_defaults, quantize
+from ._mesh import Mesh, read_ply, write_ply
 
 #: The library's release version (``pf_version_string()``).
 __version__: str = _cdll.pf_version_string().decode()
@@ -45,6 +48,7 @@ __all__ = [
     "InternalError",
     "InvalidArgumentError",
     "LibraryVersionError",
+    "Mesh",
     "NonFiniteInputError",
     "ParseError",
     "PhotofuseIOError",
@@ -58,5 +62,7 @@ __all__ = [
     "library_path",
     "projection_defaults",
     "quantize",
+    "read_ply",
     "register",
+    "write_ply",
 ]

@@ -13,6 +13,7 @@ import numpy as np
 from ._arrays import as_path, as_points
 from ._cameras import CameraSet
 from ._errors import InvalidArgumentError, PhotofuseIOError, ParseError, check
+from ._mesh import Mesh, read_ply
 from ._lib import (
     CORRECTION_MODES,
     PIXEL_BGR8,
@@ -198,10 +199,19 @@ def colorize(
     masked weighted blending, then the local error correction.
 
     Args:
-        vertices: (N, 3) float32/float64 points in the cameras' world frame (after ``transform``).
-        faces: (F, 3) integer vertex indices for a mesh, None for a cloud.
-        normals: (N, 3) normals, or None: from the faces (area-weighted), else estimated from
-            the 16 nearest neighbours.
+        vertices: the scan: (N, 3) float32/float64 points in the cameras' world frame (after
+            ``transform``); or a PLY file (str or PathLike, read by :func:`read_ply`) or a
+            :class:`Mesh`, whose faces and normals are then used exactly as ``photofuse
+            colorize`` uses them, so the colours equal the CLI's bit for bit: a mesh's normals
+            are computed from its faces (area-weighted; normals stored in the file are
+            ignored), a cloud's are the file's, else estimated from neighbours.
+        faces: (F, 3) integer vertex indices for a mesh, None for a cloud (not with a scan
+            given as a path or a Mesh).
+        normals: (N, 3) normals, used as given (not normalised, not reoriented); or None: for
+            a mesh computed from the faces (area-weighted), for a cloud estimated from the 16
+            nearest neighbours (without a sign, so the angle weight is two-sided), as the CLI
+            does. Passing a mesh file's own normals with its faces therefore gives other
+            colours than the CLI's wherever they differ from the summed face normals.
         cameras: a :class:`CameraSet` or a camera file to load.
         photos: one photo per camera, in camera order: paths (PNG, JPEG, TIFF, 8 or 16 bit; an
             alpha channel is the mask), or (H, W, 3) uint8/uint16 arrays ((H, W, 4) uint8: alpha
@@ -230,9 +240,20 @@ def colorize(
     Raises:
         InvalidArgumentError: wrong shapes, dtypes, counts or values (the message names the
             argument); NonFiniteInputError for NaN coordinates.
-        PhotofuseIOError, ParseError: a missing or undecodable photo or mask, or one whose size
-            is not its camera's.
+        PhotofuseIOError, ParseError: a missing, truncated or undecodable scan, photo or mask
+            (the message names the file), or a photo whose size is not its camera's.
     """
+    if isinstance(vertices, (str, bytes, os.PathLike, Mesh)):
+        if faces is not None or normals is not None:
+            raise InvalidArgumentError(
+                "`faces` and `normals` come from the scan when `vertices` is a PLY path or a Mesh; "
+                "pass arrays to choose them"
+            )
+        scan = vertices if isinstance(vertices, Mesh) else read_ply(vertices)
+        # As `photofuse colorize` chooses them (src/colorize.rs, scan_normals): with faces the
+        # library computes the mesh's normals (None here), else the file's, else it estimates.
+        vertices, faces = scan.vertices, scan.faces
+        normals = scan.normals if scan.faces is None or len(scan.faces) == 0 else None
     if depth not in (8, 16):
         raise InvalidArgumentError(f"`depth` must be 8 or 16, not {depth!r}")
     if correction not in CORRECTION_MODES:

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import struct
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,19 +16,46 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 
 
+#: The command that builds the CLI the tests compare with, run from the repository root.
+BUILD_CLI = ["cargo", "build", "--release"]
+
+
 def cli_path() -> Path:
     p = Path(os.environ.get("PHOTOFUSE_CLI", REPO / "target" / "release" / "photofuse"))
     return p
 
 
+def _build_cli() -> "str | None":
+    """Builds the CLI of this checkout with `cargo build --release` (minutes on a fresh
+    checkout); None on success, else why it could not."""
+    if os.environ.get("PHOTOFUSE_CLI"):
+        return "PHOTOFUSE_CLI names it, so it is not built here"
+    if shutil.which(BUILD_CLI[0]) is None:
+        return "cargo is not on PATH"
+    if not (REPO / "Cargo.toml").is_file():
+        return f"{REPO} is not the repository root (no Cargo.toml)"
+    print(f"\nphotofuse tests: building the CLI ({' '.join(BUILD_CLI)} in {REPO}) ...", file=sys.__stderr__, flush=True)
+    r = subprocess.run(BUILD_CLI, cwd=REPO, capture_output=True, text=True)
+    if r.returncode != 0:
+        return f"`{' '.join(BUILD_CLI)}` failed:\n{r.stderr[-3000:]}"
+    return None
+
+
 @pytest.fixture(scope="session")
 def cli():
-    """Runs the photofuse CLI of this checkout; its stdout."""
+    """Runs the photofuse CLI of this checkout; its stdout. A missing CLI is built once per
+    session (`cargo build --release` from the repository root); where that cannot be done the
+    tests that need it skip (fail under CI) saying the command that un-skips them."""
     exe = cli_path()
     if not exe.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"the CLI {exe} is missing: run `cargo build --release` first")
-        pytest.skip(f"the CLI {exe} is missing (cargo build --release)")
+        why = _build_cli()
+        if why is not None or not exe.is_file():
+            how = ("set PHOTOFUSE_CLI to an existing photofuse binary" if os.environ.get("PHOTOFUSE_CLI")
+                   else f"run `cd {REPO} && {' '.join(BUILD_CLI)}`")
+            message = f"the CLI {exe} is missing ({why or 'the build did not make it'}); {how} to run these tests"
+            if os.environ.get("CI"):
+                pytest.fail(message)
+            pytest.skip(message)
 
     def run(*args: str) -> str:
         r = subprocess.run([str(exe), *map(str, args)], capture_output=True, text=True)

@@ -77,7 +77,7 @@ def other_abi_library(tmp_path_factory):
     if cc is None:
         if os.environ.get("CI"):
             pytest.fail("no C compiler (cc) to build a library of another ABI version")
-        pytest.skip("no C compiler to build a library of another ABI version")
+        pytest.skip("no C compiler (cc) to build a library of another ABI version: install one (apt-get install gcc)")
     d = tmp_path_factory.mktemp("abi")
     src = d / "other.c"
     src.write_text(textwrap.dedent(f"""

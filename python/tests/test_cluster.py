@@ -4,6 +4,7 @@ named with its cause and never merged."""
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -12,7 +13,13 @@ import pytest
 
 from conftest import cli_path, make_plane_scene, plane_mesh, read_ply_vertices, write_ply
 
-distributed = pytest.importorskip("distributed")
+distributed = (
+    pytest.importorskip(
+        "distributed", reason="needs dask's distributed: pip install './python[test]' (or pip install 'dask[distributed]')"
+    )
+    if not os.environ.get("CI")
+    else __import__("distributed")
+)
 
 from photofuse.cluster import TileFailure, colour_tiled, colour_tiles  # noqa: E402
 

@@ -11,7 +11,11 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
-pymeshlab = pytest.importorskip("pymeshlab") if not os.environ.get("CI") else __import__("pymeshlab")
+pymeshlab = (
+    pytest.importorskip("pymeshlab", reason="needs pymeshlab: pip install './python[test]' (or pip install pymeshlab)")
+    if not os.environ.get("CI")
+    else __import__("pymeshlab")
+)
 
 import photofuse as pf  # noqa: E402
 import photofuse.meshlab as pml  # noqa: E402
