@@ -21,6 +21,7 @@ use std::path::Path;
 use std::ptr::{null, null_mut};
 
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose};
+use photofuse::cloud::{Colors, PointCloud};
 use photofuse::ffi::cameras::*;
 use photofuse::ffi::last_error::pf_last_error_message;
 use photofuse::ffi::mesh::*;
@@ -29,7 +30,6 @@ use photofuse::ffi::projection::*;
 use photofuse::ffi::registration::*;
 use photofuse::ffi::status::{pf_status, pf_status_str};
 use photofuse::ffi::version::{pf_abi_version, pf_version_string};
-use photofuse::cloud::{Colors, PointCloud};
 use photofuse::io::colmap::{ColmapFormat, write_colmap};
 use photofuse::io::ply::{PlyData, ScalarField};
 
@@ -865,9 +865,19 @@ fn mesh_new(c: &mut Checks) {
     }
     c.fails("too few normals", call(&good, &view(&normals[1..]), f, 2, &mut out), pf_status::InvalidArgument, "99");
     let bad_faces: [u32; 6] = [0, 1, 2, 0, 1, 100];
-    c.fails("face out of range", call(&good, null(), bad_faces.as_ptr(), 2, &mut out), pf_status::InvalidArgument, "face 1");
+    c.fails(
+        "face out of range",
+        call(&good, null(), bad_faces.as_ptr(), 2, &mut out),
+        pf_status::InvalidArgument,
+        "face 1",
+    );
     let dangling = std::ptr::NonNull::<u32>::dangling().as_ptr();
-    c.fails("face_count overflows", call(&good, null(), dangling, usize::MAX / 2, &mut out), pf_status::InvalidArgument, "overflow");
+    c.fails(
+        "face_count overflows",
+        call(&good, null(), dangling, usize::MAX / 2, &mut out),
+        pf_status::InvalidArgument,
+        "overflow",
+    );
     c.check(out.is_null(), "a failure left *out set");
     c.nullable(&["normals_or_null"], call(&good, null(), null(), 0, &mut out));
     c.check(unsafe { pf_mesh_vertex_count(out) } == 100 && !unsafe { pf_mesh_has_normals(out) }, "a bare cloud");
@@ -1100,7 +1110,12 @@ fn mesh_write_ply(c: &mut Checks) {
     let mesh = f.mesh();
     c.null("mesh", unsafe { pf_mesh_write_ply(null(), f.path("out.ply").as_ptr()) });
     c.null("path", unsafe { pf_mesh_write_ply(mesh, null()) });
-    c.fails("invalid UTF-8", unsafe { pf_mesh_write_ply(mesh, invalid_utf8().as_ptr()) }, pf_status::InvalidArgument, "UTF-8");
+    c.fails(
+        "invalid UTF-8",
+        unsafe { pf_mesh_write_ply(mesh, invalid_utf8().as_ptr()) },
+        pf_status::InvalidArgument,
+        "UTF-8",
+    );
     c.fails("empty path", unsafe { pf_mesh_write_ply(mesh, c"".as_ptr()) }, pf_status::InvalidArgument, "empty");
     let under_a_file = f.path("mesh.ply/out.ply");
     c.fails("unwritable", unsafe { pf_mesh_write_ply(mesh, under_a_file.as_ptr()) }, pf_status::Io, "mesh.ply");

@@ -197,7 +197,8 @@ pub unsafe extern "C" fn pf_mesh_new(
             let flat = input_slice(faces_or_null, len, "faces_or_null")?;
             let faces: Vec<[u32; 3]> = flat.chunks_exact(3).map(|f| [f[0], f[1], f[2]]).collect();
             crate::projection::mesh::check_faces(&faces, n)?;
-            let data = PlyData { cloud: PointCloud { points: world, normals, colors: None }, faces, ..PlyData::default() };
+            let data =
+                PlyData { cloud: PointCloud { points: world, normals, colors: None }, faces, ..PlyData::default() };
             check_writable(&data)?;
             pf_mesh::new(data, "points")
         })
