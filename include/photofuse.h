@@ -916,15 +916,17 @@ pf_status pf_mesh_add_scalar_field(struct pf_mesh *mesh,
                                    size_t count);
 
 /**
- * Writes the mesh to `path` as binary little-endian PLY (what `photofuse colorize` writes:
- * float coordinates, double beyond 1e5; normals, colours, alpha, scalar fields and triangles
- * where the mesh has them) through a temporary file renamed into place, so a failure never
- * leaves a partial file. PF_STATUS_IO names the path.
+ * Writes the mesh to `path` as PLY: `binary` true gives binary little-endian (what `photofuse
+ * colorize` writes), false ascii with the same header and values (every float as the shortest
+ * decimal that reads back as the same value). Float coordinates, double beyond 1e5; normals,
+ * colours, alpha, scalar fields and triangles where the mesh has them. Written through a
+ * temporary file renamed into place, so a failure never leaves a partial file; PF_STATUS_IO
+ * names the path.
  *
  * # Safety
  * `mesh` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
  */
-pf_status pf_mesh_write_ply(const struct pf_mesh *mesh, const char *path);
+pf_status pf_mesh_write_ply(const struct pf_mesh *mesh, const char *path, bool binary);
 
 /**
  * The library's default projection parameters.

@@ -1108,20 +1108,27 @@ fn mesh_add_scalar_field(c: &mut Checks) {
 fn mesh_write_ply(c: &mut Checks) {
     let f = MeshFile::new();
     let mesh = f.mesh();
-    c.null("mesh", unsafe { pf_mesh_write_ply(null(), f.path("out.ply").as_ptr()) });
-    c.null("path", unsafe { pf_mesh_write_ply(mesh, null()) });
+    c.null("mesh", unsafe { pf_mesh_write_ply(null(), f.path("out.ply").as_ptr(), true) });
+    c.null("path", unsafe { pf_mesh_write_ply(mesh, null(), true) });
     c.fails(
         "invalid UTF-8",
-        unsafe { pf_mesh_write_ply(mesh, invalid_utf8().as_ptr()) },
+        unsafe { pf_mesh_write_ply(mesh, invalid_utf8().as_ptr(), true) },
         pf_status::InvalidArgument,
         "UTF-8",
     );
-    c.fails("empty path", unsafe { pf_mesh_write_ply(mesh, c"".as_ptr()) }, pf_status::InvalidArgument, "empty");
+    c.fails("empty path", unsafe { pf_mesh_write_ply(mesh, c"".as_ptr(), false) }, pf_status::InvalidArgument, "empty");
     let under_a_file = f.path("mesh.ply/out.ply");
-    c.fails("unwritable", unsafe { pf_mesh_write_ply(mesh, under_a_file.as_ptr()) }, pf_status::Io, "mesh.ply");
-    c.ok("write", unsafe { pf_mesh_write_ply(mesh, f.path("out.ply").as_ptr()) });
-    let back = photofuse::io::ply::read_ply(&f.dir.path().join("out.ply")).unwrap();
-    c.check(back == f.data, "the written file differs from the one read");
+    for binary in [true, false] {
+        let got = unsafe { pf_mesh_write_ply(mesh, under_a_file.as_ptr(), binary) };
+        c.fails("unwritable", got, pf_status::Io, "mesh.ply");
+    }
+    for (name, binary, format) in [("out.ply", true, "binary_little_endian"), ("ascii.ply", false, "ascii")] {
+        c.ok("write", unsafe { pf_mesh_write_ply(mesh, f.path(name).as_ptr(), binary) });
+        let back = photofuse::io::ply::read_ply(&f.dir.path().join(name)).unwrap();
+        c.check(back == f.data, &format!("{name}: the written file differs from the one read"));
+        let text = std::fs::read(f.dir.path().join(name)).unwrap();
+        c.check(text.starts_with(format!("ply\nformat {format} 1.0\n").as_bytes()), "the format asked for");
+    }
     unsafe { pf_mesh_free(mesh) };
 }
 

@@ -197,7 +197,7 @@ SIGNATURES = {
     "pf_mesh_set_rgb8": (_status, [_handle, c_void_p, c_size_t]),
     "pf_mesh_set_rgb16": (_status, [_handle, c_void_p, c_size_t]),
     "pf_mesh_add_scalar_field": (_status, [_handle, c_char_p, c_void_p, c_size_t]),
-    "pf_mesh_write_ply": (_status, [_handle, c_char_p]),
+    "pf_mesh_write_ply": (_status, [_handle, c_char_p, c_bool]),
     "pf_projection_params_default": (pf_projection_params, []),
     "pf_photo_set_new": (_status, [POINTER(_handle)]),
     "pf_photo_set_free": (None, [_handle]),

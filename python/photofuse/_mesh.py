@@ -163,12 +163,15 @@ def write_ply(
     normals: Any = None,
     colors: Any = None,
     scalars: Optional[Mapping[str, Any]] = None,
+    *,
+    binary: bool = True,
 ) -> None:
     """Writes a scan with the library's writer (``pf_mesh_write_ply``), as ``photofuse
-    colorize`` writes: binary little-endian PLY, float coordinates (double where a coordinate
-    exceeds 1e5 in magnitude), then normals, colours, scalar fields (``property float``) and
-    triangles where given, through a temporary file renamed into place (a failure leaves no
-    partial file).
+    colorize`` writes: binary little-endian PLY (``binary=False``: ascii, the same header and
+    values as text, every float as the shortest decimal that reads back as the same value),
+    float coordinates (double where a coordinate exceeds 1e5 in magnitude), then normals,
+    colours, scalar fields (``property float``) and triangles where given, through a temporary
+    file renamed into place (a failure leaves no partial file).
 
     Args:
         path: the file to write.
@@ -191,4 +194,4 @@ def write_ply(
     else:
         m = Mesh(mesh, faces, normals, colors, dict(scalars or {}))
     h = _handle_of(m)
-    check(lib.pf_mesh_write_ply(h._handle, as_path(path, "path")))
+    check(lib.pf_mesh_write_ply(h._handle, as_path(path, "path"), bool(binary)))

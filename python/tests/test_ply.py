@@ -47,6 +47,10 @@ def test_round_trip_of_every_field(tmp_path, rng):
         assert back.faces.dtype == np.uint32 and back.normals.dtype == np.float32
         assert_same(back, m)
         assert b"property double x" in path.read_bytes()[:400] if big else b"property float x" in path.read_bytes()[:400]
+        # The same as ascii: the same numbers back.
+        pf.write_ply(tmp_path / "a.ply", m, binary=False)
+        assert (tmp_path / "a.ply").read_bytes().startswith(b"ply\nformat ascii 1.0\n")
+        assert_same(pf.read_ply(tmp_path / "a.ply"), m)
     # Arrays instead of a Mesh; a cloud (no faces) with 16-bit colours and no normals.
     v = rng.normal(size=(50, 3)).astype(np.float32)
     c16 = rng.integers(0, 65536, size=(50, 3)).astype(np.uint16)

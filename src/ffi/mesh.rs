@@ -13,7 +13,7 @@ use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::cloud::{Colors, PointCloud, validate_finite};
 use crate::error::Error;
-use crate::io::ply::{PlyData, ScalarField, check_writable, read_ply, write_ply};
+use crate::io::ply::{PlyData, ScalarField, check_writable, read_ply, write_ply, write_ply_ascii};
 
 /// An opaque scan: vertices (finite coordinates), optional triangles, normals, colours (8 or 16
 /// bits per channel) and float scalar fields, as a PLY file holds them. Made by
@@ -531,10 +531,11 @@ pub unsafe extern "C" fn pf_mesh_add_scalar_field(
         // SAFETY: the caller's contract: `count` floats.
         let values = unsafe { input_slice(values, count, "values")? }.to_vec();
         // The writer's own rules on the names (checked on the names alone, with no vertices).
-        let mut probe = PlyData::default();
-        probe.scalars =
-            m.data.scalars.iter().map(|s| ScalarField { name: s.name.clone(), values: Vec::new() }).collect();
-        probe.scalars.push(ScalarField { name: name.clone(), values: Vec::new() });
+        let names = m.data.scalars.iter().map(|s| s.name.clone()).chain([name.clone()]);
+        let probe = PlyData {
+            scalars: names.map(|name| ScalarField { name, values: Vec::new() }).collect(),
+            ..PlyData::default()
+        };
         check_writable(&probe).map_err(|e| match e {
             Error::InvalidParam { reason, .. } => FfiError::Invalid(format!("`name`: {reason}")),
             other => FfiError::Core(other),
@@ -546,20 +547,22 @@ pub unsafe extern "C" fn pf_mesh_add_scalar_field(
     })
 }
 
-/// Writes the mesh to `path` as binary little-endian PLY (what `photofuse colorize` writes:
-/// float coordinates, double beyond 1e5; normals, colours, alpha, scalar fields and triangles
-/// where the mesh has them) through a temporary file renamed into place, so a failure never
-/// leaves a partial file. PF_STATUS_IO names the path.
+/// Writes the mesh to `path` as PLY: `binary` true gives binary little-endian (what `photofuse
+/// colorize` writes), false ascii with the same header and values (every float as the shortest
+/// decimal that reads back as the same value). Float coordinates, double beyond 1e5; normals,
+/// colours, alpha, scalar fields and triangles where the mesh has them. Written through a
+/// temporary file renamed into place, so a failure never leaves a partial file; PF_STATUS_IO
+/// names the path.
 ///
 /// # Safety
 /// `mesh` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
 #[unsafe(no_mangle)]
-pub unsafe extern "C" fn pf_mesh_write_ply(mesh: *const pf_mesh, path: *const c_char) -> pf_status {
+pub unsafe extern "C" fn pf_mesh_write_ply(mesh: *const pf_mesh, path: *const c_char, binary: bool) -> pf_status {
     boundary(|| {
         // SAFETY: the caller's contract for each pointer.
         let m = unsafe { borrow_handle(mesh, "mesh")? };
         let path: &Path = unsafe { path_arg(path, "path")? };
-        write_ply(path, &m.data)?;
+        if binary { write_ply(path, &m.data) } else { write_ply_ascii(path, &m.data) }?;
         Ok(())
     })
 }
