@@ -94,6 +94,22 @@ pub fn write_ply(path: &Path, data: &PlyData) -> Result<()> {
     write_atomic(path, |w| write_body(w, data, &layout))
 }
 
+/// Writes `data` to `path` as ascii PLY, otherwise exactly as [`write_ply`] (the same header
+/// with `format ascii 1.0`, the same types, checks and atomic rename): one line per vertex and
+/// per face. Every float is written as the shortest decimal that reads back as the same value
+/// (a `float` property as the shortest decimal of its exact double value), so the file reads
+/// back to the same numbers as the binary one.
+pub fn write_ply_ascii(path: &Path, data: &PlyData) -> Result<()> {
+    let layout = Layout::check(data)?;
+    write_atomic(path, |w| write_body_ascii(w, data, &layout))
+}
+
+/// Checks that [`write_ply`] can write `data` (the rules it states), without writing anything:
+/// the same [`Error::InvalidParam`] it would return.
+pub fn check_writable(data: &PlyData) -> Result<()> {
+    Layout::check(data).map(|_| ())
+}
+
 /// Writes `data` as binary little-endian PLY to any writer; see [`write_ply`]. Invalid data is an
 /// error of kind [`std::io::ErrorKind::InvalidInput`], and then nothing is written.
 pub fn write_ply_to(w: &mut impl Write, data: &PlyData) -> std::io::Result<()> {
@@ -1086,8 +1102,12 @@ impl Layout {
                 ));
             }
         }
-        let double = cloud.points.iter().flatten().any(|c| c.abs() > DOUBLE_ABOVE);
-        Ok(Layout { double })
+        Ok(Layout { double: Layout::coordinates_are_double(cloud) })
+    }
+
+    /// Whether the coordinates are written as `double`.
+    fn coordinates_are_double(cloud: &PointCloud) -> bool {
+        cloud.points.iter().flatten().any(|c| c.abs() > DOUBLE_ABOVE)
     }
 }
 
@@ -1097,11 +1117,79 @@ fn write_body(w: &mut impl Write, data: &PlyData, layout: &Layout) -> std::io::R
     write_face_records(w, &data.faces)
 }
 
+/// [`write_body`] in ascii: the same header and values, as text.
+fn write_body_ascii(w: &mut impl Write, data: &PlyData, layout: &Layout) -> std::io::Result<()> {
+    write_header_in(w, data, data.cloud.points.len(), data.faces.len(), layout.double, "ascii")?;
+    write_vertex_lines(w, data, layout.double)?;
+    let mut buf = String::with_capacity(CHUNK + 256);
+    for f in &data.faces {
+        buf.push_str(&format!("3 {} {} {}\n", f[0], f[1], f[2]));
+        if buf.len() >= CHUNK {
+            w.write_all(buf.as_bytes())?;
+            buf.clear();
+        }
+    }
+    w.write_all(buf.as_bytes())
+}
+
+/// Every vertex as an ascii line, the values in the order of the header [`write_header_in`]
+/// writes. Floats go through `f64`'s shortest round-trip decimal (exact for `float` values too).
+fn write_vertex_lines(w: &mut impl Write, data: &PlyData, double: bool) -> std::io::Result<()> {
+    use std::fmt::Write as _;
+    let cloud = &data.cloud;
+    let mut buf = String::with_capacity(CHUNK + 256);
+    for i in 0..cloud.points.len() {
+        let mut values: Vec<String> = Vec::with_capacity(16);
+        // Coordinates as `float` are the f32 the binary writer would write.
+        for &c in &cloud.points[i] {
+            values.push(ascii_float(if double { c } else { c as f32 as f64 }));
+        }
+        if let Some(normals) = &cloud.normals {
+            values.extend(normals[i].iter().map(|&c| ascii_float(c as f64)));
+        }
+        match &cloud.colors {
+            Some(Colors::Rgb8(c)) => values.extend(c[i].iter().map(|v| v.to_string())),
+            Some(Colors::Rgb16(c)) => values.extend(c[i].iter().map(|v| v.to_string())),
+            None => {}
+        }
+        if let Some(alpha) = &data.alpha {
+            values.push(alpha[i].to_string());
+        }
+        for s in &data.scalars {
+            values.push(ascii_float(s.values[i] as f64));
+        }
+        let _ = writeln!(buf, "{}", values.join(" "));
+        if buf.len() >= CHUNK {
+            w.write_all(buf.as_bytes())?;
+            buf.clear();
+        }
+    }
+    w.write_all(buf.as_bytes())
+}
+
+/// The shortest decimal that reads back as `v`: plain between 1e-4 and 1e15, else with an
+/// exponent (`1e-30`), which every PLY reader's strtod takes; `nan`, `inf` as Rust spells them.
+fn ascii_float(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e15).contains(&v.abs()) || !v.is_finite() { format!("{v}") } else { format!("{v:e}") }
+}
+
 /// The header for `n` vertices and `n_faces` faces with the properties `data` has.
 fn write_header(w: &mut impl Write, data: &PlyData, n: usize, n_faces: usize, double: bool) -> std::io::Result<()> {
+    write_header_in(w, data, n, n_faces, double, "binary_little_endian")
+}
+
+/// [`write_header`] with the `format` line naming `format`.
+fn write_header_in(
+    w: &mut impl Write,
+    data: &PlyData,
+    n: usize,
+    n_faces: usize,
+    double: bool,
+    format: &str,
+) -> std::io::Result<()> {
     let cloud = &data.cloud;
     let mut h = String::new();
-    h.push_str("ply\nformat binary_little_endian 1.0\n");
+    h.push_str(&format!("ply\nformat {format} 1.0\n"));
     h.push_str(&format!("comment generated by photofuse {}\n", env!("CARGO_PKG_VERSION")));
     h.push_str(&format!("element vertex {n}\n"));
     let coord = if double { "double" } else { "float" };
@@ -1450,6 +1538,64 @@ mod tests {
         let mut d = sample();
         d.faces.push([0, 5, 1]);
         check(&d, "faces", "face 2 refers to vertex 5");
+    }
+
+    /// What the ascii writer writes for `data`, and where its header ends.
+    fn ascii_bytes(data: &PlyData) -> (Vec<u8>, usize) {
+        let layout = Layout::check(data).unwrap();
+        let mut out = Vec::new();
+        write_body_ascii(&mut out, data, &layout).unwrap();
+        let end = out.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+        (out, end)
+    }
+
+    #[test]
+    fn ascii_writer_reads_back_as_the_binary_one() {
+        let mut rng_state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            rng_state ^= rng_state << 13;
+            rng_state ^= rng_state >> 7;
+            rng_state ^= rng_state << 17;
+            (rng_state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        let mut variants = Vec::new();
+        let mut d = sample();
+        // Values with no short decimal: the f32 0.1 (0.100000001490116...), random mantissas.
+        d.cloud.points[1] = [0.1f32 as f64, next() as f32 as f64, (next() * 1e3) as f32 as f64];
+        d.cloud.normals.as_mut().unwrap()[2] = [next() as f32, 1e-30, -7.0e30];
+        d.scalars[0].values[4] = next() as f32;
+        variants.push(d.clone());
+        d.cloud.points[3] = [next() * 4e5, next(), 0.1]; // double coordinates
+        d.cloud.colors = Some(Colors::Rgb16(vec![[65535, 0, 12345]; 5]));
+        variants.push(d.clone());
+        d.cloud.colors = None;
+        d.cloud.normals = None;
+        d.faces.clear();
+        variants.push(d);
+        for data in variants {
+            let binary = to_bytes(&data);
+            let (ascii, end) = ascii_bytes(&data);
+            let bin_end = binary.windows(11).position(|w| w == b"end_header\n").unwrap() + 11;
+            let header = std::str::from_utf8(&ascii[..end]).unwrap();
+            let bin_header = std::str::from_utf8(&binary[..bin_end]).unwrap();
+            assert_eq!(header, bin_header.replace("format binary_little_endian 1.0", "format ascii 1.0"));
+            assert_eq!(parse(&ascii).unwrap(), parse(&binary).unwrap());
+            let lines = std::str::from_utf8(&ascii[end..]).unwrap().lines().count();
+            assert_eq!(lines, data.cloud.points.len() + data.faces.len());
+        }
+    }
+
+    #[test]
+    fn ascii_writer_goes_through_the_atomic_writer_and_checks_first() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.ply");
+        write_ply_ascii(&path, &sample()).unwrap();
+        assert_eq!(read_ply(&path).unwrap(), parse(&to_bytes(&sample())).unwrap());
+        let mut bad = sample();
+        bad.faces.push([0, 9, 1]);
+        let e = write_ply_ascii(&dir.path().join("b.ply"), &bad).unwrap_err().to_string();
+        assert!(e.contains("face 2 refers to vertex 9"), "{e}");
+        assert!(!dir.path().join("b.ply").exists());
     }
 
     #[test]
