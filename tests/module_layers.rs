@@ -23,7 +23,7 @@ const LAYERS: &[(&str, &[&str])] = &[
     ("tiling, SfM and the synthetic scenes", &["tiling", "sfm", "synthetic"]),
     ("engine", &["fusion", "colorize"]),
     ("correction", &["correction"]),
-    ("projection, registration and preprocessing", &["projection", "registration", "preprocess"]),
+    ("projection, registration, preprocessing and rendering", &["projection", "registration", "preprocess", "render"]),
     (
         "geometry and io",
         &["camera", "cloud", "transform", "neighbors", "normals", "io", "error", "correction_params", "sfm_support"],
