@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::correspondence::{Problem, trimmed_mean_in_place};
 use super::refine::{Estimator, MIN_INLIER_DISTANCE, RefineSettings, refine};
+use super::result::CoarseCandidate;
 use super::sampling::{robust_frame, sample_indices, uniform_rotations};
 use crate::error::Result;
 use crate::neighbors::NeighborIndex;
@@ -123,6 +124,34 @@ pub fn coarse_align(
         });
     }
     Ok(candidates)
+}
+
+/// The coarse survivors (`list`, best coarse score first) as the report shows them: the
+/// `chosen` finalist first, then the other finalists by `final_scores` (the first `final_scores.len()`
+/// entries of `list` are the finalists; none when there was a single one), then the rest in
+/// coarse order. Ties keep coarse order.
+pub fn ranked_candidates(list: &[(Similarity, f64)], final_scores: &[f64], chosen: usize) -> Vec<CoarseCandidate> {
+    let mut out: Vec<(usize, CoarseCandidate)> = list
+        .iter()
+        .enumerate()
+        .map(|(i, (t, s))| {
+            let c = CoarseCandidate {
+                target_from_source: *t,
+                coarse_score: *s,
+                final_score: final_scores.get(i).copied(),
+                chosen: i == chosen,
+            };
+            (i, c)
+        })
+        .collect();
+    out.sort_by(|(i, a), (j, b)| {
+        let key = |c: &CoarseCandidate| (!c.chosen, c.final_score.is_none());
+        key(a).cmp(&key(b)).then_with(|| match (a.final_score, b.final_score) {
+            (Some(x), Some(y)) => x.total_cmp(&y).then(i.cmp(j)),
+            _ => i.cmp(j),
+        })
+    });
+    out.into_iter().map(|(_, c)| c).collect()
 }
 
 /// The finalists' tie-break on the full problem: the mean distance of the 90 % nearest source

@@ -120,6 +120,17 @@ impl Matches {
         }
     }
 
+    /// RMS source-to-target distance of the forward pairs closer than `tau` (target units);
+    /// `None` when no pair is.
+    pub fn inlier_rmse(&self, tau: f64) -> Option<f64> {
+        let (sum, n) = self
+            .forward
+            .iter()
+            .filter(|p| p.distance < tau)
+            .fold((0.0, 0usize), |(s, n), p| (s + p.distance * p.distance, n + 1));
+        (n > 0).then(|| (sum / n as f64).sqrt())
+    }
+
     /// Median source-to-target distance (the robust residual scale); 0 when empty.
     pub fn median_forward_distance(&self) -> f64 {
         let mut d: Vec<f64> = self.forward.iter().map(|p| p.distance).collect();

@@ -16,7 +16,7 @@ pub mod result;
 pub mod sampling;
 
 pub use params::{ConvergenceCriteria, IcpParams};
-pub use result::{Criterion, IcpResult, StopReason};
+pub use result::{CoarseCandidate, Criterion, IcpResult, StopReason};
 
 use rayon::prelude::*;
 
@@ -97,16 +97,21 @@ pub fn register_with_progress(
     let (source_index, target_index) = (source_index?, target_index?);
     progress(Stage::Index, 1.0);
 
-    let finalists = match initial {
+    // The coarse search's survivors (best first); those whose coarse score is close to the best
+    // are the finalists, decided below on more points.
+    let coarse_list = match initial {
+        None if params.coarse_alignment => {
+            coarse::coarse_align(source, target, start_scale, scale_bounds, params.inlier_multiplier, &|f| {
+                progress(Stage::Coarse, f)
+            })?
+        }
+        _ => Vec::new(),
+    };
+    let finalists: Vec<Similarity> = match initial {
         Some(t) => vec![*t],
         None if params.coarse_alignment => {
-            let list =
-                coarse::coarse_align(source, target, start_scale, scale_bounds, params.inlier_multiplier, &|f| {
-                    progress(Stage::Coarse, f)
-                })?;
-            // Finalists whose coarse score is close to the best are decided below, on more points.
-            let best = list[0].1;
-            list.into_iter().filter(|(_, s)| *s <= FINALIST_RATIO * best).map(|(t, _)| t).collect()
+            let best = coarse_list[0].1;
+            coarse_list.iter().filter(|(_, s)| *s <= FINALIST_RATIO * best).map(|(t, _)| *t).collect()
         }
         None => vec![Similarity::identity()],
     };
@@ -145,14 +150,15 @@ pub fn register_with_progress(
     progress(Stage::Refine, 0.0);
     // Close finalists are scored again on the full samples, with most of the source kept (see
     // `coarse::final_score`); the best starts the refinement. A clear coarse winner is alone.
-    let start = if finalists.len() > 1 {
-        let scores: Vec<f64> = finalists.iter().map(|t| coarse::final_score(&problem, t)).collect();
-        // The first of equal scores wins (finalists are in coarse order): deterministic.
-        let best = (1..scores.len()).fold(0, |b, i| if scores[i] < scores[b] { i } else { b });
-        finalists[best]
+    let final_scores: Vec<f64> = if finalists.len() > 1 {
+        finalists.iter().map(|t| coarse::final_score(&problem, t)).collect()
     } else {
-        finalists[0]
+        Vec::new()
     };
+    // The first of equal scores wins (finalists are in coarse order): deterministic.
+    let chosen = (1..final_scores.len()).fold(0, |b, i| if final_scores[i] < final_scores[b] { i } else { b });
+    let start = finalists[chosen];
+    let coarse_candidates = coarse::ranked_candidates(&coarse_list, &final_scores, chosen);
     let mut outcome = if params.point_to_plane {
         // Closed-form SICP brings the clouds into the plane step's basin; the plane step
         // then converges in a few iterations where point-to-point would slide for hundreds.
@@ -169,6 +175,12 @@ pub fn register_with_progress(
         let mut history = warm.energy_history;
         history.extend(fine.energy_history);
         fine.energy_history = history;
+        // The plane stage starts where the warm-up ended: its first entry repeats that pose.
+        for (w, f) in [(warm.rmse_history, &mut fine.rmse_history), (warm.scale_history, &mut fine.scale_history)] {
+            let mut series = w;
+            series.extend(f.iter().skip(1));
+            *f = series;
+        }
         fine
     } else {
         refine::refine(&problem, start, &settings)?
@@ -208,6 +220,9 @@ pub fn register_with_progress(
         inlier_distance: tau,
         scale_at_bound: t.scale <= scale_bounds.0 || t.scale >= scale_bounds.1,
         energy_history: outcome.energy_history,
+        rmse_history: outcome.rmse_history,
+        scale_history: outcome.scale_history,
+        coarse_candidates,
     })
 }
 

@@ -47,6 +47,10 @@ pub struct RefineOutcome {
     /// The final inlier cut-off.
     pub inlier_distance: f64,
     pub energy_history: Vec<f64>,
+    /// At the start and after each iteration: the RMS distance of the source-to-target pairs
+    /// within that iteration's inlier distance (NaN when none is), and the scale.
+    pub rmse_history: Vec<f64>,
+    pub scale_history: Vec<f64>,
 }
 
 /// The inlier cut-off's floor, as a fraction of the target's diagonal. Exact data (a cloud
@@ -82,6 +86,8 @@ pub fn refine(problem: &Problem<'_>, start: Similarity, settings: &RefineSetting
     let mut accepted =
         Iterate { transform: current, moved_centroid: current.apply(&source_centroid), energy: matches.energy(tau) };
     let mut history = vec![accepted.energy];
+    let mut rmse_history = vec![matches.inlier_rmse(tau).unwrap_or(f64::NAN)];
+    let mut scale_history = vec![current.scale];
     let mut stop_reason = StopReason::MaxIterations;
     let mut iterations = 0;
 
@@ -129,6 +135,8 @@ pub fn refine(problem: &Problem<'_>, start: Similarity, settings: &RefineSetting
         };
         accepted = candidate;
         history.push(energy);
+        rmse_history.push(next_matches.inlier_rmse(tau).unwrap_or(f64::NAN));
+        scale_history.push(next.scale);
         current = next;
         matches = next_matches;
         if let Some(reason) = stop {
@@ -142,7 +150,15 @@ pub fn refine(problem: &Problem<'_>, start: Similarity, settings: &RefineSetting
         }
     }
 
-    Ok(RefineOutcome { transform: current, iterations, stop_reason, inlier_distance: tau, energy_history: history })
+    Ok(RefineOutcome {
+        transform: current,
+        iterations,
+        stop_reason,
+        inlier_distance: tau,
+        energy_history: history,
+        rmse_history,
+        scale_history,
+    })
 }
 
 /// One Gauss–Newton point-to-plane step from `current`, both directions weighted 1/N and

@@ -50,4 +50,28 @@ pub struct IcpResult {
     pub scale_at_bound: bool,
     /// Robust energy after each refinement iteration (for convergence plots).
     pub energy_history: Vec<f64>,
+    /// At the start of refinement (index 0) and after each of its iterations: the RMS distance
+    /// of the sampled source points to the target sample within that iteration's inlier
+    /// distance (target units; NaN where none was within), and the scale. The inlier distance
+    /// shrinks as the fit improves, so the RMSE falls for both reasons.
+    pub rmse_history: Vec<f64>,
+    pub scale_history: Vec<f64>,
+    /// The start poses the coarse search ended with, the one refinement started from first,
+    /// then the other finalists by their final score, then the rest by their coarse score.
+    /// Empty when the coarse search did not run (a start pose given, or it was turned off).
+    pub coarse_candidates: Vec<CoarseCandidate>,
+}
+
+/// A start pose the coarse search kept, and how it scored.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoarseCandidate {
+    pub target_from_source: Similarity,
+    /// The coarse search's trimmed bidirectional mean distance on its subsamples (target units;
+    /// lower is better).
+    pub coarse_score: f64,
+    /// The finalists' tie-break on the full samples (target units), for the candidates within
+    /// the finalist ratio of the best coarse score when there was more than one; `None` otherwise.
+    pub final_score: Option<f64>,
+    /// Refinement started from this pose.
+    pub chosen: bool,
 }
