@@ -15,7 +15,9 @@
 //! succeeded, so a failed run leaves no half-written result.
 
 pub mod demo;
+pub mod photo_table;
 pub mod plot;
+pub mod registration_check;
 pub mod report;
 
 use std::path::{Path, PathBuf};
@@ -38,6 +40,7 @@ use crate::tiling::MemoryBudget;
 use crate::tiling::TileInputs;
 use crate::tiling::run::{TileEvent, TiledReport, colour_tiled};
 use crate::transform::Similarity;
+use registration_check::RegistrationCheck;
 
 /// Everything `run` needs.
 #[derive(Debug, Clone)]
@@ -165,6 +168,10 @@ pub(crate) struct RunArtifacts<'a> {
     pub cameras: &'a CameraSet,
     pub photo_paths: &'a [PathBuf],
     pub registration: Option<&'a IcpResult>,
+    /// The SfM points' distances to the scan in its frame (when the cameras came with points).
+    pub check: Option<&'a RegistrationCheck>,
+    /// Every photo in the folder, registered or not (sorted).
+    pub all_photos: &'a [PathBuf],
     pub config: &'a RunConfig,
 }
 
@@ -290,6 +297,7 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     // The cameras' frame onto the scan's.
     let t = Instant::now();
     let mut fitness_gate = None;
+    let mut check = None;
     let (scan_from_cameras, registration, transform_from) = if config.cameras_in_scan_frame {
         (Similarity::identity(), None, "none: the cameras are in the scan's frame".to_string())
     } else if let Some(path) = &config.transform {
@@ -321,7 +329,9 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         )?;
         // SICP's own fitness uses its adaptive inlier distance, which a wrong pose can inflate;
         // the gate counts the SfM points that land within 1 % of the scan's size of its surface.
-        let near = near_fraction(&sfm_points, &scan.cloud.points, &r.target_from_source, 0.01)?;
+        let measured = RegistrationCheck::measure(&sfm_points, &scan.cloud.points, &r.target_from_source)?;
+        let near = measured.near_fraction();
+        check = Some(measured);
         if !(near >= config.min_fitness) {
             return Err(Error::invalid_param(
                 "registration",
@@ -342,6 +352,10 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         fitness_gate = Some(near);
         (r.target_from_source, Some(r), "SICP with automatic coarse alignment".to_string())
     };
+    // A given transform is measured the same way, for the report (no gate: the user chose it).
+    if check.is_none() && !tiled && !sfm_points.is_empty() {
+        check = Some(RegistrationCheck::measure(&sfm_points, &scan.cloud.points, &scan_from_cameras)?);
+    }
     times.register = t.elapsed().as_secs_f64();
     let aligned = cameras.transformed(&scan_from_cameras);
 
@@ -530,6 +544,8 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
             cameras: &aligned,
             photo_paths: &paths,
             registration: registration.as_ref(),
+            check: check.as_ref(),
+            all_photos: &photos,
             config,
         };
         let report = report::write_report(&staging, &summary, &artifacts, progress);
@@ -569,16 +585,6 @@ enum Colouring {
 /// The scan vertices SICP registers onto when the scan is coloured tile by tile (every
 /// ⌈n / this⌉-th): at the FZ36147 scale (1.9M vertices) SICP uses them all.
 pub const REGISTRATION_SAMPLE: usize = 4_000_000;
-
-/// The fraction of `source` points that `target_from_source` brings within `relative` × the
-/// target's bounding-box diagonal of a target point.
-fn near_fraction(source: &[[f64; 3]], target: &[[f64; 3]], t: &Similarity, relative: f64) -> Result<f64> {
-    use rayon::prelude::*;
-    let index = crate::neighbors::NeighborIndex::build(target)?;
-    let limit = relative * crate::cloud::bounds_of(target).map_or(0.0, |b| b.diagonal());
-    let near = source.par_iter().filter(|p| index.nearest(&t.apply(p)).1 <= limit).count();
-    Ok(near as f64 / source.len().max(1) as f64)
-}
 
 /// How far the camera's distortion moves the image corners, pixels.
 fn corner_shift_px(c: &crate::camera::Camera) -> f64 {

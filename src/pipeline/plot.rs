@@ -1,89 +1,317 @@
-//! A minimal line plot as a PNG (no fonts: captions go in the HTML around it), for the run
-//! report's SICP convergence figure.
+//! The run report's charts, drawn with plotters (axes, ticks, units, legends) into an RGB
+//! buffer: the SfM points' distances to the scan, the coarse search's candidates and the
+//! refinement's RMSE and scale per iteration. Text uses DejaVu Sans, embedded, so no system
+//! font library is needed.
 
-use image::{Rgb, RgbImage};
+use image::RgbImage;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{FontStyle, register_font};
 
-/// `values` against their index, on a log10 y axis when every value is positive, in a
-/// `width` × `height` image with a light grid (one line per decade or per tenth of the range).
-pub fn line_plot(values: &[f64], width: u32, height: u32) -> RgbImage {
-    let mut img = RgbImage::from_pixel(width, height, Rgb([255, 255, 255]));
-    let (l, r, t, b) = (40i64, width as i64 - 10, 10i64, height as i64 - 30);
-    let finite: Vec<f64> = values.iter().copied().filter(|v| v.is_finite()).collect();
-    if finite.is_empty() || r <= l || b <= t {
-        return img;
+use super::registration_check::{CandidateRow, DistanceHistogram};
+
+/// The font family the charts name.
+const FONT: &str = "sans-serif";
+
+/// A chart failed to draw (plotters' message).
+pub type PlotError = String;
+
+fn register_embedded_font() -> Result<(), PlotError> {
+    static REGISTERED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, dejavu::sans::regular()).is_ok());
+    if ok { Ok(()) } else { Err("the embedded DejaVu Sans font could not be read".into()) }
+}
+
+/// Draws with `draw` on a white `width` × `height` canvas.
+fn render(
+    width: u32,
+    height: u32,
+    draw: impl FnOnce(&DrawingArea<BitMapBackend<'_>, Shift>) -> Result<(), PlotError>,
+) -> Result<RgbImage, PlotError> {
+    register_embedded_font()?;
+    let mut buf = vec![255u8; width as usize * height as usize * 3];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, (width, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        draw(&root)?;
+        root.present().map_err(|e| e.to_string())?;
     }
-    let log = finite.iter().all(|&v| v > 0.0);
-    let f = |v: f64| if log { v.log10() } else { v };
-    let (mut lo, mut hi) =
-        finite.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(f(v)), b.max(f(v))));
-    if log {
-        lo = lo.floor();
-        hi = hi.ceil().max(lo + 1.0);
-    } else if hi - lo < 1e-12 {
-        hi = lo + 1.0;
+    RgbImage::from_raw(width, height, buf).ok_or_else(|| "chart buffer of the wrong size".into())
+}
+
+fn err(e: impl std::fmt::Display) -> PlotError {
+    e.to_string()
+}
+
+/// Short numbers for tick labels: 3 significant digits, exponent form outside 1e-3..1e4.
+pub fn tick(v: f64) -> String {
+    let a = v.abs();
+    if v == 0.0 {
+        "0".into()
+    } else if !(1e-3..1e4).contains(&a) {
+        format!("{v:.2e}")
+    } else {
+        let digits = (2 - a.log10().floor() as i32).max(0) as usize;
+        format!("{v:.digits$}")
     }
-    let grey = Rgb([220, 220, 220]);
-    let grid_lines = if log { (hi - lo).round() as i64 } else { 10 };
-    for k in 0..=grid_lines {
-        let y = b - ((b - t) as f64 * k as f64 / grid_lines.max(1) as f64).round() as i64;
-        for x in l..=r {
-            img.put_pixel(x as u32, y as u32, grey);
-        }
-    }
-    for y in t..=b {
-        img.put_pixel(l as u32, y as u32, Rgb([0, 0, 0]));
-    }
-    for x in l..=r {
-        img.put_pixel(x as u32, b as u32, Rgb([0, 0, 0]));
-    }
-    let n = values.len().max(2) - 1;
-    let px = |i: usize| l + ((r - l) as f64 * i as f64 / n as f64).round() as i64;
-    let py = |v: f64| b - ((b - t) as f64 * (f(v) - lo) / (hi - lo)).round() as i64;
-    let mut prev: Option<(i64, i64)> = None;
-    for (i, &v) in values.iter().enumerate() {
-        if !v.is_finite() || (log && v <= 0.0) {
-            prev = None;
-            continue;
-        }
-        let p = (px(i), py(v));
-        if let Some(q) = prev {
-            draw_line(&mut img, q, p, Rgb([200, 40, 30]));
-        }
-        for dy in -1..=1 {
-            for dx in -1..=1 {
-                put(&mut img, p.0 + dx, p.1 + dy, Rgb([200, 40, 30]));
+}
+
+/// The histogram of the SfM points' distances to the scan, with the gate's threshold as a
+/// red line and the points beyond the last bin as a grey bar at the right.
+pub fn distance_histogram(h: &DistanceHistogram, width: u32, height: u32) -> Result<RgbImage, PlotError> {
+    render(width, height, |root| {
+        let bins = h.counts.len();
+        let end = h.bin_width * bins as f64;
+        // Room for the overflow bar: three bins' width after a gap of one.
+        let x_max = end + 4.0 * h.bin_width;
+        let top = h.counts.iter().copied().max().unwrap_or(0).max(h.overflow).max(1) as f64 * 1.15;
+        let mut chart = ChartBuilder::on(root)
+            .caption("SfM points' distance to the scan after registration", (FONT, 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(64)
+            .build_cartesian_2d(0f64..x_max.max(f64::MIN_POSITIVE), 0f64..top)
+            .map_err(err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_desc("distance to the nearest scan vertex (scan units)")
+            .y_desc("SfM points")
+            .x_label_formatter(&|v| if *v <= end * 1.0001 { tick(*v) } else { String::new() })
+            .y_label_formatter(&|v| format!("{v:.0}"))
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        let blue = RGBColor(60, 110, 180);
+        chart
+            .draw_series(h.counts.iter().enumerate().map(|(k, &c)| {
+                let x0 = k as f64 * h.bin_width;
+                Rectangle::new([(x0, 0.0), (x0 + h.bin_width, c as f64)], blue.filled())
+            }))
+            .map_err(err)?
+            .label(format!("points per bin ({} bins)", bins))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], blue.filled()));
+        let grey = RGBColor(150, 150, 150);
+        chart
+            .draw_series(std::iter::once(Rectangle::new(
+                [(end + h.bin_width, 0.0), (x_max, h.overflow as f64)],
+                grey.filled(),
+            )))
+            .map_err(err)?
+            .label(format!("beyond {}: {} points", tick(end), h.overflow))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], grey.filled()));
+        chart
+            .draw_series(LineSeries::new([(h.threshold, 0.0), (h.threshold, top)], RED.stroke_width(2)))
+            .map_err(err)?
+            .label(format!("1 % of the scan's size = {} (the gate)", tick(h.threshold)))
+            .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], RED.stroke_width(2)));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)
+    })
+}
+
+/// The coarse search's candidates: per candidate (the chosen one first), its coarse score and,
+/// for the finalists, its final score.
+pub fn candidate_scores(rows: &[CandidateRow], width: u32, height: u32) -> Result<RgbImage, PlotError> {
+    render(width, height, |root| {
+        let n = rows.len().max(1);
+        let top = rows
+            .iter()
+            .flat_map(|r| [Some(r.coarse_score), r.final_score])
+            .flatten()
+            .filter(|v| v.is_finite())
+            .fold(0.0f64, f64::max)
+            .max(f64::MIN_POSITIVE)
+            * 1.2;
+        let mut chart = ChartBuilder::on(root)
+            .caption("Coarse alignment: the start poses it kept", (FONT, 18))
+            .margin(12)
+            .x_label_area_size(42)
+            .y_label_area_size(72)
+            .build_cartesian_2d(-0.5f64..n as f64 - 0.5, 0f64..top)
+            .map_err(err)?;
+        let chosen_label = |v: &f64| {
+            let k = v.round();
+            if (v - k).abs() > 1e-6 || k < 0.0 || k as usize >= rows.len() {
+                return String::new();
             }
+            let k = k as usize;
+            if rows[k].chosen { format!("#{} (chosen)", k + 1) } else { format!("#{}", k + 1) }
+        };
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(n + 1)
+            .x_label_formatter(&chosen_label)
+            .y_label_formatter(&|v| tick(*v))
+            .x_desc("candidate")
+            .y_desc("score (scan units; lower is better)")
+            .label_style((FONT, 13))
+            .axis_desc_style((FONT, 14))
+            .draw()
+            .map_err(err)?;
+        let blue = RGBColor(60, 110, 180);
+        let orange = RGBColor(230, 140, 30);
+        chart
+            .draw_series(rows.iter().enumerate().map(|(k, r)| {
+                let x = k as f64;
+                Rectangle::new([(x - 0.35, 0.0), (x - 0.02, r.coarse_score)], blue.filled())
+            }))
+            .map_err(err)?
+            .label("coarse score (subsamples)")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], blue.filled()));
+        chart
+            .draw_series(rows.iter().enumerate().filter_map(|(k, r)| {
+                let x = k as f64;
+                r.final_score.map(|s| Rectangle::new([(x + 0.02, 0.0), (x + 0.35, s)], orange.filled()))
+            }))
+            .map_err(err)?
+            .label("final score (full samples, finalists)")
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], orange.filled()));
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperRight)
+            .label_font((FONT, 13))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .draw()
+            .map_err(err)
+    })
+}
+
+/// The refinement per iteration: RMSE and scale, each divided by its final value, side by side
+/// on linear axes; `finals` are the values they were divided by (for the titles).
+pub fn iteration_series(
+    rmse_relative: &[f64],
+    scale_relative: &[f64],
+    finals: (f64, f64),
+    width: u32,
+    height: u32,
+) -> Result<RgbImage, PlotError> {
+    render(width, height, |root| {
+        let panels = root.split_evenly((1, 2));
+        let specs = [
+            (rmse_relative, format!("RMSE ÷ final ({} scan units)", tick(finals.0)), RGBColor(200, 40, 30)),
+            (scale_relative, format!("scale ÷ final ({})", tick(finals.1)), RGBColor(40, 130, 60)),
+        ];
+        for (area, (series, title, colour)) in panels.iter().zip(specs) {
+            let points: Vec<(f64, f64)> =
+                series.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(k, &v)| (k as f64, v)).collect();
+            let (lo, hi) = points.iter().fold((1.0f64, 1.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
+            let pad = ((hi - lo) * 0.08).max(1e-3);
+            let last = series.len().saturating_sub(1).max(1) as f64;
+            let mut chart = ChartBuilder::on(area)
+                .caption(title, (FONT, 16))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(60)
+                .build_cartesian_2d(0f64..last, (lo - pad)..(hi + pad))
+                .map_err(err)?;
+            chart
+                .configure_mesh()
+                .x_desc("refinement iteration")
+                .y_desc("relative to the final value")
+                .x_label_formatter(&|v| format!("{v:.0}"))
+                .y_label_formatter(&|v| tick(*v))
+                .label_style((FONT, 12))
+                .axis_desc_style((FONT, 13))
+                .draw()
+                .map_err(err)?;
+            chart
+                .draw_series(LineSeries::new([(0.0, 1.0), (last, 1.0)], BLACK.mix(0.4).stroke_width(1)))
+                .map_err(err)?;
+            chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2))).map_err(err)?;
+            chart
+                .draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))
+                .map_err(err)?;
         }
-        prev = Some(p);
-    }
-    img
+        Ok(())
+    })
 }
 
-fn put(img: &mut RgbImage, x: i64, y: i64, c: Rgb<u8>) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, c);
+/// The number of distinct colours in `img` (up to `cap`): a blank chart has one.
+pub fn distinct_colours(img: &RgbImage, cap: usize) -> usize {
+    let mut seen = std::collections::HashSet::new();
+    for p in img.pixels() {
+        seen.insert(p.0);
+        if seen.len() >= cap {
+            break;
+        }
     }
-}
-
-fn draw_line(img: &mut RgbImage, a: (i64, i64), b: (i64, i64), c: Rgb<u8>) {
-    let steps = (b.0 - a.0).abs().max((b.1 - a.1).abs()).max(1);
-    for s in 0..=steps {
-        let x = a.0 + (b.0 - a.0) * s / steps;
-        let y = a.1 + (b.1 - a.1) * s / steps;
-        put(img, x, y, c);
-    }
+    seen.len()
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn histogram() -> DistanceHistogram {
+        let mut counts = vec![0; 60];
+        counts[2] = 40;
+        counts[3] = 25;
+        counts[25] = 3;
+        DistanceHistogram { bin_width: 0.05, counts, overflow: 4, threshold: 1.0 }
+    }
+
+    /// Pixels whose colour is (close to) `c`.
+    fn count(img: &RgbImage, c: [u8; 3]) -> usize {
+        img.pixels().filter(|p| p.0.iter().zip(c).all(|(a, b)| a.abs_diff(b) < 8)).count()
+    }
+
     #[test]
-    fn a_falling_curve_goes_from_top_left_to_bottom_right() {
-        let img = line_plot(&[100.0, 10.0, 1.0, 0.1], 200, 120);
-        let red = |x: u32, y: u32| img.get_pixel(x, y)[0] == 200;
-        // First point at the left edge near the top, last at the right edge near the bottom.
-        assert!((8..14).any(|y| red(40, y)), "start");
-        assert!((86..92).any(|y| red(190, y)), "end");
+    fn the_histogram_has_bars_a_threshold_line_and_text() {
+        let img = distance_histogram(&histogram(), 640, 360).unwrap();
+        assert!(count(&img, [60, 110, 180]) > 500, "bars drawn");
+        assert!(count(&img, [255, 0, 0]) > 100, "the red threshold line");
+        assert!(count(&img, [150, 150, 150]) > 50, "the overflow bar");
+        // Anti-aliased glyphs give many grey levels: text was drawn.
+        assert!(distinct_colours(&img, 1000) > 30);
+    }
+
+    #[test]
+    fn candidate_and_iteration_charts_are_drawn() {
+        let rows = vec![
+            CandidateRow {
+                coarse_score: 0.02,
+                final_score: Some(0.03),
+                chosen: true,
+                rotation_from_chosen_deg: 0.0,
+                scale_ratio: 1.0,
+            },
+            CandidateRow {
+                coarse_score: 0.025,
+                final_score: Some(0.05),
+                chosen: false,
+                rotation_from_chosen_deg: 180.0,
+                scale_ratio: 1.0,
+            },
+            CandidateRow {
+                coarse_score: 0.2,
+                final_score: None,
+                chosen: false,
+                rotation_from_chosen_deg: 90.0,
+                scale_ratio: 0.9,
+            },
+        ];
+        let img = candidate_scores(&rows, 640, 320).unwrap();
+        assert!(count(&img, [60, 110, 180]) > 500 && count(&img, [230, 140, 30]) > 300);
+        let img = iteration_series(&[5.0, 2.0, 1.2, 1.0], &[0.8, 0.95, 1.0, 1.0], (1e-3, 2.5), 800, 300).unwrap();
+        assert!(count(&img, [200, 40, 30]) > 100 && count(&img, [40, 130, 60]) > 100);
+        assert!(distinct_colours(&img, 1000) > 30);
+    }
+
+    #[test]
+    fn ticks_are_short() {
+        assert_eq!(tick(0.0), "0");
+        assert_eq!(tick(0.0123), "0.0123");
+        assert_eq!(tick(12.34), "12.3");
+        assert_eq!(tick(1.5e-5), "1.50e-5");
     }
 }
