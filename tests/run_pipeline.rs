@@ -65,7 +65,9 @@ fn run_colours_a_scan_from_uncalibrated_photos() {
     for f in ["coloured.ply", "project.mlp", "report.html", "run.json", "transform.json", "cameras/images.txt"] {
         assert!(out.join(f).exists(), "{f} missing");
     }
-    assert!(out.join("report/sicp_convergence.png").exists());
+    for f in ["registration_distances.png", "coarse_candidates.png", "sicp_iterations.png", "thumbs/photo_0000.png"] {
+        assert!(out.join("report").join(f).exists(), "report/{f} missing");
+    }
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("crop_00_") && html.contains("Settings") && html.contains("COLMAP"), "{html}");
     let ply = read_ply(&out.join("coloured.ply")).unwrap();

@@ -52,10 +52,8 @@ pub fn photo_rows(
     field: &ColorField,
 ) -> Vec<PhotoRow> {
     let (weak, _) = crate::sfm::support::weakly_supported(sfm_support);
-    let mut listed: Vec<(PathBuf, Option<usize>)> = all_photos
-        .iter()
-        .map(|p| (p.clone(), photo_paths.iter().position(|q| q == p)))
-        .collect();
+    let mut listed: Vec<(PathBuf, Option<usize>)> =
+        all_photos.iter().map(|p| (p.clone(), photo_paths.iter().position(|q| q == p))).collect();
     for (k, q) in photo_paths.iter().enumerate() {
         if !all_photos.contains(q) {
             listed.push((q.clone(), Some(k)));
@@ -157,7 +155,8 @@ mod tests {
         assert_eq!(field_rms_px(|_| [0.0, 0.0], 640, 480), 0.0);
         // A pure x-scaling about the centre: RMS over a symmetric grid of |x - 320| / 320 × 2 px.
         let r = field_rms_px(|u| [2.0 * (u[0] - 320.0) / 320.0, 0.0], 640, 480);
-        let expected = ((0..16).map(|i| ((i as f64 + 0.5) / 16.0 * 2.0 - 1.0).powi(2) * 4.0).sum::<f64>() / 16.0).sqrt();
+        let expected =
+            ((0..16).map(|i| ((i as f64 + 0.5) / 16.0 * 2.0 - 1.0).powi(2) * 4.0).sum::<f64>() / 16.0).sqrt();
         assert!((r - expected).abs() < 1e-12);
     }
 

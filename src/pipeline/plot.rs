@@ -43,17 +43,38 @@ fn err(e: impl std::fmt::Display) -> PlotError {
     e.to_string()
 }
 
-/// Short numbers for tick labels: 3 significant digits, exponent form outside 1e-3..1e4.
-pub fn tick(v: f64) -> String {
+/// A tick label for an axis whose labels are about `step` apart: as many decimals as tell
+/// neighbours apart, exponent form for very large or very small steps.
+pub fn tick(v: f64, step: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    if !(step.is_finite() && step > 0.0) {
+        return format!("{v:.3e}");
+    }
+    if !(1e-4..1e5).contains(&step) {
+        return format!("{v:.2e}");
+    }
+    let decimals = (-step.log10().floor()).max(0.0) as usize;
+    format!("{v:.decimals$}")
+}
+
+/// A number for a legend or a title: 3 significant digits.
+pub fn figure(v: f64) -> String {
     let a = v.abs();
     if v == 0.0 {
         "0".into()
-    } else if !(1e-3..1e4).contains(&a) {
+    } else if !(1e-3..1e5).contains(&a) {
         format!("{v:.2e}")
     } else {
         let digits = (2 - a.log10().floor() as i32).max(0) as usize;
         format!("{v:.digits$}")
     }
+}
+
+/// Ticks for a span of `span` with about 8 labels.
+fn label_step(span: f64) -> f64 {
+    span / 8.0
 }
 
 /// The histogram of the SfM points' distances to the scan, with the gate's threshold as a
@@ -64,7 +85,8 @@ pub fn distance_histogram(h: &DistanceHistogram, width: u32, height: u32) -> Res
         let end = h.bin_width * bins as f64;
         // Room for the overflow bar: three bins' width after a gap of one.
         let x_max = end + 4.0 * h.bin_width;
-        let top = h.counts.iter().copied().max().unwrap_or(0).max(h.overflow).max(1) as f64 * 1.15;
+        // Head room for the legend.
+        let top = h.counts.iter().copied().max().unwrap_or(0).max(h.overflow).max(1) as f64 * 1.4;
         let mut chart = ChartBuilder::on(root)
             .caption("SfM points' distance to the scan after registration", (FONT, 18))
             .margin(12)
@@ -77,7 +99,7 @@ pub fn distance_histogram(h: &DistanceHistogram, width: u32, height: u32) -> Res
             .disable_x_mesh()
             .x_desc("distance to the nearest scan vertex (scan units)")
             .y_desc("SfM points")
-            .x_label_formatter(&|v| if *v <= end * 1.0001 { tick(*v) } else { String::new() })
+            .x_label_formatter(&|v| if *v <= end * 1.0001 { tick(*v, label_step(x_max)) } else { String::new() })
             .y_label_formatter(&|v| format!("{v:.0}"))
             .label_style((FONT, 13))
             .axis_desc_style((FONT, 14))
@@ -99,12 +121,12 @@ pub fn distance_histogram(h: &DistanceHistogram, width: u32, height: u32) -> Res
                 grey.filled(),
             )))
             .map_err(err)?
-            .label(format!("beyond {}: {} points", tick(end), h.overflow))
+            .label(format!("beyond {}: {} points", figure(end), h.overflow))
             .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 16, y + 5)], grey.filled()));
         chart
             .draw_series(LineSeries::new([(h.threshold, 0.0), (h.threshold, top)], RED.stroke_width(2)))
             .map_err(err)?
-            .label(format!("1 % of the scan's size = {} (the gate)", tick(h.threshold)))
+            .label(format!("1 % of the scan's size = {} (the gate)", figure(h.threshold)))
             .legend(|(x, y)| PathElement::new([(x, y), (x + 16, y)], RED.stroke_width(2)));
         chart
             .configure_series_labels()
@@ -129,7 +151,7 @@ pub fn candidate_scores(rows: &[CandidateRow], width: u32, height: u32) -> Resul
             .filter(|v| v.is_finite())
             .fold(0.0f64, f64::max)
             .max(f64::MIN_POSITIVE)
-            * 1.2;
+            * 1.45;
         let mut chart = ChartBuilder::on(root)
             .caption("Coarse alignment: the start poses it kept", (FONT, 18))
             .margin(12)
@@ -150,7 +172,7 @@ pub fn candidate_scores(rows: &[CandidateRow], width: u32, height: u32) -> Resul
             .disable_x_mesh()
             .x_labels(n + 1)
             .x_label_formatter(&chosen_label)
-            .y_label_formatter(&|v| tick(*v))
+            .y_label_formatter(&|v| tick(*v, label_step(top)))
             .x_desc("candidate")
             .y_desc("score (scan units; lower is better)")
             .label_style((FONT, 13))
@@ -198,14 +220,15 @@ pub fn iteration_series(
     render(width, height, |root| {
         let panels = root.split_evenly((1, 2));
         let specs = [
-            (rmse_relative, format!("RMSE ÷ final ({} scan units)", tick(finals.0)), RGBColor(200, 40, 30)),
-            (scale_relative, format!("scale ÷ final ({})", tick(finals.1)), RGBColor(40, 130, 60)),
+            (rmse_relative, format!("RMSE ÷ final ({} scan units)", figure(finals.0)), RGBColor(200, 40, 30)),
+            (scale_relative, format!("scale ÷ final ({})", figure(finals.1)), RGBColor(40, 130, 60)),
         ];
         for (area, (series, title, colour)) in panels.iter().zip(specs) {
             let points: Vec<(f64, f64)> =
                 series.iter().enumerate().filter(|(_, v)| v.is_finite()).map(|(k, &v)| (k as f64, v)).collect();
             let (lo, hi) = points.iter().fold((1.0f64, 1.0f64), |(a, b), p| (a.min(p.1), b.max(p.1)));
-            let pad = ((hi - lo) * 0.08).max(1e-3);
+            let pad = ((hi - lo) * 0.08).max(1e-4);
+            let span = hi - lo + 2.0 * pad;
             let last = series.len().saturating_sub(1).max(1) as f64;
             let mut chart = ChartBuilder::on(area)
                 .caption(title, (FONT, 16))
@@ -219,7 +242,7 @@ pub fn iteration_series(
                 .x_desc("refinement iteration")
                 .y_desc("relative to the final value")
                 .x_label_formatter(&|v| format!("{v:.0}"))
-                .y_label_formatter(&|v| tick(*v))
+                .y_label_formatter(&|v| tick(*v, label_step(span)))
                 .label_style((FONT, 12))
                 .axis_desc_style((FONT, 13))
                 .draw()
@@ -228,9 +251,7 @@ pub fn iteration_series(
                 .draw_series(LineSeries::new([(0.0, 1.0), (last, 1.0)], BLACK.mix(0.4).stroke_width(1)))
                 .map_err(err)?;
             chart.draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2))).map_err(err)?;
-            chart
-                .draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled())))
-                .map_err(err)?;
+            chart.draw_series(points.iter().map(|&p| Circle::new(p, 3, colour.filled()))).map_err(err)?;
         }
         Ok(())
     })
@@ -308,10 +329,13 @@ mod tests {
     }
 
     #[test]
-    fn ticks_are_short() {
-        assert_eq!(tick(0.0), "0");
-        assert_eq!(tick(0.0123), "0.0123");
-        assert_eq!(tick(12.34), "12.3");
-        assert_eq!(tick(1.5e-5), "1.50e-5");
+    fn ticks_tell_neighbours_apart() {
+        assert_eq!(tick(0.0, 0.01), "0");
+        assert_eq!(tick(0.02, 0.011), "0.02");
+        assert_eq!(tick(0.997, 0.001), "0.997");
+        assert_eq!(tick(1000.0, 200.0), "1000");
+        assert_eq!(figure(0.0123), "0.0123");
+        assert_eq!(figure(12.34), "12.3");
+        assert_eq!(figure(1.5e-5), "1.50e-5");
     }
 }

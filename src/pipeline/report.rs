@@ -99,10 +99,12 @@ pub(crate) fn write_report(
             &a.field.n_photos,
             4,
         )?;
-        html.push_str(
+        if !crops.is_empty() {
+            html.push_str(
             "<h2>Local correction: before | after</h2><p>The regions the correction changed most, each seen from one \
              photo: the plain blend on the left, the corrected colours on the right.</p>\n",
-        );
+            );
+        }
         for crop in &crops {
             let name = crop.path.file_name().unwrap_or_default().to_string_lossy().into_owned();
             let _ = writeln!(
