@@ -29,8 +29,19 @@ enum Command {
     /// The whole pipeline: equalise, SfM (COLMAP), SICP onto the scan, colour projection with
     /// local correction; writes the coloured PLY, a MeshLab project and a report.
     Run(cli::run::RunArgs),
-    /// Generate an SfM-like cloud and a scan with a known similarity between them, register
-    /// them, and print the recovered transform and its error against the truth.
+    /// The whole pipeline on a generated scene: renders a textured vase (photos, masks, scan),
+    /// runs `photofuse run` on those files and prints the PSNR against the true albedo.
+    ///
+    /// Writes the generated inputs to OUT/input/ (photos/, masks/, scan.ply, and truth.ply with the
+    /// true albedo as colours), then runs the whole `photofuse run` on them into OUT/result/: HSV
+    /// equalisation, COLMAP SfM (Debian's colmap must be installed), SICP onto the scan with
+    /// automatic coarse alignment, colour projection with local correction. OUT/result/ gets
+    /// coloured.ply, project.mlp, report.html and the rest `run` writes; the PSNR of the colours
+    /// against the true albedo is printed with the local correction and blended without it.
+    ///
+    /// With --registration, only the registration demo runs instead: an SfM-like cloud and a scan
+    /// with a known similarity between them, registered with SICP; it prints the recovered
+    /// transform and its error against the truth.
     Demo(cli::demo::DemoArgs),
     /// Structure from Motion with COLMAP on the CPU: cameras and a coloured sparse cloud from a
     /// folder of photos (work folder: model/ as COLMAP text, sparse.ply, colmap.log).

@@ -18,7 +18,8 @@ pub struct DemoArgs {
     /// --registration, nothing is written without it).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Only the registration demo: an SfM-like cloud and a scan with a known similarity.
+    /// Only the registration demo: an SfM-like cloud and a scan with a known similarity,
+    /// registered with SICP (no photos, no COLMAP).
     #[arg(long)]
     registration: bool,
     /// Photos of the generated object (full pipeline).
@@ -27,10 +28,10 @@ pub struct DemoArgs {
     /// Scene seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Points in the generated scan.
+    /// With --registration: points in the generated scan.
     #[arg(long, default_value_t = 1_000_000)]
     target_points: usize,
-    /// Points in the generated SfM cloud.
+    /// With --registration: points in the generated SfM cloud.
     #[arg(long, default_value_t = 20_000)]
     source_points: usize,
 }
