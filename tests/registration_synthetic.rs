@@ -95,6 +95,38 @@ fn initial_transform_skips_the_coarse_search() {
     let e =
         transform_error(&result.target_from_source, &scene.target_from_source, &scene.source, scene.target_diagonal);
     assert!(e.rotation_deg < 0.5 && e.scale_rel < 0.005, "{e:?}");
+    assert!(result.coarse_candidates.is_empty(), "no coarse search ran");
+}
+
+#[test]
+fn the_result_records_the_coarse_candidates_and_each_iteration() {
+    let scene = small_scene(403);
+    let r = register(&scene.source, &scene.target, &IcpParams::default(), None).unwrap();
+    let c = &r.coarse_candidates;
+    assert!(!c.is_empty());
+    assert!(c[0].chosen && c.iter().filter(|k| k.chosen).count() == 1, "the chosen one first, alone");
+    // The chosen start is near the truth (the refinement only polishes it).
+    let truth = scene.target_from_source;
+    let off = photofuse::transform::rotation_angle(&(c[0].target_from_source.rotation * truth.rotation.transpose()));
+    assert!(off.to_degrees() < 5.0, "chosen start {:.2} deg off", off.to_degrees());
+    // Then the other finalists by final score, then the rest by coarse score.
+    let finalists: Vec<f64> = c[1..].iter().map_while(|k| k.final_score).collect();
+    assert!(finalists.windows(2).all(|w| w[0] <= w[1]), "{c:?}");
+    if let Some(best) = c[0].final_score {
+        assert!(finalists.iter().all(|&f| best <= f), "the chosen one has the best final score");
+    }
+    let rest = &c[1 + finalists.len()..];
+    assert!(rest.iter().all(|k| k.final_score.is_none()));
+    assert!(rest.windows(2).all(|w| w[0].coarse_score <= w[1].coarse_score));
+    let best_coarse = c.iter().map(|k| k.coarse_score).fold(f64::INFINITY, f64::min);
+    assert!(rest.iter().all(|k| k.coarse_score > best_coarse), "finalists hold the best coarse scores");
+    // One entry at the start and one after each iteration; the last scale is the result's.
+    let n = r.iterations as usize + 1;
+    assert_eq!((r.rmse_history.len(), r.scale_history.len()), (n, n));
+    assert_eq!(*r.scale_history.last().unwrap(), r.target_from_source.scale);
+    let last_rmse = *r.rmse_history.last().unwrap();
+    assert!(last_rmse.is_finite() && last_rmse > 0.0 && last_rmse < 0.01 * scene.target_diagonal);
+    assert!(r.rmse_history.iter().all(|v| v.is_finite()), "{:?}", r.rmse_history);
 }
 
 #[test]

@@ -180,3 +180,27 @@ fn subsamples(source: &[[f64; 3]], target: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[
     };
     (pick(source, SOURCE_SAMPLES, 0x5eed_0001), pick(target, TARGET_SAMPLES, 0x5eed_0002))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidates_rank_the_chosen_finalist_first_then_finalists_then_the_rest() {
+        let t = |x: f64| Similarity::new(1.0, Matrix3::identity(), Vector3::new(x, 0.0, 0.0));
+        let list = vec![(t(0.0), 1.0), (t(1.0), 1.1), (t(2.0), 1.2), (t(3.0), 5.0), (t(4.0), 6.0)];
+        // Three finalists; the second has the best final score, the first and third tie.
+        let ranked = ranked_candidates(&list, &[0.5, 0.3, 0.5], 1);
+        let xs: Vec<f64> = ranked.iter().map(|c| c.target_from_source.translation.x).collect();
+        assert_eq!(xs, [1.0, 0.0, 2.0, 3.0, 4.0]);
+        assert!(ranked[0].chosen && ranked.iter().filter(|c| c.chosen).count() == 1);
+        assert_eq!(
+            ranked.iter().map(|c| c.final_score).collect::<Vec<_>>(),
+            [Some(0.3), Some(0.5), Some(0.5), None, None]
+        );
+        // A single finalist: no final scores, the coarse best is chosen.
+        let ranked = ranked_candidates(&list, &[], 0);
+        assert!(ranked[0].chosen && ranked[0].coarse_score == 1.0 && ranked.iter().all(|c| c.final_score.is_none()));
+        assert!(ranked_candidates(&[], &[], 0).is_empty());
+    }
+}
