@@ -5,6 +5,7 @@
 //! cameras whose SfM points are scan vertices in another frame (a known similarity), so SICP
 //! with its coarse search runs and the registration figures are drawn; one extra photo has no
 //! camera. Under CI=true a missing chromium fails the test; elsewhere it is skipped with a note.
+//! `PF_KEEP_REPORT=DIR` copies the run's outputs to DIR, to look at the page.
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
