@@ -220,7 +220,11 @@ pub fn iteration_series(
     render(width, height, |root| {
         let panels = root.split_evenly((1, 2));
         let specs = [
-            (rmse_relative, format!("RMSE ÷ final ({} scan units)", figure(finals.0)), RGBColor(200, 40, 30)),
+            (
+                rmse_relative,
+                format!("RMSE to the scan sample ÷ final ({} scan units)", figure(finals.0)),
+                RGBColor(200, 40, 30),
+            ),
             (scale_relative, format!("scale ÷ final ({})", figure(finals.1)), RGBColor(40, 130, 60)),
         ];
         for (area, (series, title, colour)) in panels.iter().zip(specs) {

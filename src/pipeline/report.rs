@@ -297,7 +297,8 @@ fn registration_section(html: &mut String, figures: &Path, summary: &RunSummary,
             "<h3>Refinement (SICP)</h3><p>{} iterations, stop: {}. Fitness {:.3} at the final inlier distance \
              {:.3e}; RMSE {:.4e} scan units; scale {:.6e}{}.</p>\n<p class=\"note\">Per iteration, the RMS \
              distance of the SfM points within that iteration's inlier distance, and the scale, each divided by \
-             its final value: both should settle on 1.</p>\n\
+             its final value: both should settle on 1. The iterations match against a sample of the scan, so \
+             their RMSE ends above the RMSE against the whole scan given here.</p>\n\
              <img src=\"report/sicp_iterations.png\" alt=\"RMSE and scale per refinement iteration\">",
             r.iterations,
             r.stop_reason.as_str(),
