@@ -8,6 +8,7 @@ use rayon::prelude::*;
 
 use super::correspondence::{Problem, trimmed_mean_in_place};
 use super::refine::{Estimator, MIN_INLIER_DISTANCE, RefineSettings, refine};
+use super::result::CoarseCandidate;
 use super::sampling::{robust_frame, sample_indices, uniform_rotations};
 use crate::error::Result;
 use crate::neighbors::NeighborIndex;
@@ -125,6 +126,34 @@ pub fn coarse_align(
     Ok(candidates)
 }
 
+/// The coarse survivors (`list`, best coarse score first) as the report shows them: the
+/// `chosen` finalist first, then the other finalists by `final_scores` (the first `final_scores.len()`
+/// entries of `list` are the finalists; none when there was a single one), then the rest in
+/// coarse order. Ties keep coarse order.
+pub fn ranked_candidates(list: &[(Similarity, f64)], final_scores: &[f64], chosen: usize) -> Vec<CoarseCandidate> {
+    let mut out: Vec<(usize, CoarseCandidate)> = list
+        .iter()
+        .enumerate()
+        .map(|(i, (t, s))| {
+            let c = CoarseCandidate {
+                target_from_source: *t,
+                coarse_score: *s,
+                final_score: final_scores.get(i).copied(),
+                chosen: i == chosen,
+            };
+            (i, c)
+        })
+        .collect();
+    out.sort_by(|(i, a), (j, b)| {
+        let key = |c: &CoarseCandidate| (!c.chosen, c.final_score.is_none());
+        key(a).cmp(&key(b)).then_with(|| match (a.final_score, b.final_score) {
+            (Some(x), Some(y)) => x.total_cmp(&y).then(i.cmp(j)),
+            _ => i.cmp(j),
+        })
+    });
+    out.into_iter().map(|(_, c)| c).collect()
+}
+
 /// The finalists' tie-break on the full problem: the mean distance of the 90 % nearest source
 /// samples to the target plus that of the 50 % nearest target samples to the source. Small
 /// asymmetric features (a handle, relief) that fix the turn of a nearly symmetric object touch
@@ -150,4 +179,28 @@ fn subsamples(source: &[[f64; 3]], target: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[
         sample_indices(pts.len(), k, seed).into_iter().map(|i| pts[i as usize]).collect()
     };
     (pick(source, SOURCE_SAMPLES, 0x5eed_0001), pick(target, TARGET_SAMPLES, 0x5eed_0002))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn candidates_rank_the_chosen_finalist_first_then_finalists_then_the_rest() {
+        let t = |x: f64| Similarity::new(1.0, Matrix3::identity(), Vector3::new(x, 0.0, 0.0));
+        let list = vec![(t(0.0), 1.0), (t(1.0), 1.1), (t(2.0), 1.2), (t(3.0), 5.0), (t(4.0), 6.0)];
+        // Three finalists; the second has the best final score, the first and third tie.
+        let ranked = ranked_candidates(&list, &[0.5, 0.3, 0.5], 1);
+        let xs: Vec<f64> = ranked.iter().map(|c| c.target_from_source.translation.x).collect();
+        assert_eq!(xs, [1.0, 0.0, 2.0, 3.0, 4.0]);
+        assert!(ranked[0].chosen && ranked.iter().filter(|c| c.chosen).count() == 1);
+        assert_eq!(
+            ranked.iter().map(|c| c.final_score).collect::<Vec<_>>(),
+            [Some(0.3), Some(0.5), Some(0.5), None, None]
+        );
+        // A single finalist: no final scores, the coarse best is chosen.
+        let ranked = ranked_candidates(&list, &[], 0);
+        assert!(ranked[0].chosen && ranked[0].coarse_score == 1.0 && ranked.iter().all(|c| c.final_score.is_none()));
+        assert!(ranked_candidates(&[], &[], 0).is_empty());
+    }
 }
