@@ -12,6 +12,7 @@ pub mod blend;
 pub mod distance_map;
 pub mod mesh;
 pub mod photo;
+pub mod undistort;
 pub mod visibility;
 pub mod weights;
 
