@@ -131,6 +131,13 @@ pub fn print_summary(s: &RunSummary) {
         let dir = first.parent().map(|p| p.display().to_string()).unwrap_or_default();
         println!("outputs in {dir}: coloured.ply, project.mlp (MeshLab), report.html");
     }
+    if s.undistorted_rasters > 0 {
+        println!(
+            "project.mlp shows {} photo(s) through undistorted copies in undistorted/ (MeshLab applies no lens \
+             distortion; it moves their corners by up to {:.1} px)",
+            s.undistorted_rasters, s.undistortion_corner_shift_px
+        );
+    }
 }
 
 pub fn run_run(args: &RunArgs, quiet: bool) -> Result<()> {

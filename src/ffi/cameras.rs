@@ -13,8 +13,10 @@ use super::registration::pf_similarity;
 use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::{Camera, CameraSet, Distortion};
+use crate::colorize::{ImageSource, photo_paths};
 use crate::error::Error;
 use crate::io::cameras::{read_camera_set, write_camera_set};
+use crate::projection::undistort::write_undistorted_mlp;
 use crate::transform::{Similarity, orthonormalize};
 
 /// Which lens distortion a `pf_camera` carries (`docs/conventions.md` has the formulas).
@@ -92,6 +94,8 @@ pub struct pf_camera_set {
     warnings: Vec<CString>,
     /// `set.cameras[i].name`, for `pf_camera_set_image_path`.
     names: Vec<CString>,
+    /// The file or folder the set was read from, against which relative photo names resolve.
+    source: std::path::PathBuf,
 }
 
 impl pf_camera_set {
@@ -110,7 +114,7 @@ impl pf_camera_set {
             .map(|w| CString::new(w.into_bytes().into_iter().filter(|&b| b != 0).collect::<Vec<u8>>()))
             .collect::<Result<Vec<_>, _>>()
             .expect("NUL bytes were removed");
-        Ok(pf_camera_set { set, warnings, names })
+        Ok(pf_camera_set { set, warnings, names, source: path.to_path_buf() })
     }
 
     /// The cameras, for other parts of the ABI that take a camera set.
@@ -215,7 +219,12 @@ pub unsafe extern "C" fn pf_camera_set_clone(set: *const pf_camera_set, out: *mu
         if out.is_null() {
             return Err(FfiError::Null("out"));
         }
-        let copy = pf_camera_set { set: set.set.clone(), warnings: set.warnings.clone(), names: set.names.clone() };
+        let copy = pf_camera_set {
+            set: set.set.clone(),
+            warnings: set.warnings.clone(),
+            names: set.names.clone(),
+            source: set.source.clone(),
+        };
         // SAFETY: checked non-NULL above.
         unsafe { out.write(into_handle(copy)) };
         Ok(())
@@ -404,7 +413,8 @@ pub unsafe extern "C" fn pf_camera_set_transform(
 /// list beside it), `*.mlp` a MeshLab project, any other path a COLMAP model folder (created
 /// if missing; binary when its name ends with `_bin`, text otherwise). Cameras a format cannot
 /// hold (Bundler: square pixels, centred principal point, radial distortion only; MeshLab: no
-/// distortion) are PF_STATUS_UNSUPPORTED naming the camera, and nothing is written.
+/// distortion: see `pf_camera_set_write_mlp_undistorted`) are PF_STATUS_UNSUPPORTED naming the
+/// camera, and nothing is written.
 ///
 /// # Safety
 /// `set` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
@@ -415,6 +425,51 @@ pub unsafe extern "C" fn pf_camera_set_write(set: *const pf_camera_set, path: *c
         let set = unsafe { borrow_handle(set, "set")? };
         let path = unsafe { path_arg(path, "path")? };
         write_camera_set(path, &set.set)?;
+        Ok(())
+    })
+}
+
+/// Writes the set as a MeshLab project at `path` (which must end in `.mlp`), one raster per
+/// camera. MeshLab applies no lens distortion, so each camera with distortion gets an
+/// undistorted copy of its photo, written into the folder `undistort_to` (created if missing)
+/// as `<photo stem>.png` (RGBA, 8 or 16 bits as the photo; alpha 0 where the copy sees no
+/// photo pixel), and its raster shows the copy through the pinhole camera with the same pose
+/// and focal lengths, principal point at the copy's centre, so that every point lands where
+/// the distorted camera saw it. Cameras without distortion are written as
+/// `pf_camera_set_write` writes them (no copies). The photos are read from the folder `images`
+/// by the file names the camera file gives, or, when `images` is NULL, as the camera file names
+/// them, relative to its folder (the model folder for COLMAP). Errors: PF_STATUS_INVALID_ARGUMENT
+/// (a path that is not UTF-8 or empty, `path` not ending in `.mlp`, a lens model that folds
+/// over inside the frame, naming the camera), PF_STATUS_IO (a photo that is missing, naming the
+/// camera and file; a folder or file that cannot be written), PF_STATUS_IMAGE_DECODE /
+/// PF_STATUS_PARSE (a photo that cannot be read or whose size is not its camera's). The project
+/// is written last, so on failure no project is written (copies written before the failure stay).
+///
+/// # Safety
+/// `set` is NULL or a live handle; `path`, `undistort_to` are NULL or NUL-terminated strings;
+/// `images` is NULL or a NUL-terminated string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn pf_camera_set_write_mlp_undistorted(
+    set: *const pf_camera_set,
+    path: *const c_char,
+    images: *const c_char,
+    undistort_to: *const c_char,
+) -> pf_status {
+    boundary(|| {
+        // SAFETY: the caller's contract for each pointer.
+        let set = unsafe { borrow_handle(set, "set")? };
+        let path = unsafe { path_arg(path, "path")? };
+        let undistort_to = unsafe { path_arg(undistort_to, "undistort_to")? };
+        let images = if images.is_null() { None } else { Some(unsafe { path_arg(images, "images")? }) };
+        if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("mlp")) {
+            return Err(FfiError::Invalid(format!("`path` {} must end in .mlp", path.display())));
+        }
+        let source = match images {
+            Some(dir) => ImageSource::Folder(dir.to_path_buf()),
+            None => ImageSource::FromCameras,
+        };
+        let photos = photo_paths(&set.set, &set.source, &source)?;
+        write_undistorted_mlp(path, &set.set, &photos, None, undistort_to)?;
         Ok(())
     })
 }

@@ -16,8 +16,8 @@
 //! that the file does not store; photofuse does not convert it: [`MlpRaster::lens_distortion`]
 //! keeps the numbers, the camera gets [`Distortion::None`], and a warning says so when they are
 //! not zero. MeshLab's own Bundler importer sets them to zero. The writer writes `0 0`, and
-//! refuses cameras with distortion (drop it with [`Camera::with_distortion`] after undistorting
-//! the images).
+//! refuses cameras with distortion: [`crate::projection::undistort`] writes undistorted copies of
+//! their photos and the pinhole cameras that show them.
 //!
 //! `BinaryData="1"` cameras (written into `.mlb` projects) hold each attribute as base64 of raw
 //! little-endian values: `ViewportPx` two `i32`, the others `f32` or `f64` (the MeshLab build's
@@ -205,8 +205,9 @@ pub fn write_mlp(path: &Path, project: &MlpProject) -> Result<()> {
             return Err(Error::Unsupported {
                 path: path.to_path_buf(),
                 message: format!(
-                    "raster {i} (`{}`): MeshLab's LensDistortion is not {:?}; undistort the image and write the \
-                     camera with Distortion::None",
+                    "raster {i} (`{}`): MeshLab's LensDistortion is not {:?}; write undistorted copies of the photos \
+                     with their pinhole cameras instead (photofuse::projection::undistort::write_undistorted_mlp; \
+                     `photofuse cameras convert` and Python's CameraSet.save(path, undistort_to=DIR) do it)",
                     r.label, r.camera.distortion
                 ),
             });

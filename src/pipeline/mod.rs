@@ -151,6 +151,12 @@ pub struct RunSummary {
     pub correction_photos: Vec<crate::correction::summary::PhotoReport>,
     /// The same in words.
     pub correction_notes: Vec<String>,
+    /// Rasters of `project.mlp` shown through undistorted copies of their photos (in
+    /// `undistorted/`), for cameras with lens distortion, which MeshLab does not apply.
+    pub undistorted_rasters: usize,
+    /// The largest shift those cameras' distortion makes at a frame corner, pixels: how far
+    /// MeshLab's rasters would be off on the original photos.
+    pub undistortion_corner_shift_px: f64,
     pub times: StageTimes,
     pub outputs: Vec<PathBuf>,
     pub settings: serde_json::Value,
@@ -169,6 +175,9 @@ pub(crate) struct RunArtifacts<'a> {
 }
 
 const TMP_NAME: &str = ".photofuse-run.tmp";
+
+/// The folder in OUT with the undistorted copies of the photos that `project.mlp` shows.
+pub const UNDISTORTED_DIR: &str = "undistorted";
 
 /// Runs the pipeline; see the module docs. Returns the summary and the projection's colour
 /// field (with the blend before correction; `None` when the scan was coloured tile by tile).
@@ -402,28 +411,13 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
     };
     times.colorize = t.elapsed().as_secs_f64() - times.correction;
 
-    // MeshLab's shots have no lens distortion it applies: the project gets the pinhole part, and
-    // the user hears how far that is off at the image corners.
-    let mut mlp_cameras = aligned.clone();
-    let mut worst = 0.0f64;
-    for c in mlp_cameras.cameras.iter_mut() {
-        if !c.distortion.is_identity() {
-            worst = worst.max(corner_shift_px(c));
-            c.distortion = crate::camera::Distortion::None;
-        }
-    }
-    if worst > 0.5 {
-        warnings.push(format!(
-            "project.mlp: MeshLab does not apply lens distortion, so its rasters ignore the fitted distortion (up to {worst:.1} px at the image corners); coloured.ply uses it"
-        ));
-    }
-
     // Outputs, staged and moved in at the end.
     let t = Instant::now();
     progress(RunProgress { stage: "writing outputs", fraction: 0.0 });
     let staging = config.out.join(TMP_NAME);
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
+    let (mut undistorted_rasters, mut worst_shift) = (0usize, 0.0f64);
     let result = (|| -> Result<Vec<PathBuf>> {
         let mut names = vec![PathBuf::from("coloured.ply")];
         match &colouring {
@@ -432,11 +426,36 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
                 std::fs::rename(tiled, staging.join("coloured.ply")).map_err(|e| Error::io(tiled, e))?
             }
         }
-        let mut project = MlpProject::from_cameras(&mlp_cameras);
+        // MeshLab applies no lens distortion: rasters whose camera has it get undistorted copies
+        // (result/undistorted/), on pinhole cameras that see the model where the photos do.
+        let mut project = MlpProject::from_cameras(&aligned);
+        let out_abs = std::path::absolute(&config.out).map_err(|e| Error::io(&config.out, e))?;
         for (raster, path) in project.rasters.iter_mut().zip(&paths) {
             let abs = std::path::absolute(path).map_err(|e| Error::io(path, e))?;
-            raster.filename = abs.display().to_string();
+            // Relative to OUT (not to the staging folder, one level deeper).
+            raster.filename = crate::io::text::name_relative_to(&abs.to_string_lossy(), &out_abs);
         }
+        let masks = match &config.masks {
+            Some(dir) => Some(paths.iter().map(|p| crate::colorize::mask_path(dir, p)).collect::<Result<Vec<_>>>()?),
+            None => None,
+        };
+        let undistorted = crate::projection::undistort::undistort_rasters(
+            &mut project,
+            &paths,
+            masks.as_deref(),
+            &staging.join(UNDISTORTED_DIR),
+        )?;
+        for raster in project.rasters.iter_mut() {
+            if let Some(copy) = undistorted.files.iter().find(|f| f.to_string_lossy() == raster.filename) {
+                let name = copy.file_name().unwrap_or_default().to_string_lossy();
+                raster.filename = format!("{UNDISTORTED_DIR}/{name}");
+            }
+        }
+        if !undistorted.files.is_empty() {
+            names.push(UNDISTORTED_DIR.into());
+        }
+        undistorted_rasters = undistorted.files.len();
+        worst_shift = undistorted.worst_corner_shift_px;
         project.meshes.push(MlpMesh {
             label: "coloured.ply".into(),
             filename: "coloured.ply".into(),
@@ -517,6 +536,8 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
         mean_displacement_px,
         correction_photos,
         correction_notes,
+        undistorted_rasters,
+        undistortion_corner_shift_px: worst_shift,
         times,
         outputs: Vec::new(),
         settings: settings_json(config),
@@ -578,18 +599,6 @@ fn near_fraction(source: &[[f64; 3]], target: &[[f64; 3]], t: &Similarity, relat
     let limit = relative * crate::cloud::bounds_of(target).map_or(0.0, |b| b.diagonal());
     let near = source.par_iter().filter(|p| index.nearest(&t.apply(p)).1 <= limit).count();
     Ok(near as f64 / source.len().max(1) as f64)
-}
-
-/// How far the camera's distortion moves the image corners, pixels.
-fn corner_shift_px(c: &crate::camera::Camera) -> f64 {
-    let k = &c.intrinsics;
-    let mut worst = 0.0f64;
-    for (x, y) in [(0.0, 0.0), (c.width as f64, 0.0), (0.0, c.height as f64), (c.width as f64, c.height as f64)] {
-        let n = [(x - k.cx) / k.fx, (y - k.cy) / k.fy];
-        let d = c.distortion.distort(n);
-        worst = worst.max(((d[0] - n[0]) * k.fx).hypot((d[1] - n[1]) * k.fy));
-    }
-    worst
 }
 
 /// Creates the output folder and checks that it can be written (an error naming it, before any

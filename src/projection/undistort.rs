@@ -298,7 +298,8 @@ pub fn undistort_rasters(
                 std::io::Error::new(
                     std::io::ErrorKind::NotFound,
                     format!(
-                        "photo of camera {i} (`{}`) not found: it is needed to write its undistorted copy",
+                        "photo of camera {i} (`{}`) not found: it is needed to write its undistorted copy (MeshLab \
+                         applies no lens distortion); name the photos' folder (`--images DIR`)",
                         raster.camera.name
                     ),
                 ),
