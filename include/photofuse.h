@@ -673,12 +673,39 @@ pf_status pf_camera_set_transform(struct pf_camera_set *set,
  * list beside it), `*.mlp` a MeshLab project, any other path a COLMAP model folder (created
  * if missing; binary when its name ends with `_bin`, text otherwise). Cameras a format cannot
  * hold (Bundler: square pixels, centred principal point, radial distortion only; MeshLab: no
- * distortion) are PF_STATUS_UNSUPPORTED naming the camera, and nothing is written.
+ * distortion: see `pf_camera_set_write_mlp_undistorted`) are PF_STATUS_UNSUPPORTED naming the
+ * camera, and nothing is written.
  *
  * # Safety
  * `set` is NULL or a live handle; `path` is NULL or a NUL-terminated string.
  */
 pf_status pf_camera_set_write(const struct pf_camera_set *set, const char *path);
+
+/**
+ * Writes the set as a MeshLab project at `path` (which must end in `.mlp`), one raster per
+ * camera. MeshLab applies no lens distortion, so each camera with distortion gets an
+ * undistorted copy of its photo, written into the folder `undistort_to` (created if missing)
+ * as `<photo stem>.png` (RGBA, 8 or 16 bits as the photo; alpha 0 where the copy sees no
+ * photo pixel), and its raster shows the copy through the pinhole camera with the same pose
+ * and focal lengths, principal point at the copy's centre, so that every point lands where
+ * the distorted camera saw it. Cameras without distortion are written as
+ * `pf_camera_set_write` writes them (no copies). The photos are read from the folder `images`
+ * by the file names the camera file gives, or, when `images` is NULL, as the camera file names
+ * them, relative to its folder (the model folder for COLMAP). Errors: PF_STATUS_INVALID_ARGUMENT
+ * (a path that is not UTF-8 or empty, `path` not ending in `.mlp`, a lens model that folds
+ * over inside the frame, naming the camera), PF_STATUS_IO (a photo that is missing, naming the
+ * camera and file; a folder or file that cannot be written), PF_STATUS_IMAGE_DECODE /
+ * PF_STATUS_PARSE (a photo that cannot be read or whose size is not its camera's). The project
+ * is written last, so on failure no project is written (copies written before the failure stay).
+ *
+ * # Safety
+ * `set` is NULL or a live handle; `path`, `undistort_to` are NULL or NUL-terminated strings;
+ * `images` is NULL or a NUL-terminated string.
+ */
+pf_status pf_camera_set_write_mlp_undistorted(const struct pf_camera_set *set,
+                                              const char *path,
+                                              const char *images,
+                                              const char *undistort_to);
 
 /**
  * The message of the last failing `pf_` call on this thread, as NUL-terminated UTF-8; an

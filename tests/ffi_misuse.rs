@@ -427,6 +427,66 @@ fn camera_set_write(c: &mut Checks) {
     unsafe { pf_camera_set_free(set) };
 }
 
+fn camera_set_write_mlp_undistorted(c: &mut Checks) {
+    let m = Model::new();
+    let set = m.cameras();
+    let call = |set, path: *const c_char, images: *const c_char, to: *const c_char| unsafe {
+        pf_camera_set_write_mlp_undistorted(set, path, images, to)
+    };
+    let (mlp, to) = (m.path("p.mlp"), m.path("undistorted"));
+    c.null("set", call(null(), mlp.as_ptr(), null(), to.as_ptr()));
+    c.null("path", call(set, null(), null(), to.as_ptr()));
+    c.null("undistort_to", call(set, mlp.as_ptr(), null(), null()));
+    c.fails(
+        "invalid UTF-8",
+        call(set, invalid_utf8().as_ptr(), null(), to.as_ptr()),
+        pf_status::InvalidArgument,
+        "UTF-8",
+    );
+    let images_bad = invalid_utf8();
+    c.fails(
+        "invalid UTF-8 images",
+        call(set, mlp.as_ptr(), images_bad.as_ptr(), to.as_ptr()),
+        pf_status::InvalidArgument,
+        "images",
+    );
+    let empty = CString::new("").unwrap();
+    c.fails(
+        "empty undistort_to",
+        call(set, mlp.as_ptr(), null(), empty.as_ptr()),
+        pf_status::InvalidArgument,
+        "undistort_to",
+    );
+    c.fails("not .mlp", call(set, m.path("x.out").as_ptr(), null(), to.as_ptr()), pf_status::InvalidArgument, ".mlp");
+    c.check(!m.dir.path().join("p.mlp").exists(), "a failed write left a project");
+    // No distortion: the project as pf_camera_set_write writes it, no copies (NULL images).
+    c.nullable(&["images"], call(set, mlp.as_ptr(), null(), to.as_ptr()));
+    c.check(m.dir.path().join("p.mlp").is_file() && !m.dir.path().join("undistorted").exists(), "no copies");
+    unsafe { pf_camera_set_free(set) };
+    // With distortion: img_0.png is in the model's parent folder, img_1.png nowhere.
+    let distorted = CameraSet {
+        cameras: (0..2).map(|i| camera(i).with_distortion(Distortion::SimpleRadial { k: -0.05 })).collect(),
+        points: None,
+    };
+    write_colmap(&m.dir.path().join("sparse_d"), &distorted, ColmapFormat::Text).unwrap();
+    let mut set = null_mut();
+    assert_eq!(unsafe { pf_camera_set_new_from_file(m.path("sparse_d").as_ptr(), &mut set) }, pf_status::Ok);
+    let (mlp, root) = (m.path("d.mlp"), m.path(""));
+    c.fails("photo missing beside the model", call(set, mlp.as_ptr(), null(), to.as_ptr()), pf_status::Io, "img_0.png");
+    c.fails("a photo missing", call(set, mlp.as_ptr(), root.as_ptr(), to.as_ptr()), pf_status::Io, "img_1.png");
+    c.check(!m.dir.path().join("d.mlp").exists(), "a failed write left a project");
+    std::fs::copy(m.dir.path().join("img_0.png"), m.dir.path().join("img_1.png")).unwrap();
+    c.fails(
+        "a folder under a file",
+        call(set, mlp.as_ptr(), root.as_ptr(), m.path("img_0.png/sub").as_ptr()),
+        pf_status::Io,
+        "img_0.png",
+    );
+    c.ok("write", call(set, mlp.as_ptr(), root.as_ptr(), to.as_ptr()));
+    c.check(m.dir.path().join("undistorted/img_1.png").is_file(), "the undistorted copy");
+    unsafe { pf_camera_set_free(set) };
+}
+
 fn last_error_message(c: &mut Checks) {
     unsafe { pf_camera_set_get_camera(null(), 0, null_mut()) };
     c.check(message().contains("set"), "the message of the last failure");
@@ -846,6 +906,7 @@ const TABLE: &[Row] = &[
     ("pf_camera_set_project", camera_set_project),
     ("pf_camera_set_transform", camera_set_transform),
     ("pf_camera_set_write", camera_set_write),
+    ("pf_camera_set_write_mlp_undistorted", camera_set_write_mlp_undistorted),
     ("pf_last_error_message", last_error_message),
     ("pf_projection_params_default", projection_params_default),
     ("pf_photo_set_new", photo_set_new),
