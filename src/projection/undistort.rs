@@ -335,8 +335,8 @@ pub fn undistort_rasters(
 /// Writes `set` as a MeshLab project at `mlp_path` (one raster per camera, as
 /// [`MlpProject::from_cameras`]), with undistorted copies of the photos of cameras that have
 /// distortion in `out_dir` (see [`undistort_rasters`]). `photo_paths[i]` is camera i's photo
-/// (only read for cameras with distortion); raster names are written relative to the project's
-/// folder.
+/// (only read for cameras with distortion, but named by every raster); raster names are written
+/// relative to the project's folder.
 pub fn write_undistorted_mlp(
     mlp_path: &Path,
     set: &CameraSet,
@@ -345,6 +345,10 @@ pub fn write_undistorted_mlp(
     out_dir: &Path,
 ) -> Result<UndistortReport> {
     let mut project = MlpProject::from_cameras(set);
+    for (raster, photo) in project.rasters.iter_mut().zip(photo_paths) {
+        // Absolute here, written relative to the project's folder.
+        raster.filename = std::path::absolute(photo).map_err(|e| Error::io(photo, e))?.to_string_lossy().into_owned();
+    }
     let out_dir = std::path::absolute(out_dir).map_err(|e| Error::io(out_dir, e))?;
     let report = undistort_rasters(&mut project, photo_paths, mask_paths, &out_dir)?;
     write_mlp(mlp_path, &project)?;
