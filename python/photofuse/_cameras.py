@@ -189,13 +189,40 @@ class CameraSet:
         out.transform(similarity)
         return out
 
-    def save(self, path: "str | os.PathLike", format: "str | None" = None) -> None:
+    def save(
+        self,
+        path: "str | os.PathLike",
+        format: "str | None" = None,
+        undistort_to: "str | os.PathLike | None" = None,
+        images: "str | os.PathLike | None" = None,
+    ) -> None:
         """Writes the set. ``format`` is ``"bundler"`` (a ``.out`` path, its image list beside
         it), ``"mlp"`` (a MeshLab project), ``"colmap"`` (a text model folder) or
         ``"colmap_bin"`` (a binary one, whose folder name must end in ``_bin``); None takes it
         from the path as the library does. Cameras a format cannot hold raise
-        :class:`UnsupportedError` and nothing is written."""
+        :class:`UnsupportedError` and nothing is written.
+
+        MeshLab applies no lens distortion, so a ``.mlp`` of cameras with distortion needs
+        ``undistort_to``: a folder where undistorted copies of their photos are written
+        (``<photo stem>.png``, RGBA, 8 or 16 bits as the photo, alpha 0 where the copy sees no
+        photo pixel), shown in the project through pinhole cameras with the same pose and focal
+        lengths and the principal point at the copy's centre, so every point lands where the
+        distorted camera saw it. The photos are found in the folder ``images`` by file name, or,
+        without it, as the camera file names them (:meth:`resolved_image_paths`); a missing one
+        raises :class:`PhotofuseIOError` naming it. Cameras without distortion keep their photos."""
         s = os.fsdecode(path)
+        if undistort_to is not None:
+            if format not in (None, "mlp") or not s.endswith(".mlp"):
+                raise InvalidArgumentError(f"`undistort_to` is for MeshLab projects: `path` {s!r} must end in .mlp")
+            imgs = None if images is None else as_path(images, "images")
+            check(
+                lib.pf_camera_set_write_mlp_undistorted(
+                    self._handle, as_path(path, "path"), imgs, as_path(undistort_to, "undistort_to")
+                )
+            )
+            return
+        if images is not None:
+            raise InvalidArgumentError("`images` is only used with `undistort_to`")
         if format is not None:
             want = {
                 "bundler": s.endswith(".out"),

@@ -177,6 +177,7 @@ SIGNATURES = {
     ),
     "pf_camera_set_transform": (_status, [_handle, POINTER(pf_similarity)]),
     "pf_camera_set_write": (_status, [_handle, c_char_p]),
+    "pf_camera_set_write_mlp_undistorted": (_status, [_handle, c_char_p, c_char_p, c_char_p]),
     "pf_last_error_message": (c_char_p, []),
     "pf_projection_params_default": (pf_projection_params, []),
     "pf_photo_set_new": (_status, [POINTER(_handle)]),

@@ -114,3 +114,62 @@ def test_errors(scene, tmp_path):
         cams.project(0, np.zeros((3, 4)))
     with pytest.raises(pf.InvalidArgumentError, match="scale"):
         cams.transform(pf.Similarity(-1.0, np.eye(3), np.zeros(3)))
+
+
+def _bundler_with_k1_k2(folder, scene, k1=-0.12, k2=0.02):
+    """A Bundler v0.3 file of the scene's cameras with radial distortion, its list.txt naming
+    the scene's photos (Bundler's camera looks down -Z with +Y up: R and t flip rows 2, 3)."""
+    from pathlib import Path
+
+    folder = Path(folder)
+    flip = np.diag([1.0, -1.0, -1.0])
+    lines = ["# Bundle file v0.3", f"{len(scene['cams'])} 0"]
+    for c in scene["cams"]:
+        lines.append(f"{float(c['f'])!r} {k1!r} {k2!r}")
+        lines += [" ".join(repr(float(v)) for v in row) for row in flip @ c["R"]]
+        lines.append(" ".join(repr(float(v)) for v in flip @ c["t"]))
+    (folder / "bundle.out").write_text("\n".join(lines) + "\n")
+    (folder / "list.txt").write_text("".join(f"{p}\n" for p in scene["paths"]))
+    return folder / "bundle.out"
+
+
+def test_save_mlp_with_distortion_writes_undistorted_copies(cli, scene, tmp_path):
+    out = _bundler_with_k1_k2(tmp_path, scene)
+    cams = pf.CameraSet.load(out)
+    assert cams[0].distortion_model == "bundler" and cams[0].distortion[0] == -0.12
+    with pytest.raises(pf.UnsupportedError, match="undistort_to"):
+        cams.save(tmp_path / "plain.mlp")
+    assert not (tmp_path / "plain.mlp").exists()
+    mine, theirs = tmp_path / "py", tmp_path / "cli"
+    mine.mkdir()
+    cams.save(mine / "x.mlp", undistort_to=mine / "x_undistorted")
+    theirs.mkdir()
+    cli("cameras", "convert", out, theirs / "x.mlp")
+    # The same files as `photofuse cameras convert` writes (its default folder is <stem>_undistorted).
+    a = sorted(p.relative_to(mine) for p in mine.rglob("*") if p.is_file())
+    b = sorted(p.relative_to(theirs) for p in theirs.rglob("*") if p.is_file())
+    assert a == b and len(a) == 1 + len(cams), a
+    for rel in a:
+        assert (mine / rel).read_bytes() == (theirs / rel).read_bytes(), rel
+    back = pf.CameraSet.load(mine / "x.mlp")
+    pts = np.array([[0.3, -0.2, 0.0], [-0.5, 0.4, 0.0]])
+    for c, d in zip(back, cams):
+        assert c.distortion_model == "none" and c.image.startswith("x_undistorted/")
+        assert (c.cx, c.cy) == (c.width / 2, c.height / 2) and c.fx == d.fx
+        assert c.width > d.width and c.height > d.height, "barrel distortion: the canvas grows"
+        assert (mine / c.image).is_file()
+        assert np.allclose(c.centre, d.centre, atol=1e-9)
+        # The same ray: through the pinhole camera, the point lies where the undistorted
+        # distorted pixel would (radially farther out than the distorted pixel for k1 < 0).
+        r_copy = np.linalg.norm(c.project(pts) - [c.cx, c.cy], axis=1)
+        r_photo = np.linalg.norm(d.project(pts) - [d.cx, d.cy], axis=1)
+        assert (r_copy > r_photo).all()
+    # Photos found through `images`; a folder without them is named in the error.
+    with pytest.raises(pf.PhotofuseIOError, match="view00.png"):
+        cams.save(tmp_path / "y.mlp", undistort_to=tmp_path / "u", images=tmp_path / "no_photos_here")
+    cams.save(tmp_path / "z.mlp", undistort_to=tmp_path / "u", images=scene["photos"])
+    assert (tmp_path / "u" / "view00.png").is_file()
+    with pytest.raises(pf.InvalidArgumentError, match=".mlp"):
+        cams.save(tmp_path / "model_txt", undistort_to=tmp_path / "u")
+    with pytest.raises(pf.InvalidArgumentError, match="undistort_to"):
+        cams.save(tmp_path / "w.mlp", images=scene["photos"])
