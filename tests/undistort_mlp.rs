@@ -333,3 +333,97 @@ fn meshlab_projection_from_the_undistorted_project_scores_as_without_distortion(
     // As well as MeshLab does without distortion at all.
     assert!(p_after > p_ceiling - 0.3, "undistorted {p_after:.2} dB vs no distortion {p_ceiling:.2} dB");
 }
+
+#[test]
+fn run_writes_undistorted_rasters_into_the_result() {
+    use photofuse::PointCloud;
+    use photofuse::correction::CorrectionMode;
+    use photofuse::io::colmap::{ColmapFormat, write_colmap};
+    use photofuse::io::ply::{PlyData, write_ply};
+    use photofuse::pipeline::{RunConfig, run};
+    use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
+
+    let spec = TexturedSceneSpec {
+        seed: 4,
+        n_theta: 96,
+        n_z: 72,
+        photos: 4,
+        width: 320,
+        height: 240,
+        supersample: 1,
+        cell_size: 0.05,
+        noise: 0.0,
+        distortion: Distortion::Radial { k1: -0.3, k2: 0.05 },
+        ..Default::default()
+    };
+    let scene = textured_scene(&spec);
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let scan = PlyData {
+        cloud: PointCloud { points: scene.points.clone(), normals: None, colors: None },
+        alpha: None,
+        faces: scene.faces.clone(),
+        scalars: Vec::new(),
+    };
+    write_ply(&d.join("scan.ply"), &scan).unwrap();
+    std::fs::create_dir_all(d.join("photos")).unwrap();
+    for p in &scene.photos {
+        p.image.to_rgb8().save(d.join("photos").join(&p.camera.name)).unwrap();
+    }
+    let set = CameraSet { cameras: scene.photos.iter().map(|p| p.camera.clone()).collect(), points: None };
+    std::fs::create_dir_all(d.join("model")).unwrap();
+    write_colmap(&d.join("model"), &set, ColmapFormat::Text).unwrap();
+    let out = d.join("result");
+    let mut config = RunConfig::new(d.join("photos"), d.join("scan.ply"), out.clone());
+    config.cameras = Some(d.join("model"));
+    config.cameras_in_scan_frame = true;
+    config.equalize = false;
+    config.projection.correction.mode = CorrectionMode::Off;
+    let (summary, _) = run(&config, &|_| {}).unwrap();
+    assert_eq!(summary.undistorted_rasters, 4);
+    assert!(summary.undistortion_corner_shift_px > 3.0, "{}", summary.undistortion_corner_shift_px);
+    assert!(!summary.warnings.iter().any(|w| w.contains("project.mlp")), "{:?}", summary.warnings);
+    assert!(!out.join(".photofuse-run.tmp").exists());
+    let (project, _) = read_mlp(&out.join("project.mlp")).unwrap();
+    assert_eq!(project.rasters.len(), 4);
+    let mut rng = Rng::new(2);
+    for (r, truth) in project.rasters.iter().zip(&set.cameras) {
+        assert_eq!(r.filename, format!("undistorted/{}", truth.name), "relative to result/");
+        assert!(r.camera.distortion.is_identity());
+        let copy = PhotoImage::load(&out.join(&r.filename)).unwrap();
+        let photo = PhotoImage::load(&d.join("photos").join(&truth.name)).unwrap();
+        // Scan vertices the camera sees: the same colour in the photo and in the copy.
+        let pinhole = truth.with_distortion(Distortion::None);
+        let (mut n, mut sum, mut sum_pinhole) = (0, 0.0f64, 0.0f64);
+        for _ in 0..200_000 {
+            if n == 300 {
+                break;
+            }
+            let x = scene.points[(rng.uniform() * scene.points.len() as f64) as usize % scene.points.len()];
+            let Some(p) = truth.project(x) else { continue };
+            // Where the distortion moves the point by a pixel or more.
+            let moved = pinhole.project(x).is_some_and(|q| (q[0] - p[0]).hypot(q[1] - p[1]) > 1.0);
+            if !(p[0] > 2.0 && p[1] > 2.0 && p[0] < 318.0 && p[1] < 238.0 && moved) {
+                continue;
+            }
+            let (a, b) = (photo.sample(p).unwrap(), copy.sample(r.camera.project(x).unwrap()).unwrap());
+            sum += (0..3).map(|c| (a[c] - b[c]).abs() as f64).sum::<f64>() / 3.0;
+            // What MeshLab showed before: the photo itself on the pinhole part of the camera.
+            if let Some(c) = pinhole.project(x).and_then(|q| photo.sample(q)) {
+                sum_pinhole += (0..3).map(|k| (a[k] - c[k]).abs() as f64).sum::<f64>() / 3.0;
+            }
+            n += 1;
+        }
+        println!(
+            "{}: mean difference {:.4} (photo on the pinhole camera: {:.4})",
+            truth.name,
+            sum / n as f64,
+            sum_pinhole / n as f64
+        );
+        // The texture has sharp cell edges, so a resample blurs a little; the photo on the
+        // pinhole camera (what MeshLab showed before) differs about five times as much.
+        assert!(n >= 100, "{}: {n} vertices compared", truth.name);
+        assert!(sum / (n as f64) < 0.04, "{}: mean difference {}", truth.name, sum / n as f64);
+        assert!(sum < 0.3 * sum_pinhole, "{}: the copy is not better placed than the photo", truth.name);
+    }
+}
