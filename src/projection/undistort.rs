@@ -421,7 +421,7 @@ mod tests {
             let t = &u.target;
             assert_eq!((t.intrinsics.cx, t.intrinsics.cy), (t.width as f64 / 2.0, t.height as f64 / 2.0));
             assert_eq!((t.intrinsics.fx, t.intrinsics.fy), (src.intrinsics.fx, src.intrinsics.fy));
-            assert!(t.width % 2 == 0 && t.height % 2 == 0);
+            assert!(t.width.is_multiple_of(2) && t.height.is_multiple_of(2));
             let mut probes: Vec<[f64; 2]> = border_pixels(641, 479);
             probes.extend((0..2000).map(|_| [rng.range(0.0, 641.0), rng.range(0.0, 479.0)]));
             let (mut min_margin, mut reach) = (f64::INFINITY, [0.0f64; 2]);
