@@ -177,6 +177,7 @@ SIGNATURES = {
     ),
     "pf_camera_set_transform": (_status, [_handle, POINTER(pf_similarity)]),
     "pf_camera_set_write": (_status, [_handle, c_char_p]),
+    "pf_camera_set_write_mlp_undistorted": (_status, [_handle, c_char_p, c_char_p, c_char_p]),
     "pf_last_error_message": (c_char_p, []),
     "pf_mesh_new_from_ply": (_status, [c_char_p, POINTER(_handle)]),
     "pf_mesh_new": (_status, [POINTER(pf_points), POINTER(pf_points), c_void_p, c_size_t, POINTER(_handle)]),

@@ -69,7 +69,8 @@ pub(crate) fn write_report(
         summary.mean_displacement_px,
         summary.correction_notes.iter().map(|l| format!("<br>{}", esc(l))).collect::<String>()
     );
-    // The renderings of the scan (with the SfM points over them) go here, after the result table.
+    // The coloured model first: it is what a reader came to judge.
+    html.push_str(&super::report_views::write_rendering_section(&figures, a)?);
 
     registration_section(&mut html, &figures, summary, a)?;
     photo_section(&mut html, &figures, summary, a)?;

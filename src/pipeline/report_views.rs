@@ -32,8 +32,6 @@ const GAP: u32 = 8;
 
 /// Writes the renderings into `figures_dir` and returns the report's HTML section (image paths
 /// `report/<file>`).
-// `report.rs` is being rewritten on another branch; the call goes in when the two are merged.
-#[allow(dead_code)]
 pub(crate) fn write_rendering_section(figures_dir: &Path, a: &super::RunArtifacts<'_>) -> Result<String> {
     let faces = &a.scan.faces;
     let normals = a.coloured.cloud.normals.clone().filter(|n| n.len() == a.scan.cloud.points.len());
