@@ -51,7 +51,7 @@ pub fn photo_rows(
     sfm_support: &[usize],
     field: &ColorField,
 ) -> Vec<PhotoRow> {
-    let (weak, _) = crate::sfm::support::weakly_supported(sfm_support);
+    let (weak, _) = crate::sfm_support::weakly_supported(sfm_support);
     let mut listed: Vec<(PathBuf, Option<usize>)> =
         all_photos.iter().map(|p| (p.clone(), photo_paths.iter().position(|q| q == p))).collect();
     for (k, q) in photo_paths.iter().enumerate() {
