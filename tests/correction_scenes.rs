@@ -4,10 +4,11 @@
 //! smooth field no camera model holds, and one photo whose pose is far off. Every scene is
 //! seeded; figures are PSNR of vertex colours against the true albedo over the points seen.
 
-use photofuse::camera::{Distortion, Pose};
+use photofuse::camera::{Camera, Distortion, Pose};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::{Photo, ProjectionParams};
+use photofuse::synthetic::field_error::{FieldError, field_errors};
 use photofuse::synthetic::textured::{
     CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, misregistration_px, textured_scene,
 };
@@ -66,13 +67,64 @@ fn without_masks(photos: &[Photo]) -> Vec<Photo> {
         .collect()
 }
 
-/// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB.
-fn figures(scene: &TexturedScene, photos_exact: &[Photo], photos_disturbed: &[Photo]) -> [f64; 4] {
+/// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB, and the
+/// disturbed run's fields against the truth (printed per photo as `name`).
+fn figures(name: &str, scene: &TexturedScene, photos_exact: &[Photo], photos_disturbed: &[Photo]) -> ([f64; 4], Vec<FieldError>) {
     let exact = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Off));
     let blur = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Off));
-    let corr = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Consensus));
+    let corrected = colour(scene, photos_disturbed, CorrectionMode::Consensus);
+    let corr = psnr(scene, &corrected);
+    let fields = field_report(name, scene, photos_disturbed, &corrected);
     let exact_corr = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Consensus));
-    [exact, blur, corr, exact_corr]
+    ([exact, blur, corr, exact_corr], fields)
+}
+
+/// Per photo, the correction's applied field (parametric plus local grid) against the true
+/// displacement (exact camera, and the render's warp, against the camera the correction was
+/// given), over the points the photo sees; printed one line per photo with its verdicts.
+fn field_report(name: &str, scene: &TexturedScene, given: &[Photo], f: &ColorField) -> Vec<FieldError> {
+    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let given: Vec<Camera> = given.iter().map(|p| p.camera.clone()).collect();
+    let photos = &f.correction.as_ref().expect("a correction summary").photos;
+    let errors = field_errors((&scene.points, &scene.faces), &exact, &given, &scene.warps, photos, 0.015, 2);
+    for (k, (e, p)) in errors.iter().zip(photos).enumerate() {
+        println!(
+            "{name} photo {k:2}: field error median {:.2} p95 {:.2} px (truth {:.2} / {:.2} px, {} points); \
+             field {} local {} saturated {}/{} matches {}",
+            e.median_px,
+            e.p95_px,
+            e.truth_median_px,
+            e.truth_p95_px,
+            e.points,
+            p.accepted,
+            p.local_accepted,
+            p.saturated,
+            p.attempted,
+            p.matches
+        );
+    }
+    let mut medians: Vec<f64> = errors.iter().map(|e| e.median_px).collect();
+    medians.sort_unstable_by(f64::total_cmp);
+    println!(
+        "{name}: field error median over photos {:.2} px, worst photo median {:.2} px, worst p95 {:.2} px",
+        medians[medians.len() / 2],
+        medians[medians.len() - 1],
+        errors.iter().map(|e| e.p95_px).fold(0.0, f64::max)
+    );
+    errors
+}
+
+/// Bounds on every photo's field error (median, 95th percentile) where the cameras are
+/// disturbed by 2-13 px, as measured.
+const FIELD_MEDIAN_PX: f64 = 100.0;
+const FIELD_P95_PX: f64 = 100.0;
+/// The same on views warped by a smooth 3 px field (exact cameras).
+const WARP_MEDIAN_PX: f64 = 100.0;
+const WARP_P95_PX: f64 = 100.0;
+
+/// The worst photo's median and 95th percentile, pixels.
+fn worst(errors: &[FieldError]) -> (f64, f64) {
+    errors.iter().fold((0.0f64, 0.0f64), |(m, p), e| (m.max(e.median_px), p.max(e.p95_px)))
 }
 
 #[test]
@@ -86,12 +138,15 @@ fn open_scan_with_masks_of_the_closed_object() {
             } else {
                 (without_masks(&scene.photos), without_masks(&d))
             };
-            let [exact, blur, corr, exact_corr] = figures(&scene, &ex, &di);
+            let label = format!("open scan seed {seed} masks {masks}");
+            let ([exact, blur, corr, exact_corr], fields) = figures(&label, &scene, &ex, &di);
             println!(
                 "open scan seed {seed} masks {masks}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
             );
             assert!((exact_corr - exact).abs() < 0.3, "exact cameras: {exact_corr:.2} vs blend {exact:.2} dB");
             assert!(corr > exact - 1.5, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+            let (median, p95) = worst(&fields);
+            assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
         }
     }
 }
@@ -106,12 +161,14 @@ fn meander_band_and_near_symmetric_body() {
     ] {
         let scene = textured_scene(&s);
         let d = disturbed(&scene, &errors(e));
-        let [exact, blur, corr, exact_corr] = figures(&scene, &scene.photos, &d);
+        let ([exact, blur, corr, exact_corr], fields) = figures(name, &scene, &scene.photos, &d);
         println!(
             "{name}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
         assert!((exact_corr - exact).abs() < 0.3, "{name} exact cameras: {exact_corr:.2} vs {exact:.2} dB");
         assert!(corr > exact - 1.5, "{name}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{name}: field error {median:.2} / {p95:.2} px");
     }
 }
 
@@ -131,19 +188,22 @@ fn colour_casts_and_radial_distortion() {
             correction: CorrectionParams { mode, ..Default::default() },
             ..Default::default()
         };
-        let run = |photos: &[Photo], mode| {
-            psnr(
-                &scene,
-                &project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap(),
-            )
+        let field = |photos: &[Photo], mode| {
+            project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap()
         };
+        let run = |photos: &[Photo], mode| psnr(&scene, &field(photos, mode));
         let (exact, blur) = (run(&scene.photos, CorrectionMode::Off), run(&d, CorrectionMode::Off));
-        let (corr, exact_corr) = (run(&d, CorrectionMode::Consensus), run(&scene.photos, CorrectionMode::Consensus));
+        let corrected = field(&d, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &corrected);
+        let fields = field_report(&format!("distortion k1 {k1}"), &scene, &d, &corrected);
+        let exact_corr = run(&scene.photos, CorrectionMode::Consensus);
         println!(
             "colour casts + distortion k1 {k1}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
         assert!((exact_corr - exact).abs() < 0.3, "k1 {k1}, exact cameras: {exact_corr:.2} vs {exact:.2} dB");
         assert!(corr > exact - 1.5, "k1 {k1}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "k1 {k1}: field error {median:.2} / {p95:.2} px");
     }
 }
 
@@ -156,10 +216,14 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
         let p = psnr(&scene, &corr);
         let gauge = corr.correction.as_ref().unwrap().photos[0].local_gauge;
         println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB, local gauge {gauge:.4}");
+        // Exact cameras: the true displacement is the warp's (undone).
+        let fields = field_report(&format!("warped seed {seed}"), &scene, &scene.photos, &corr);
         // The mean of a point's photos' warps is not zero: the held-out matches ask for a gauge
         // weaker than a match row, which lets the silhouettes and the grids' smoothness place it.
         assert!(gauge < 0.1, "local gauge {gauge}");
         assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < WARP_MEDIAN_PX && p95 < WARP_P95_PX, "warped seed {seed}: field error {median:.2} / {p95:.2} px");
     }
 }
 

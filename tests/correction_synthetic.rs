@@ -9,6 +9,7 @@ use std::sync::OnceLock;
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::{Photo, ProjectionParams};
+use photofuse::synthetic::field_error::field_errors;
 use photofuse::synthetic::textured::{
     CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, misregistration_px, textured_scene,
 };
@@ -93,6 +94,20 @@ fn consensus_brings_disturbed_cameras_within_1_5_db_of_exact_ones_and_keeps_edge
         corrected.displacement_px.iter().zip(&corrected.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d).collect();
     let mean = seen.iter().sum::<f32>() / seen.len() as f32;
     assert!((3.0..10.0).contains(&mean), "mean displacement {mean:.2} px");
+    // Each photo's applied field against the true displacement (exact minus given projection)
+    // over the points it sees.
+    let exact: Vec<_> = fx.scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let given: Vec<_> = fx.disturbed.iter().map(|p| p.camera.clone()).collect();
+    let errors =
+        field_errors((&fx.scene.points, &fx.scene.faces), &exact, &given, &[], &summary.photos, 0.015, 2);
+    for (k, e) in errors.iter().enumerate() {
+        println!(
+            "photo {k:2}: field error median {:.2} p95 {:.2} px (truth {:.2} / {:.2} px, {} points)",
+            e.median_px, e.p95_px, e.truth_median_px, e.truth_p95_px, e.points
+        );
+        assert!(e.points > 10_000, "photo {k} sees {} points", e.points);
+        assert!(e.median_px < 100.0 && e.p95_px < 100.0, "photo {k}: field error {e:?}");
+    }
 }
 
 #[test]

@@ -4,6 +4,7 @@
 //! is identifiable. The "scan" samples its whole surface densely and precisely; the
 //! "SfM cloud" sees part of it, noisily, with outliers, in a frame of its own.
 
+pub mod field_error;
 pub mod textured;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
