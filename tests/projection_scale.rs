@@ -267,6 +267,7 @@ fn generate_textured() {
         focal_rel: env_f64("PF_SCALE_FOCAL", 0.0005),
         rig_scale: env_f64("PF_SCALE_RIG", 0.002),
         rig_centre: [0.0, 0.0, 0.95],
+        ..Default::default()
     };
     let mut rng = Rng::new(TEXTURED_SEED);
     let texture = VoronoiTexture::new(cell, &mut rng);
@@ -598,6 +599,7 @@ fn generate_frieze() {
         focal_rel: env_f64("PF_SCALE_FOCAL", 0.0005),
         rig_scale: env_f64("PF_SCALE_RIG", 0.0001),
         rig_centre: [length / 2.0, height / 2.0, 0.0],
+        ..Default::default()
     };
     let disturbed = disturb_cameras(&truth, &errors);
     let sample: Vec<[f64; 3]> = points.iter().step_by(997).copied().collect();

@@ -518,12 +518,31 @@ pub struct CameraErrors {
     /// error).
     pub rig_scale: f64,
     pub rig_centre: [f64; 3],
+    /// Each camera's centre further moves by a Gaussian vector of this σ per axis (world units;
+    /// the vase is 2 tall, the cameras 4.5 away), its orientation kept: parallax, which no
+    /// homography of the image holds exactly.
+    pub centre_shift: f64,
+    /// Each camera's principal point moves by Gaussian offsets of this σ (pixels) per axis.
+    pub principal_px: f64,
+    /// The given distortion's k1 is off the true one by a Gaussian of this σ (the cameras are
+    /// given the OpenCV model with the true coefficients plus the error).
+    pub k1_misfit: f64,
 }
 
 impl Default for CameraErrors {
-    /// About 0.2° of rotation, 0.2 % of focal length and a common 0.4 % scale of the rig.
+    /// About 0.2° of rotation, 0.2 % of focal length and a common 0.4 % scale of the rig; no
+    /// centre shift, principal-point error or distortion misfit.
     fn default() -> Self {
-        CameraErrors { seed: 11, rotation_deg: 0.2, focal_rel: 0.002, rig_scale: 0.004, rig_centre: [0.0, 0.0, 0.95] }
+        CameraErrors {
+            seed: 11,
+            rotation_deg: 0.2,
+            focal_rel: 0.002,
+            rig_scale: 0.004,
+            rig_centre: [0.0, 0.0, 0.95],
+            centre_shift: 0.0,
+            principal_px: 0.0,
+            k1_misfit: 0.0,
+        }
     }
 }
 
@@ -541,10 +560,26 @@ pub fn disturb_cameras(cameras: &[Camera], errors: &CameraErrors) -> Vec<Camera>
             let rig = Vector3::from(errors.rig_centre);
             let moved = rig + (centre - rig) * (1.0 + errors.rig_scale);
             let rotation = turn * c.camera_from_world.rotation;
+            // Draws for the optional errors only when asked for: the default cameras stay as they were.
+            let mut gaussian = |sigma: f64| if sigma > 0.0 { sigma * rng.normal() } else { 0.0 };
+            let shift = Vector3::new(
+                gaussian(errors.centre_shift),
+                gaussian(errors.centre_shift),
+                gaussian(errors.centre_shift),
+            );
+            let principal = [gaussian(errors.principal_px), gaussian(errors.principal_px)];
+            let k1 = gaussian(errors.k1_misfit);
+            let moved = moved + shift;
             let mut out = c.clone();
             out.camera_from_world = Pose::from_centre(rotation, [moved.x, moved.y, moved.z]);
             out.intrinsics.fx *= f;
             out.intrinsics.fy *= f;
+            out.intrinsics.cx += principal[0];
+            out.intrinsics.cy += principal[1];
+            if errors.k1_misfit > 0.0 {
+                let [d1, d2, p1, p2] = c.distortion.as_opencv();
+                out.distortion = Distortion::OpenCv { k1: d1 + k1, k2: d2, p1, p2 };
+            }
             out
         })
         .collect()
