@@ -397,7 +397,7 @@ typedef struct pf_projection_params {
    */
   size_t correction_block_px;
   /**
-   * Largest displacement searched, pixels; 0 follows the resolution (max(12, 0.3 % of the diagonal)).
+   * Largest displacement searched, pixels; 0 follows the resolution (max(12, 2 % of the diagonal); a photo whose searches saturate widens its own once).
    */
   double correction_search_px;
   /**

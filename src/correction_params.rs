@@ -44,7 +44,9 @@ pub struct CorrectionParams {
     pub mode: CorrectionMode,
     /// Block side in pixels (odd); 0: about 1 % of the photo diagonal, 7 to 15.
     pub block_px: usize,
-    /// Largest displacement searched, pixels; 0: max(12, 0.3 % of the diagonal).
+    /// Largest displacement searched, pixels; 0: max(12, 2 % of the diagonal), reached coarse to
+    /// fine, and a photo whose searches saturate widens its own once
+    /// ([`ResolvedSizes::widened_px`]); the paper's mode: max(12, 0.3 % of the diagonal).
     pub search_px: f64,
     /// Photos kept per point for matching and the corrected blend; 0: 3 for the paper's mode,
     /// 6 for consensus.
@@ -90,11 +92,21 @@ pub struct ResolvedSizes {
     pub search_px: f64,
     /// Consensus: the coarsest pyramid level searched (0 for the paper's mode).
     pub top_level: usize,
+    /// Consensus, automatic search: the limit a photo whose coarse searches saturate widens its
+    /// own search to, once, before it is reported (twice `search_px`); 0 with an explicit
+    /// search, which is kept as given.
+    #[serde(default)]
+    pub widened_px: f64,
 }
 
 impl CorrectionParams {
-    /// The consensus search radius at the coarsest level, pixels of that level.
-    pub const TOP_RADIUS: usize = 3;
+    /// The consensus search radius at the coarsest level, pixels of that level (at most; beyond
+    /// it only at level 5, the coarsest kept).
+    pub const TOP_RADIUS: usize = 4;
+    /// The automatic search reaches this fraction of the photo's diagonal: two photos' errors
+    /// together (the search is between photos) of a few hundredths of a degree at 20 MP, or
+    /// 16 px at 640 × 480.
+    pub const SEARCH_DIAGONAL: f64 = 0.02;
 
     /// Checks the parameters; errors name the field.
     pub fn validate(&self) -> Result<()> {
@@ -165,10 +177,19 @@ impl CorrectionParams {
         self.sizes(cameras.iter().map(|c| (c.width as f64).hypot(c.height as f64)).fold(0.0, f64::max))
     }
 
+    /// The automatic search's fraction of the diagonal: [`Self::SEARCH_DIAGONAL`] for the
+    /// consensus (coarse to fine), 0.3 % for the paper's exhaustive full-resolution search.
+    fn search_diagonal(&self) -> f64 {
+        match self.mode {
+            CorrectionMode::Consensus => Self::SEARCH_DIAGONAL,
+            _ => 0.003,
+        }
+    }
+
     /// Block and search sizes for photos with diagonal `diag` pixels.
     pub fn sizes(&self, diag: f64) -> ResolvedSizes {
         let block = if self.block_px > 0 { self.block_px } else { ((diag / 100.0).round() as usize | 1).clamp(7, 15) };
-        let search = if self.search_px > 0.0 { self.search_px } else { (0.003 * diag).max(12.0) };
+        let search = if self.search_px > 0.0 { self.search_px } else { (self.search_diagonal() * diag).max(12.0) };
         let top_level = match self.mode {
             CorrectionMode::Consensus => {
                 let mut l = 0;
@@ -180,6 +201,10 @@ impl CorrectionParams {
             }
             _ => 0,
         };
-        ResolvedSizes { half_block: block / 2, search_px: search, top_level }
+        let widened_px = match self.mode {
+            CorrectionMode::Consensus if self.search_px == 0.0 => 2.0 * search,
+            _ => 0.0,
+        };
+        ResolvedSizes { half_block: block / 2, search_px: search, top_level, widened_px }
     }
 }

@@ -426,3 +426,88 @@ fn a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement() {
     let err = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &photos, &bad).unwrap_err();
     assert!(err.to_string().contains("sfm_support"), "{err}");
 }
+
+/// Photos with `errors` applied to their cameras (no bound on the misregistration asserted):
+/// (photos, mean and largest misregistration, px).
+fn with_errors(scene: &TexturedScene, e: &CameraErrors) -> (Vec<Photo>, f64, f64) {
+    let truth: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let cams = disturb_cameras(&truth, e);
+    let (mean, max) = misregistration_px(&truth, &cams, &scene.points);
+    (scene.photos.iter().zip(cams).map(|(p, c)| Photo { camera: c, ..p.clone() }).collect(), mean, max)
+}
+
+#[test]
+fn parallax_principal_point_and_distortion_misfit() {
+    // What SfM leaves besides a turn about each centre: centres off by a few hundredths of the
+    // vase (parallax), principal points off by 2 px, the distortion's k1 off by 0.03; radial
+    // distortion in the true lenses.
+    for (seed, e) in [(19u64, 61u64), (20, 62)] {
+        let scene = textured_scene(&TexturedSceneSpec { distortion: Distortion::Radial { k1: -0.08, k2: 0.0 }, ..spec(seed) });
+        let errors = CameraErrors { centre_shift: 0.02, principal_px: 2.0, k1_misfit: 0.03, ..errors(e) };
+        let (d, mean, max) = with_errors(&scene, &errors);
+        let label = format!("parallax seed {seed}");
+        println!("{label}: misregistration {mean:.1} px mean, {max:.1} px max");
+        assert!(mean > 2.0 && max < 20.0, "misregistration {mean:.1} / {max:.1} px");
+        let ([exact, blur, corr, _], fields) = figures(&label, &scene, &scene.photos, &d);
+        println!("{label}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2} dB");
+        assert!(corr > exact - 1.5, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
+    }
+}
+
+#[test]
+fn a_photo_off_by_two_percent_of_the_diagonal_is_reached_and_ordinary_errors_do_not_saturate() {
+    for (seed, e, off) in [(21u64, 71u64, 4usize), (22, 72, 9)] {
+        let scene = textured_scene(&spec(seed));
+        let mut d = disturbed(&scene, &errors(e));
+        // With ordinary 2-13 px errors no photo is reported saturated, and none is flagged as a
+        // wrong pose.
+        let ordinary = colour(&scene, &d, CorrectionMode::Consensus);
+        let photos = &ordinary.correction.as_ref().unwrap().photos;
+        let counts: Vec<(usize, usize, f64)> = photos.iter().map(|p| (p.saturated, p.attempted, p.search_px)).collect();
+        println!("seed {seed}, ordinary errors: (saturated, searched, limit px) per photo {counts:?}");
+        assert!(photos.iter().all(|p| !p.is_saturated()), "saturated at ordinary errors: {counts:?}");
+        assert!(photos.iter().all(|p| !p.wrong_pose), "a wrong pose flagged at ordinary errors");
+        // Photo `off` given its true camera turned about its vertical axis by 2 % of the
+        // diagonal (16 px), the others as disturbed.
+        d[off].camera = scene.photos[off].camera.clone();
+        let cam = &mut d[off].camera;
+        let theta = (0.02 * 800.0 / cam.intrinsics.fx).atan();
+        let turn = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), theta).into_inner();
+        let centre = cam.centre();
+        cam.camera_from_world = Pose::from_centre(turn * cam.camera_from_world.rotation, centre);
+        let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+        let f = colour(&scene, &d, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &f);
+        let label = format!("2 % off seed {seed}");
+        let fields = field_report(&label, &scene, &d, &f);
+        let p = &f.correction.as_ref().unwrap().photos[off];
+        println!(
+            "{label}: photo {off} truth {:.1} px, field error {:.2} px, search {:.0} px, saturated {}/{}; corrected {corr:.2} dB, exact blend {exact:.2} dB",
+            fields[off].truth_median_px, fields[off].median_px, p.search_px, p.saturated, p.attempted
+        );
+        // The same search given explicitly is kept as given (never widened).
+        let search = f.correction.as_ref().unwrap().sizes.search_px;
+        let fixed = ProjectionParams {
+            correction: CorrectionParams { mode: CorrectionMode::Consensus, search_px: search, ..Default::default() },
+            ..Default::default()
+        };
+        let g = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &d, &fixed).unwrap();
+        let unwidened = field_report(&format!("{label}, explicit {search} px"), &scene, &d, &g);
+        let q = &g.correction.as_ref().unwrap().photos[off];
+        println!(
+            "{label}, explicit {search} px: photo {off} field error {:.2} px, saturated {}/{}, wrong pose {}; corrected {:.2} dB",
+            unwidened[off].median_px,
+            q.saturated,
+            q.attempted,
+            q.wrong_pose,
+            psnr(&scene, &g)
+        );
+        assert!(q.search_px == search || q.wrong_pose, "{q:?}");
+        assert!(fields[off].truth_median_px > 14.0, "the photo is off by {:.1} px", fields[off].truth_median_px);
+        assert!(!p.is_saturated() && !p.wrong_pose, "{p:?}");
+        assert!(fields[off].median_px < 1.0, "photo {off}: field error {:.2} px", fields[off].median_px);
+        assert!(corr > exact - 1.5, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+    }
+}

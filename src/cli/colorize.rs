@@ -52,7 +52,7 @@ pub struct CorrectionArgs {
     /// Correction block side in pixels, odd (0: 1 % of the photo diagonal, 7 to 15).
     #[arg(long, default_value_t = 0)]
     block: usize,
-    /// Largest displacement the correction searches, pixels (0: max(12, 0.3 % of the diagonal)).
+    /// Largest displacement the correction searches, pixels (0: max(12, 2 % of the diagonal); a photo whose searches saturate widens its own once).
     #[arg(long, default_value_t = 0.0)]
     search: f64,
     /// Photos per point the correction matches and re-blends (0: 3 for paper, 6 for consensus).

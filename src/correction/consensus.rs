@@ -91,20 +91,28 @@ pub(crate) fn correct_consensus(
         }
     }
     let gauge = gauge_rows(input, &anchors, &held_out, &zero);
-    // Passes: (level, radius in level pixels). The first covers the search limit, no more.
-    let top = sizes.top_level;
-    let top_radius = top_radius(sizes);
-    // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover it.
-    let passes = [(top, top_radius), (0, FINE_RADIUS)];
+    // Passes: (level, radius in level pixels). The first covers the search limit, no more (a
+    // photo whose searches saturate searches once more, twice as wide, [`coarse_pass`]).
+    // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover
+    // it. (Levels between them would need the tiled fit's partial copies, which hold only the
+    // top level and full resolution, to hold them too.)
+    let passes = [(sizes.top_level, top_radius(sizes)), (0, FINE_RADIUS)];
     let mut timings = CorrectionTimings::default();
     let mut last = AnchorMatches::default();
     let mut saturated = vec![0usize; n_photos];
     let mut attempted = vec![0usize; n_photos];
+    // Each photo's search limit: the automatic one, widened once for a photo whose coarse
+    // searches saturate.
+    let mut limits = vec![sizes.search_px; n_photos];
     for (pass, &(level, radius)) in passes.iter().enumerate() {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
         let t0 = Instant::now();
         let current = |k: usize, u: [f64; 2]| fields[k].eval(u);
-        last = match_anchors(input, &anchors, &current, level, spec, params.flat_std, sizes.search_px);
+        last = if pass == 0 {
+            coarse_pass(input, &anchors, &current, sizes, spec, params.flat_std, &mut limits)
+        } else {
+            match_anchors(input, &anchors, &current, level, spec, params.flat_std, &limits)
+        };
         let t1 = Instant::now();
         if pass == 0 {
             for (k, (s, a)) in last.saturated.iter().zip(&last.attempted).enumerate() {
@@ -156,7 +164,7 @@ pub(crate) fn correct_consensus(
             let (a, b) = (fields[k].eval(u), locals[k].eval(u));
             [a[0] + b[0], a[1] + b[1]]
         };
-        pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, sizes.search_px);
+        pass = match_anchors(input, &anchors, &total, 0, spec, params.flat_std, &limits);
         locals = fit_locals(&pass, &held_out, &fields, &locals, input.silhouettes, block, LOCAL_GAUGE_WEIGHT);
     }
     let held: Vec<&MatchRecord> =
@@ -205,8 +213,10 @@ pub(crate) fn correct_consensus(
     let t_blend = Instant::now();
     // What is applied: field plus local grid, never beyond the search limit (the fit may
     // extrapolate where no match reached).
-    let applied =
-        |o: &super::Observation| applied_shift(&fields[o.photo as usize], &locals[o.photo as usize], o, sizes);
+    let applied = |o: &super::Observation| {
+        let k = o.photo as usize;
+        applied_shift(&fields[k], &locals[k], o, limits[k])
+    };
     let results: Vec<([f32; 3], f32)> =
         (0..n).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).collect();
     let (colors, displacement_px) = results.into_iter().unzip();
@@ -225,6 +235,7 @@ pub(crate) fn correct_consensus(
             matches: last.per_photo[k],
             saturated: saturated[k],
             attempted: attempted[k],
+            search_px: limits[k],
             silhouette_used: input.silhouettes.get(k).map_or(0, |s| s.samples.len()),
             silhouette_open_border: input.silhouettes.get(k).map_or(0, |s| s.open_border),
             silhouette_inconsistent: input.silhouettes.get(k).map_or(0, |s| s.inconsistent),
@@ -252,19 +263,22 @@ pub(crate) fn correct_consensus(
     }
 }
 
-/// The coarse pass's search radius, pixels of the top level: it covers the search limit, no more.
+/// The coarse pass's search radius, pixels of the top level: it covers the search limit, no more
+/// (beyond [`CorrectionParams::TOP_RADIUS`] only at the coarsest level kept).
 fn top_radius(sizes: ResolvedSizes) -> usize {
     let top = sizes.top_level;
     if top == 0 {
         sizes.search_px.ceil() as usize
     } else {
-        ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, CorrectionParams::TOP_RADIUS)
+        let most = if top >= MAX_LEVEL { usize::MAX } else { CorrectionParams::TOP_RADIUS };
+        ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, most)
     }
 }
 
 /// The full-resolution passes' search radius, pixels.
 const FINE_RADIUS: usize = 3;
-
+/// The coarsest pyramid level kept ([`super::levels_to_keep`]).
+const MAX_LEVEL: usize = 5;
 /// Per photo, the regions [`correct_consensus`] reads of it on `input` (whose photos need hold
 /// nothing yet: only the points, normals, cameras and observations are used): around each
 /// anchor's observations, the blocks the coarse pass compares (its fields are still zero) and
@@ -327,12 +341,12 @@ pub fn anchor_footprints(
 
 /// The displacement applied to observation `o` of a photo with `field` and `local`: their sum,
 /// never beyond the search limit (the fit may extrapolate where no match reached).
-fn applied_shift(field: &PhotoField, local: &LocalField, o: &super::Observation, sizes: ResolvedSizes) -> [f64; 2] {
+fn applied_shift(field: &PhotoField, local: &LocalField, o: &super::Observation, limit_px: f64) -> [f64; 2] {
     let u = [o.pixel[0] as f64, o.pixel[1] as f64];
     let (a, b) = (field.eval(u), local.eval(u));
     let d = [a[0] + b[0], a[1] + b[1]];
     let norm = d[0].hypot(d[1]);
-    if norm > sizes.search_px { d.map(|v| v * sizes.search_px / norm) } else { d }
+    if norm > limit_px { d.map(|v| v * limit_px / norm) } else { d }
 }
 
 /// Every point of `input` re-blended with fields fitted elsewhere (`photos`, one per photo of
@@ -345,7 +359,7 @@ pub fn apply_fitted(
 ) -> (Vec<[f32; 3]>, Vec<f32>) {
     let applied = |o: &super::Observation| {
         let p = &photos[o.photo as usize];
-        applied_shift(&p.field, &p.local, o, sizes)
+        applied_shift(&p.field, &p.local, o, p.limit_px(sizes))
     };
     (0..input.points.len()).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).unzip()
 }
@@ -830,30 +844,40 @@ impl AnchorMatches {
 enum Outcome {
     /// Not tried (no window, flat block, grazing view).
     Skipped,
+    /// Not asked for (a search restricted to some photos).
+    Unasked,
     /// Tried; not distinct enough.
     Ambiguous,
-    /// Tried; the minimum lies at or beyond the search limit.
+    /// Tried; a confident minimum (distinct from the runner-up) at or beyond the search limit:
+    /// the error may exceed what was searched.
     Saturated,
     Kept(MatchRecord),
 }
 
 /// Matches every anchor's reference block in its other photos at pyramid `level`, around the
-/// current fields; matches whose displacement exceeds `limit_px` (level-0 pixels) are dropped as
-/// saturated.
-fn match_anchors(
+/// current fields: per anchor and other photo, (photo, outcome). A match whose displacement
+/// exceeds the pair's limit (the larger of `limits[photo]` and `limits[reference]`, level-0
+/// pixels) or whose minimum lies on the window's border is saturated when it is confident,
+/// ambiguous otherwise. With `only`, just the pairs with a photo marked there are searched (the
+/// others are [`Outcome::Unasked`]).
+#[allow(clippy::too_many_arguments)]
+fn match_outcomes(
     input: &CorrectionInput<'_>,
     anchors: &[u32],
     shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
     level: usize,
     spec: BlockSpec,
     flat_std: f32,
-    limit_px: f64,
-) -> AnchorMatches {
+    limits: &[f64],
+    only: Option<&[bool]>,
+) -> Vec<(u16, Outcome)> {
     let scale = (1u32 << level) as f64;
     // One slot per anchor and other photo, filled in parallel, read in order: nothing is
     // allocated per anchor and the order does not depend on the threads.
     let others = input.observations.per_point().saturating_sub(1).max(1);
-    let mut outcomes: Vec<(u16, Outcome)> = vec![(0, Outcome::Skipped); anchors.len() * others];
+    let initial = if only.is_some() { Outcome::Unasked } else { Outcome::Skipped };
+    let asked = |k: usize, r: usize| only.is_none_or(|o| o[k] || o[r]);
+    let mut outcomes: Vec<(u16, Outcome)> = vec![(0, initial); anchors.len() * others];
     outcomes.par_chunks_mut(others).zip(anchors.par_iter()).with_min_len(64).for_each_init(
         || MatchScratch::new(spec),
         |scratch, (out, &i)| {
@@ -861,6 +885,12 @@ fn match_anchors(
             let obs = input.observations.of(i);
             let r = obs[0];
             let rp = r.photo as usize;
+            for (slot, o) in out.iter_mut().zip(&obs[1..]) {
+                slot.0 = o.photo;
+            }
+            if !obs[1..].iter().any(|o| asked(o.photo as usize, rp)) {
+                return;
+            }
             let Some(ref_img) = input.photos[rp].level(level) else { return };
             let Some(frame) = anchor_frame(input, i) else { return };
             let p = input.points[i];
@@ -873,7 +903,10 @@ fn match_anchors(
             }
             for (slot, o) in out.iter_mut().zip(&obs[1..]) {
                 let k = o.photo as usize;
-                slot.0 = o.photo;
+                if !asked(k, rp) {
+                    continue;
+                }
+                slot.1 = Outcome::Skipped;
                 let Some(img) = input.photos[k].level(level) else { continue };
                 let Some(j_k) = jacobian(&input.cameras[k], p, frame.tangent, frame.eps) else { continue };
                 let Some(a) = local_map(frame.j_ref, j_k) else { continue };
@@ -892,12 +925,12 @@ fn match_anchors(
                     e_k[0] + am[0] - (a[0][0] * e_r[0] + a[0][1] * e_r[1]),
                     e_k[1] + am[1] - (a[1][0] * e_r[0] + a[1][1] * e_r[1]),
                 ];
-                slot.1 = if m.on_border || !(target[0].hypot(target[1]) <= limit_px) {
-                    Outcome::Saturated
-                } else if !(m.cost < DISTINCT_RATIO * m.second) {
-                    Outcome::Ambiguous
-                } else {
-                    Outcome::Kept(MatchRecord {
+                let confident = m.cost < DISTINCT_RATIO * m.second;
+                let at_limit = m.on_border || !(target[0].hypot(target[1]) <= limits[k].max(limits[rp]));
+                slot.1 = match (confident, at_limit) {
+                    (true, true) => Outcome::Saturated,
+                    (false, _) => Outcome::Ambiguous,
+                    (true, false) => Outcome::Kept(MatchRecord {
                         photo: k as u32,
                         reference: rp as u32,
                         pixel: u_k,
@@ -906,37 +939,103 @@ fn match_anchors(
                         target,
                         weight: o.weight,
                         ref_weight: r.weight,
-                    })
+                    }),
                 };
             }
         },
     );
-    let n_photos = input.photos.len();
-    let mut result = AnchorMatches {
-        others,
-        slots: Vec::with_capacity(outcomes.len()),
-        attempted: vec![0; n_photos],
-        saturated: vec![0; n_photos],
-        per_photo: vec![0; n_photos],
-    };
-    for (k, outcome) in outcomes {
-        let k = k as usize;
-        match outcome {
-            Outcome::Skipped => {}
-            Outcome::Ambiguous => result.attempted[k] += 1,
-            Outcome::Saturated => {
-                result.attempted[k] += 1;
-                result.saturated[k] += 1;
+    outcomes
+}
+
+impl AnchorMatches {
+    /// The pass's slots and per-photo counts from its outcomes (in anchor order).
+    fn from_outcomes(others: usize, n_photos: usize, outcomes: Vec<(u16, Outcome)>) -> Self {
+        let mut result = AnchorMatches {
+            others,
+            slots: Vec::with_capacity(outcomes.len()),
+            attempted: vec![0; n_photos],
+            saturated: vec![0; n_photos],
+            per_photo: vec![0; n_photos],
+        };
+        for (k, outcome) in outcomes {
+            let k = k as usize;
+            match outcome {
+                Outcome::Skipped | Outcome::Unasked => {}
+                Outcome::Ambiguous => result.attempted[k] += 1,
+                Outcome::Saturated => {
+                    result.attempted[k] += 1;
+                    result.saturated[k] += 1;
+                }
+                Outcome::Kept(_) => {
+                    result.attempted[k] += 1;
+                    result.per_photo[k] += 1;
+                }
             }
-            Outcome::Kept(_) => {
-                result.attempted[k] += 1;
-                result.per_photo[k] += 1;
-            }
+            result.slots.push(match outcome {
+                Outcome::Kept(m) => Some(m),
+                _ => None,
+            });
         }
-        result.slots.push(match outcome {
-            Outcome::Kept(m) => Some(m),
-            _ => None,
-        });
+        result
     }
-    result
+}
+
+/// [`match_outcomes`] for every pair, counted.
+#[allow(clippy::too_many_arguments)]
+fn match_anchors(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    level: usize,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &[f64],
+) -> AnchorMatches {
+    let outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    AnchorMatches::from_outcomes(others, input.photos.len(), outcomes)
+}
+
+/// The coarse pass, and once more, with the search widened to `sizes.widened_px`, for the pairs
+/// of photos whose searches saturated ([`saturates`]): (the merged pass, each photo's limit).
+#[allow(clippy::too_many_arguments)]
+fn coarse_pass(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    sizes: ResolvedSizes,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &mut [f64],
+) -> AnchorMatches {
+    let level = sizes.top_level;
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    let n_photos = input.photos.len();
+    let mut outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
+    let first = AnchorMatches::from_outcomes(others, n_photos, outcomes.clone());
+    let widen: Vec<bool> =
+        (0..n_photos).map(|k| saturates(first.attempted[k], first.saturated[k])).collect();
+    if !(sizes.widened_px > sizes.search_px) || !widen.iter().any(|&w| w) {
+        return first;
+    }
+    for (l, &w) in limits.iter_mut().zip(&widen) {
+        if w {
+            *l = sizes.widened_px;
+        }
+    }
+    let radius = ((sizes.widened_px / (1u32 << level) as f64).ceil() as usize).max(spec.radius);
+    let wide = BlockSpec { radius, ..spec };
+    let again = match_outcomes(input, anchors, shift, level, wide, flat_std, limits, Some(&widen));
+    for (slot, new) in outcomes.iter_mut().zip(again) {
+        if !matches!(new.1, Outcome::Unasked) {
+            *slot = new;
+        }
+    }
+    AnchorMatches::from_outcomes(others, n_photos, outcomes)
+}
+
+/// A photo's searches saturate: at least 20 made and more than a fifth of them confident at the
+/// limit ([`PhotoCorrection::is_saturated`]).
+fn saturates(attempted: usize, saturated: usize) -> bool {
+    attempted >= 20 && saturated * 5 > attempted
 }

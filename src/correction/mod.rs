@@ -94,6 +94,12 @@ pub struct PhotoCorrection {
     /// limit (the error may exceed what was searched).
     pub attempted: usize,
     pub saturated: usize,
+    /// The search limit the photo was matched and moved within, pixels: the automatic one, or
+    /// the widened one ([`ResolvedSizes::widened_px`]) when its first coarse searches saturated
+    /// (`attempted` and `saturated` are then the widened search's). 0 in fits written before it
+    /// was recorded: the common limit.
+    #[serde(default)]
+    pub search_px: f64,
     /// Silhouette samples used, outline pixels left out as the scan's open border, samples
     /// dropped as disagreeing with the photo's consensus.
     pub silhouette_used: usize,
@@ -128,9 +134,20 @@ pub struct PhotoCorrection {
 }
 
 impl PhotoCorrection {
-    /// More than a fifth of the coarse searches hit the search limit.
+    /// More than a fifth of the coarse searches found a confident minimum at the search limit
+    /// (after the photo's search was widened, where it was).
     pub fn is_saturated(&self) -> bool {
         self.attempted >= 20 && self.saturated * 5 > self.attempted
+    }
+
+    /// The photo's search limit, pixels (`sizes.search_px` where none was recorded).
+    pub fn limit_px(&self, sizes: ResolvedSizes) -> f64 {
+        if self.search_px > 0.0 { self.search_px } else { sizes.search_px }
+    }
+
+    /// Its search was widened beyond the common limit.
+    pub fn widened(&self, sizes: ResolvedSizes) -> bool {
+        self.limit_px(sizes) > sizes.search_px
     }
 }
 

@@ -21,9 +21,12 @@ pub struct PhotoReport {
     /// The local grids' gauge weight (see `PhotoCorrection::local_gauge`).
     pub local_gauge: f64,
     pub matches: usize,
-    /// Coarse searches that hit the search limit, of those made.
+    /// Coarse searches whose confident minimum lay at the search limit, of those made.
     pub saturated: usize,
     pub searched: usize,
+    /// The photo's search limit, pixels (the automatic one, or the widened one where its first
+    /// searches saturated; 0 where not recorded).
+    pub search_px: f64,
     pub silhouette_used: usize,
     pub silhouette_open_border: usize,
     pub silhouette_inconsistent: usize,
@@ -50,6 +53,7 @@ pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoR
             matches: p.matches,
             saturated: p.saturated,
             searched: p.attempted,
+            search_px: p.search_px,
             silhouette_used: p.silhouette_used,
             silhouette_open_border: p.silhouette_open_border,
             silhouette_inconsistent: p.silhouette_inconsistent,
@@ -90,10 +94,19 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
         "local grids kept for {locals} of {n} photos (gauge weight {:.3}: as weak as the held-out matches confirmed)",
         photos[0].local_gauge
     ));
+    let widened = list(&|p| p.search_px > search_px);
+    if !widened.is_empty() {
+        let to = photos.iter().map(|p| p.search_px).fold(0.0, f64::max);
+        out.push(format!(
+            "search widened from {search_px:.0} to {to:.0} px (its first searches saturated) for {}",
+            short(&widened)
+        ));
+    }
     let saturated = list(&|p| p.is_saturated());
     if !saturated.is_empty() {
+        let limit = saturated_limit(photos, search_px);
         out.push(format!(
-            "saturated: more than a fifth of the searches reached the {search_px:.0} px search limit in {}; \
+            "saturated: more than a fifth of the confident searches reached the {limit:.0} px search limit in {}; \
              the error may exceed it (raise --search)",
             short(&saturated)
         ));
@@ -114,6 +127,11 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
         out.push(format!("left out for a wrong pose: {}{also}", short(&wrong)));
     }
     out
+}
+
+/// The largest search limit among the saturated photos (`search_px` where none is recorded).
+fn saturated_limit(photos: &[PhotoCorrection], search_px: f64) -> f64 {
+    photos.iter().filter(|p| p.is_saturated()).map(|p| p.search_px.max(search_px)).fold(search_px, f64::max)
 }
 
 /// What the local correction did, besides the colours.

@@ -88,7 +88,7 @@ pub struct pf_projection_params {
     pub correction_mode: u32,
     /// Block side in pixels, odd; 0 follows the photos' resolution (1 % of the diagonal, 7 to 15).
     pub correction_block_px: usize,
-    /// Largest displacement searched, pixels; 0 follows the resolution (max(12, 0.3 % of the diagonal)).
+    /// Largest displacement searched, pixels; 0 follows the resolution (max(12, 2 % of the diagonal); a photo whose searches saturate widens its own once).
     pub correction_search_px: f64,
     /// Photos per point for matching and the corrected blend; 0: 3 (paper) or 6 (consensus).
     pub correction_max_photos: usize,

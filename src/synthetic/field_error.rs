@@ -157,6 +157,7 @@ mod tests {
             matches: 0,
             attempted: 0,
             saturated: 0,
+            search_px: 0.0,
             silhouette_used: 0,
             silhouette_open_border: 0,
             silhouette_inconsistent: 0,
