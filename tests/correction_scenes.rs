@@ -115,12 +115,16 @@ fn field_report(name: &str, scene: &TexturedScene, given: &[Photo], f: &ColorFie
 }
 
 /// Bounds on every photo's field error (median, 95th percentile) where the cameras are
-/// disturbed by 2-13 px, as measured.
-const FIELD_MEDIAN_PX: f64 = 100.0;
-const FIELD_P95_PX: f64 = 100.0;
-/// The same on views warped by a smooth 3 px field (exact cameras).
-const WARP_MEDIAN_PX: f64 = 100.0;
-const WARP_P95_PX: f64 = 100.0;
+/// disturbed by 2-13 px: measured at most 0.39 / 0.71 px on these scenes (BENCHMARKS.md).
+const FIELD_MEDIAN_PX: f64 = 0.5;
+const FIELD_P95_PX: f64 = 1.0;
+/// With parallax, principal-point errors and a distortion misfit: measured 0.48 / 3.19 px (the
+/// 95th percentile is where the 8-parameter field cannot hold the displacement).
+const PARALLAX_MEDIAN_PX: f64 = 0.6;
+const PARALLAX_P95_PX: f64 = 4.0;
+/// On views warped by a smooth 3 px field (exact cameras): measured 0.55 / 3.77 px.
+const WARP_MEDIAN_PX: f64 = 0.7;
+const WARP_P95_PX: f64 = 5.0;
 
 /// The worst photo's median and 95th percentile, pixels.
 fn worst(errors: &[FieldError]) -> (f64, f64) {
@@ -452,7 +456,7 @@ fn parallax_principal_point_and_distortion_misfit() {
         println!("{label}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2} dB");
         assert!(corr > exact - 1.5, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
         let (median, p95) = worst(&fields);
-        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
+        assert!(median < PARALLAX_MEDIAN_PX && p95 < PARALLAX_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
     }
 }
 

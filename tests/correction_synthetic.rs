@@ -106,7 +106,8 @@ fn consensus_brings_disturbed_cameras_within_1_5_db_of_exact_ones_and_keeps_edge
             e.median_px, e.p95_px, e.truth_median_px, e.truth_p95_px, e.points
         );
         assert!(e.points > 10_000, "photo {k} sees {} points", e.points);
-        assert!(e.median_px < 100.0 && e.p95_px < 100.0, "photo {k}: field error {e:?}");
+        // Measured at most 0.31 / 1.20 px (BENCHMARKS.md).
+        assert!(e.median_px < 0.5 && e.p95_px < 1.6, "photo {k}: field error {e:?}");
     }
 }
 
