@@ -69,7 +69,12 @@ fn without_masks(photos: &[Photo]) -> Vec<Photo> {
 
 /// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB, and the
 /// disturbed run's fields against the truth (printed per photo as `name`).
-fn figures(name: &str, scene: &TexturedScene, photos_exact: &[Photo], photos_disturbed: &[Photo]) -> ([f64; 4], Vec<FieldError>) {
+fn figures(
+    name: &str,
+    scene: &TexturedScene,
+    photos_exact: &[Photo],
+    photos_disturbed: &[Photo],
+) -> ([f64; 4], Vec<FieldError>) {
     let exact = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Off));
     let blur = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Off));
     let corrected = colour(scene, photos_disturbed, CorrectionMode::Consensus);
@@ -227,7 +232,10 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
         assert!(gauge < 0.1, "local gauge {gauge}");
         assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
         let (median, p95) = worst(&fields);
-        assert!(median < WARP_MEDIAN_PX && p95 < WARP_P95_PX, "warped seed {seed}: field error {median:.2} / {p95:.2} px");
+        assert!(
+            median < WARP_MEDIAN_PX && p95 < WARP_P95_PX,
+            "warped seed {seed}: field error {median:.2} / {p95:.2} px"
+        );
     }
 }
 
@@ -446,7 +454,8 @@ fn parallax_principal_point_and_distortion_misfit() {
     // vase (parallax), principal points off by 2 px, the distortion's k1 off by 0.03; radial
     // distortion in the true lenses.
     for (seed, e) in [(19u64, 61u64), (20, 62)] {
-        let scene = textured_scene(&TexturedSceneSpec { distortion: Distortion::Radial { k1: -0.08, k2: 0.0 }, ..spec(seed) });
+        let scene =
+            textured_scene(&TexturedSceneSpec { distortion: Distortion::Radial { k1: -0.08, k2: 0.0 }, ..spec(seed) });
         let errors = CameraErrors { centre_shift: 0.02, principal_px: 2.0, k1_misfit: 0.03, ..errors(e) };
         let (d, mean, max) = with_errors(&scene, &errors);
         let label = format!("parallax seed {seed}");

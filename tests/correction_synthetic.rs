@@ -98,8 +98,7 @@ fn consensus_brings_disturbed_cameras_within_1_5_db_of_exact_ones_and_keeps_edge
     // over the points it sees.
     let exact: Vec<_> = fx.scene.photos.iter().map(|p| p.camera.clone()).collect();
     let given: Vec<_> = fx.disturbed.iter().map(|p| p.camera.clone()).collect();
-    let errors =
-        field_errors((&fx.scene.points, &fx.scene.faces), &exact, &given, &[], &summary.photos, 0.015, 2);
+    let errors = field_errors((&fx.scene.points, &fx.scene.faces), &exact, &given, &[], &summary.photos, 0.015, 2);
     for (k, e) in errors.iter().enumerate() {
         println!(
             "photo {k:2}: field error median {:.2} p95 {:.2} px (truth {:.2} / {:.2} px, {} points)",

@@ -1013,8 +1013,7 @@ fn coarse_pass(
     let n_photos = input.photos.len();
     let mut outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
     let first = AnchorMatches::from_outcomes(others, n_photos, outcomes.clone());
-    let widen: Vec<bool> =
-        (0..n_photos).map(|k| saturates(first.attempted[k], first.saturated[k])).collect();
+    let widen: Vec<bool> = (0..n_photos).map(|k| saturates(first.attempted[k], first.saturated[k])).collect();
     if !(sizes.widened_px > sizes.search_px) || !widen.iter().any(|&w| w) {
         return first;
     }
@@ -1038,4 +1037,104 @@ fn coarse_pass(
 /// limit ([`PhotoCorrection::is_saturated`]).
 fn saturates(attempted: usize, saturated: usize) -> bool {
     attempted >= 20 && saturated * 5 > attempted
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synthetic::Rng;
+
+    /// Held-out pair equations between photos whose true fields are `truth`, at seeded pixels.
+    fn held_out_pairs(truth: &[PhotoField], rng: &mut Rng, count: usize) -> Vec<FieldEquation> {
+        let n = truth.len();
+        let mut eqs = Vec::new();
+        for i in 0..count {
+            let (a, b) = (i % n, (i + 1 + i / n) % n);
+            if a == b {
+                continue;
+            }
+            let ua = [rng.range(40.0, 600.0), rng.range(40.0, 440.0)];
+            let ub = [rng.range(40.0, 600.0), rng.range(40.0, 440.0)];
+            let map = [[1.0 + rng.range(-0.2, 0.2), rng.range(-0.1, 0.1)], [rng.range(-0.1, 0.1), 1.0]];
+            let (ea, eb) = (truth[a].eval(ua), truth[b].eval(ub));
+            let t = [ea[0] - map[0][0] * eb[0] - map[0][1] * eb[1], ea[1] - map[1][0] * eb[0] - map[1][1] * eb[1]];
+            eqs.extend(FieldEquation::pair(a as u32, &truth[a].basis(ua), b as u32, &truth[b].basis(ub), map, t));
+        }
+        eqs
+    }
+
+    #[test]
+    fn the_check_keeps_true_fields_and_rejects_a_wrong_one_and_zero_ones() {
+        let mut rng = Rng::new(7);
+        let truth: Vec<PhotoField> = (0..4)
+            .map(|_| {
+                let mut f = PhotoField::zero(640, 480);
+                let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
+                f.params[0] = sign * rng.range(3.0, 8.0);
+                f.params[3] = rng.range(-8.0, 8.0);
+                f.params[1] = rng.range(-2.0, 2.0);
+                f
+            })
+            .collect();
+        let checks = held_out_pairs(&truth, &mut rng, 400);
+        // Photo 2's fitted field has the wrong sign: the held-out matches say so.
+        let mut fitted = truth.clone();
+        fitted[2].params = truth[2].params.map(|v| -v);
+        let v = check_fields(4, &fitted, &checks);
+        assert!(v[0].accepted && v[1].accepted && v[3].accepted, "{v:?}");
+        assert!(!v[2].accepted, "{:?}", v[2]);
+        assert!(v[2].cost[0] > v[2].cost[1], "{:?}", v[2]);
+        // Exact cameras: every true field is zero, and a zero field helps nothing.
+        let zero = vec![PhotoField::zero(640, 480); 4];
+        let checks = held_out_pairs(&zero, &mut rng, 400);
+        assert!(check_fields(4, &zero, &checks).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
+        // Too few held-out equations cannot vouch for a field.
+        assert!(check_fields(4, &truth, &checks[..6]).iter().all(|v| !v.accepted));
+    }
+
+    #[test]
+    fn saturation_counts_confident_minima_at_the_limit_and_needs_a_fifth_of_the_searches() {
+        assert!(!saturates(19, 19), "fewer than 20 searches say nothing");
+        assert!(!saturates(100, 20) && saturates(100, 21));
+        let m = MatchRecord {
+            photo: 1,
+            reference: 0,
+            pixel: [10.0, 10.0],
+            ref_pixel: [12.0, 10.0],
+            map: [[1.0, 0.0], [0.0, 1.0]],
+            target: [1.0, 0.0],
+            weight: 1.0,
+            ref_weight: 1.0,
+        };
+        let outcomes = vec![
+            (1, Outcome::Kept(m)),
+            (1, Outcome::Saturated),
+            (1, Outcome::Ambiguous),
+            (2, Outcome::Skipped),
+            (2, Outcome::Unasked),
+            (2, Outcome::Kept(m)),
+        ];
+        let a = AnchorMatches::from_outcomes(3, 3, outcomes);
+        assert_eq!(a.attempted, vec![0, 3, 1]);
+        assert_eq!(a.saturated, vec![0, 1, 0]);
+        assert_eq!(a.per_photo, vec![0, 1, 1]);
+        assert_eq!(a.kept(), 2);
+        assert_eq!(a.anchors().count(), 2);
+    }
+
+    #[test]
+    fn the_top_radius_covers_the_search_and_the_widened_limit_doubles_it() {
+        let params = CorrectionParams { mode: super::super::CorrectionMode::Consensus, ..Default::default() };
+        for diag in [800.0, 1000.0, 2500.0, 6576.0] {
+            let s = params.sizes(diag);
+            assert!(s.search_px >= 0.02 * diag - 1e-9 && s.search_px >= 12.0, "{s:?}");
+            let reach = (top_radius(s) << s.top_level) as f64;
+            assert!(reach >= s.search_px, "diag {diag}: reach {reach} for {s:?}");
+            assert!(top_radius(s) <= CorrectionParams::TOP_RADIUS || s.top_level == MAX_LEVEL, "{s:?}");
+            assert_eq!(s.widened_px, 2.0 * s.search_px);
+        }
+        // An explicit search is kept as given.
+        let explicit = CorrectionParams { search_px: 9.0, ..params }.sizes(800.0);
+        assert_eq!((explicit.search_px, explicit.widened_px), (9.0, 0.0));
+    }
 }
