@@ -152,3 +152,58 @@ pub struct CorrectionSummary {
     /// blocks around the anchors).
     pub copy_bytes: usize,
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::correction::PhotoField;
+    use crate::correction::local_field::LocalField;
+
+    fn photo(attempted: usize, saturated: usize, search_px: f64) -> PhotoCorrection {
+        let field = PhotoField::zero(640, 480);
+        PhotoCorrection {
+            field,
+            fitted: field,
+            accepted: true,
+            checks: 40,
+            check_px: [0.1, 1.0],
+            matches: attempted - saturated,
+            attempted,
+            saturated,
+            search_px,
+            silhouette_used: 0,
+            silhouette_open_border: 0,
+            silhouette_inconsistent: 0,
+            local_nodes: 0,
+            local: LocalField::zero(),
+            local_spacing_px: 0.0,
+            local_accepted: false,
+            local_check_px: [0.0; 2],
+            local_gauge: 1.0,
+            disagreement: 0.1,
+            wrong_pose: false,
+            sfm_support: None,
+            weak_support: false,
+        }
+    }
+
+    #[test]
+    fn widened_and_still_saturated_photos_are_named_with_their_limits() {
+        let photos = vec![photo(1000, 10, 16.0), photo(1000, 50, 32.0), photo(1000, 400, 32.0)];
+        let names: Vec<String> = ["a.png", "b.png", "c.png"].map(String::from).to_vec();
+        let notes = describe(&photos, &names, 16.0);
+        let widened = notes.iter().find(|l| l.starts_with("search widened")).expect("a widened line");
+        assert!(widened.contains("16 to 32 px") && widened.contains("b.png, c.png"), "{widened}");
+        assert!(!widened.contains("a.png"), "{widened}");
+        let saturated = notes.iter().find(|l| l.starts_with("saturated")).expect("a saturated line");
+        assert!(
+            saturated.contains("32 px") && saturated.contains("c.png") && !saturated.contains("b.png"),
+            "{saturated}"
+        );
+        // Nothing widened or saturated: neither line.
+        let calm = describe(&photos[..1], &names[..1], 16.0);
+        assert!(calm.iter().all(|l| !l.starts_with("search widened") && !l.starts_with("saturated")), "{calm:?}");
+        let reports = photo_reports(&photos, &names);
+        assert_eq!(reports[1].search_px, 32.0);
+    }
+}
