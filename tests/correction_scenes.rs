@@ -4,10 +4,11 @@
 //! smooth field no camera model holds, and one photo whose pose is far off. Every scene is
 //! seeded; figures are PSNR of vertex colours against the true albedo over the points seen.
 
-use photofuse::camera::{Distortion, Pose};
+use photofuse::camera::{Camera, Distortion, Pose};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::{Photo, ProjectionParams};
+use photofuse::synthetic::field_error::{FieldError, field_errors};
 use photofuse::synthetic::textured::{
     CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, misregistration_px, textured_scene,
 };
@@ -66,13 +67,73 @@ fn without_masks(photos: &[Photo]) -> Vec<Photo> {
         .collect()
 }
 
-/// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB.
-fn figures(scene: &TexturedScene, photos_exact: &[Photo], photos_disturbed: &[Photo]) -> [f64; 4] {
+/// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB, and the
+/// disturbed run's fields against the truth (printed per photo as `name`).
+fn figures(
+    name: &str,
+    scene: &TexturedScene,
+    photos_exact: &[Photo],
+    photos_disturbed: &[Photo],
+) -> ([f64; 4], Vec<FieldError>) {
     let exact = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Off));
     let blur = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Off));
-    let corr = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Consensus));
+    let corrected = colour(scene, photos_disturbed, CorrectionMode::Consensus);
+    let corr = psnr(scene, &corrected);
+    let fields = field_report(name, scene, photos_disturbed, &corrected);
     let exact_corr = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Consensus));
-    [exact, blur, corr, exact_corr]
+    ([exact, blur, corr, exact_corr], fields)
+}
+
+/// Per photo, the correction's applied field (parametric plus local grid) against the true
+/// displacement (exact camera, and the render's warp, against the camera the correction was
+/// given), over the points the photo sees; printed one line per photo with its verdicts.
+fn field_report(name: &str, scene: &TexturedScene, given: &[Photo], f: &ColorField) -> Vec<FieldError> {
+    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let given: Vec<Camera> = given.iter().map(|p| p.camera.clone()).collect();
+    let photos = &f.correction.as_ref().expect("a correction summary").photos;
+    let errors = field_errors((&scene.points, &scene.faces), &exact, &given, &scene.warps, photos, 0.015, 2);
+    for (k, (e, p)) in errors.iter().zip(photos).enumerate() {
+        println!(
+            "{name} photo {k:2}: field error median {:.2} p95 {:.2} px (truth {:.2} / {:.2} px, {} points); \
+             field {} local {} saturated {}/{} matches {}",
+            e.median_px,
+            e.p95_px,
+            e.truth_median_px,
+            e.truth_p95_px,
+            e.points,
+            p.accepted,
+            p.local_accepted,
+            p.saturated,
+            p.attempted,
+            p.matches
+        );
+    }
+    let mut medians: Vec<f64> = errors.iter().map(|e| e.median_px).collect();
+    medians.sort_unstable_by(f64::total_cmp);
+    println!(
+        "{name}: field error median over photos {:.2} px, worst photo median {:.2} px, worst p95 {:.2} px",
+        medians[medians.len() / 2],
+        medians[medians.len() - 1],
+        errors.iter().map(|e| e.p95_px).fold(0.0, f64::max)
+    );
+    errors
+}
+
+/// Bounds on every photo's field error (median, 95th percentile) where the cameras are
+/// disturbed by 2-13 px: measured at most 0.39 / 0.71 px on these scenes (BENCHMARKS.md).
+const FIELD_MEDIAN_PX: f64 = 0.5;
+const FIELD_P95_PX: f64 = 1.0;
+/// With parallax, principal-point errors and a distortion misfit: measured 0.48 / 3.19 px (the
+/// 95th percentile is where the 8-parameter field cannot hold the displacement).
+const PARALLAX_MEDIAN_PX: f64 = 0.6;
+const PARALLAX_P95_PX: f64 = 4.0;
+/// On views warped by a smooth 3 px field (exact cameras): measured 0.55 / 3.77 px.
+const WARP_MEDIAN_PX: f64 = 0.7;
+const WARP_P95_PX: f64 = 5.0;
+
+/// The worst photo's median and 95th percentile, pixels.
+fn worst(errors: &[FieldError]) -> (f64, f64) {
+    errors.iter().fold((0.0f64, 0.0f64), |(m, p), e| (m.max(e.median_px), p.max(e.p95_px)))
 }
 
 #[test]
@@ -86,12 +147,15 @@ fn open_scan_with_masks_of_the_closed_object() {
             } else {
                 (without_masks(&scene.photos), without_masks(&d))
             };
-            let [exact, blur, corr, exact_corr] = figures(&scene, &ex, &di);
+            let label = format!("open scan seed {seed} masks {masks}");
+            let ([exact, blur, corr, exact_corr], fields) = figures(&label, &scene, &ex, &di);
             println!(
                 "open scan seed {seed} masks {masks}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
             );
             assert!((exact_corr - exact).abs() < 0.3, "exact cameras: {exact_corr:.2} vs blend {exact:.2} dB");
             assert!(corr > exact - 1.5, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+            let (median, p95) = worst(&fields);
+            assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
         }
     }
 }
@@ -106,12 +170,14 @@ fn meander_band_and_near_symmetric_body() {
     ] {
         let scene = textured_scene(&s);
         let d = disturbed(&scene, &errors(e));
-        let [exact, blur, corr, exact_corr] = figures(&scene, &scene.photos, &d);
+        let ([exact, blur, corr, exact_corr], fields) = figures(name, &scene, &scene.photos, &d);
         println!(
             "{name}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
         assert!((exact_corr - exact).abs() < 0.3, "{name} exact cameras: {exact_corr:.2} vs {exact:.2} dB");
         assert!(corr > exact - 1.5, "{name}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{name}: field error {median:.2} / {p95:.2} px");
     }
 }
 
@@ -131,19 +197,22 @@ fn colour_casts_and_radial_distortion() {
             correction: CorrectionParams { mode, ..Default::default() },
             ..Default::default()
         };
-        let run = |photos: &[Photo], mode| {
-            psnr(
-                &scene,
-                &project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap(),
-            )
+        let field = |photos: &[Photo], mode| {
+            project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap()
         };
+        let run = |photos: &[Photo], mode| psnr(&scene, &field(photos, mode));
         let (exact, blur) = (run(&scene.photos, CorrectionMode::Off), run(&d, CorrectionMode::Off));
-        let (corr, exact_corr) = (run(&d, CorrectionMode::Consensus), run(&scene.photos, CorrectionMode::Consensus));
+        let corrected = field(&d, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &corrected);
+        let fields = field_report(&format!("distortion k1 {k1}"), &scene, &d, &corrected);
+        let exact_corr = run(&scene.photos, CorrectionMode::Consensus);
         println!(
             "colour casts + distortion k1 {k1}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
         assert!((exact_corr - exact).abs() < 0.3, "k1 {k1}, exact cameras: {exact_corr:.2} vs {exact:.2} dB");
         assert!(corr > exact - 1.5, "k1 {k1}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "k1 {k1}: field error {median:.2} / {p95:.2} px");
     }
 }
 
@@ -156,10 +225,17 @@ fn views_warped_by_a_smooth_field_no_camera_holds() {
         let p = psnr(&scene, &corr);
         let gauge = corr.correction.as_ref().unwrap().photos[0].local_gauge;
         println!("warped seed {seed}: blend {blend:.2} dB, corrected {p:.2} dB, local gauge {gauge:.4}");
+        // Exact cameras: the true displacement is the warp's (undone).
+        let fields = field_report(&format!("warped seed {seed}"), &scene, &scene.photos, &corr);
         // The mean of a point's photos' warps is not zero: the held-out matches ask for a gauge
         // weaker than a match row, which lets the silhouettes and the grids' smoothness place it.
         assert!(gauge < 0.1, "local gauge {gauge}");
         assert!(p > blend + 6.0, "warped views: corrected {p:.2} dB vs blend {blend:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(
+            median < WARP_MEDIAN_PX && p95 < WARP_P95_PX,
+            "warped seed {seed}: field error {median:.2} / {p95:.2} px"
+        );
     }
 }
 
@@ -361,4 +437,90 @@ fn a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement() {
     };
     let err = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &photos, &bad).unwrap_err();
     assert!(err.to_string().contains("sfm_support"), "{err}");
+}
+
+/// Photos with `errors` applied to their cameras (no bound on the misregistration asserted):
+/// (photos, mean and largest misregistration, px).
+fn with_errors(scene: &TexturedScene, e: &CameraErrors) -> (Vec<Photo>, f64, f64) {
+    let truth: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let cams = disturb_cameras(&truth, e);
+    let (mean, max) = misregistration_px(&truth, &cams, &scene.points);
+    (scene.photos.iter().zip(cams).map(|(p, c)| Photo { camera: c, ..p.clone() }).collect(), mean, max)
+}
+
+#[test]
+fn parallax_principal_point_and_distortion_misfit() {
+    // What SfM leaves besides a turn about each centre: centres off by a few hundredths of the
+    // vase (parallax), principal points off by 2 px, the distortion's k1 off by 0.03; radial
+    // distortion in the true lenses.
+    for (seed, e) in [(19u64, 61u64), (20, 62)] {
+        let scene =
+            textured_scene(&TexturedSceneSpec { distortion: Distortion::Radial { k1: -0.08, k2: 0.0 }, ..spec(seed) });
+        let errors = CameraErrors { centre_shift: 0.02, principal_px: 2.0, k1_misfit: 0.03, ..errors(e) };
+        let (d, mean, max) = with_errors(&scene, &errors);
+        let label = format!("parallax seed {seed}");
+        println!("{label}: misregistration {mean:.1} px mean, {max:.1} px max");
+        assert!(mean > 2.0 && max < 20.0, "misregistration {mean:.1} / {max:.1} px");
+        let ([exact, blur, corr, _], fields) = figures(&label, &scene, &scene.photos, &d);
+        println!("{label}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2} dB");
+        assert!(corr > exact - 1.5, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        let (median, p95) = worst(&fields);
+        assert!(median < PARALLAX_MEDIAN_PX && p95 < PARALLAX_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
+    }
+}
+
+#[test]
+fn a_photo_off_by_two_percent_of_the_diagonal_is_reached_and_ordinary_errors_do_not_saturate() {
+    for (seed, e, off) in [(21u64, 71u64, 4usize), (22, 72, 9)] {
+        let scene = textured_scene(&spec(seed));
+        let mut d = disturbed(&scene, &errors(e));
+        // With ordinary 2-13 px errors no photo is reported saturated, and none is flagged as a
+        // wrong pose.
+        let ordinary = colour(&scene, &d, CorrectionMode::Consensus);
+        let photos = &ordinary.correction.as_ref().unwrap().photos;
+        let counts: Vec<(usize, usize, f64)> = photos.iter().map(|p| (p.saturated, p.attempted, p.search_px)).collect();
+        println!("seed {seed}, ordinary errors: (saturated, searched, limit px) per photo {counts:?}");
+        assert!(photos.iter().all(|p| !p.is_saturated()), "saturated at ordinary errors: {counts:?}");
+        assert!(photos.iter().all(|p| !p.wrong_pose), "a wrong pose flagged at ordinary errors");
+        // Photo `off` given its true camera turned about its vertical axis by 2 % of the
+        // diagonal (16 px), the others as disturbed.
+        d[off].camera = scene.photos[off].camera.clone();
+        let cam = &mut d[off].camera;
+        let theta = (0.02 * 800.0 / cam.intrinsics.fx).atan();
+        let turn = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::y_axis(), theta).into_inner();
+        let centre = cam.centre();
+        cam.camera_from_world = Pose::from_centre(turn * cam.camera_from_world.rotation, centre);
+        let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+        let f = colour(&scene, &d, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &f);
+        let label = format!("2 % off seed {seed}");
+        let fields = field_report(&label, &scene, &d, &f);
+        let p = &f.correction.as_ref().unwrap().photos[off];
+        println!(
+            "{label}: photo {off} truth {:.1} px, field error {:.2} px, search {:.0} px, saturated {}/{}; corrected {corr:.2} dB, exact blend {exact:.2} dB",
+            fields[off].truth_median_px, fields[off].median_px, p.search_px, p.saturated, p.attempted
+        );
+        // The same search given explicitly is kept as given (never widened).
+        let search = f.correction.as_ref().unwrap().sizes.search_px;
+        let fixed = ProjectionParams {
+            correction: CorrectionParams { mode: CorrectionMode::Consensus, search_px: search, ..Default::default() },
+            ..Default::default()
+        };
+        let g = project_colors(&scene.points, &scene.normals, Some(&scene.faces), &d, &fixed).unwrap();
+        let unwidened = field_report(&format!("{label}, explicit {search} px"), &scene, &d, &g);
+        let q = &g.correction.as_ref().unwrap().photos[off];
+        println!(
+            "{label}, explicit {search} px: photo {off} field error {:.2} px, saturated {}/{}, wrong pose {}; corrected {:.2} dB",
+            unwidened[off].median_px,
+            q.saturated,
+            q.attempted,
+            q.wrong_pose,
+            psnr(&scene, &g)
+        );
+        assert!(q.search_px == search || q.wrong_pose, "{q:?}");
+        assert!(fields[off].truth_median_px > 14.0, "the photo is off by {:.1} px", fields[off].truth_median_px);
+        assert!(!p.is_saturated() && !p.wrong_pose, "{p:?}");
+        assert!(fields[off].median_px < 1.0, "photo {off}: field error {:.2} px", fields[off].median_px);
+        assert!(corr > exact - 1.5, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+    }
 }

@@ -21,9 +21,12 @@ pub struct PhotoReport {
     /// The local grids' gauge weight (see `PhotoCorrection::local_gauge`).
     pub local_gauge: f64,
     pub matches: usize,
-    /// Coarse searches that hit the search limit, of those made.
+    /// Coarse searches whose confident minimum lay at the search limit, of those made.
     pub saturated: usize,
     pub searched: usize,
+    /// The photo's search limit, pixels (the automatic one, or the widened one where its first
+    /// searches saturated; 0 where not recorded).
+    pub search_px: f64,
     pub silhouette_used: usize,
     pub silhouette_open_border: usize,
     pub silhouette_inconsistent: usize,
@@ -50,6 +53,7 @@ pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoR
             matches: p.matches,
             saturated: p.saturated,
             searched: p.attempted,
+            search_px: p.search_px,
             silhouette_used: p.silhouette_used,
             silhouette_open_border: p.silhouette_open_border,
             silhouette_inconsistent: p.silhouette_inconsistent,
@@ -90,10 +94,19 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
         "local grids kept for {locals} of {n} photos (gauge weight {:.3}: as weak as the held-out matches confirmed)",
         photos[0].local_gauge
     ));
+    let widened = list(&|p| p.search_px > search_px);
+    if !widened.is_empty() {
+        let to = photos.iter().map(|p| p.search_px).fold(0.0, f64::max);
+        out.push(format!(
+            "search widened from {search_px:.0} to {to:.0} px (its first searches saturated) for {}",
+            short(&widened)
+        ));
+    }
     let saturated = list(&|p| p.is_saturated());
     if !saturated.is_empty() {
+        let limit = saturated_limit(photos, search_px);
         out.push(format!(
-            "saturated: more than a fifth of the searches reached the {search_px:.0} px search limit in {}; \
+            "saturated: more than a fifth of the confident searches reached the {limit:.0} px search limit in {}; \
              the error may exceed it (raise --search)",
             short(&saturated)
         ));
@@ -116,6 +129,11 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
     out
 }
 
+/// The largest search limit among the saturated photos (`search_px` where none is recorded).
+fn saturated_limit(photos: &[PhotoCorrection], search_px: f64) -> f64 {
+    photos.iter().filter(|p| p.is_saturated()).map(|p| p.search_px.max(search_px)).fold(search_px, f64::max)
+}
+
 /// What the local correction did, besides the colours.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CorrectionSummary {
@@ -133,4 +151,59 @@ pub struct CorrectionSummary {
     /// Bytes of the photos' copies the correction read (whole covered windows, or only the
     /// blocks around the anchors).
     pub copy_bytes: usize,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::correction::PhotoField;
+    use crate::correction::local_field::LocalField;
+
+    fn photo(attempted: usize, saturated: usize, search_px: f64) -> PhotoCorrection {
+        let field = PhotoField::zero(640, 480);
+        PhotoCorrection {
+            field,
+            fitted: field,
+            accepted: true,
+            checks: 40,
+            check_px: [0.1, 1.0],
+            matches: attempted - saturated,
+            attempted,
+            saturated,
+            search_px,
+            silhouette_used: 0,
+            silhouette_open_border: 0,
+            silhouette_inconsistent: 0,
+            local_nodes: 0,
+            local: LocalField::zero(),
+            local_spacing_px: 0.0,
+            local_accepted: false,
+            local_check_px: [0.0; 2],
+            local_gauge: 1.0,
+            disagreement: 0.1,
+            wrong_pose: false,
+            sfm_support: None,
+            weak_support: false,
+        }
+    }
+
+    #[test]
+    fn widened_and_still_saturated_photos_are_named_with_their_limits() {
+        let photos = vec![photo(1000, 10, 16.0), photo(1000, 50, 32.0), photo(1000, 400, 32.0)];
+        let names: Vec<String> = ["a.png", "b.png", "c.png"].map(String::from).to_vec();
+        let notes = describe(&photos, &names, 16.0);
+        let widened = notes.iter().find(|l| l.starts_with("search widened")).expect("a widened line");
+        assert!(widened.contains("16 to 32 px") && widened.contains("b.png, c.png"), "{widened}");
+        assert!(!widened.contains("a.png"), "{widened}");
+        let saturated = notes.iter().find(|l| l.starts_with("saturated")).expect("a saturated line");
+        assert!(
+            saturated.contains("32 px") && saturated.contains("c.png") && !saturated.contains("b.png"),
+            "{saturated}"
+        );
+        // Nothing widened or saturated: neither line.
+        let calm = describe(&photos[..1], &names[..1], 16.0);
+        assert!(calm.iter().all(|l| !l.starts_with("search widened") && !l.starts_with("saturated")), "{calm:?}");
+        let reports = photo_reports(&photos, &names);
+        assert_eq!(reports[1].search_px, 32.0);
+    }
 }
