@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand};
 
 use photofuse::Result;
-use photofuse::io::photo_files::{ImageSource, photo_paths};
 use photofuse::io::cameras;
+use photofuse::io::photo_files::{ImageSource, photo_paths};
 use photofuse::io::transform_json;
 use photofuse::projection::undistort::write_undistorted_mlp;
 

@@ -13,9 +13,9 @@ use super::registration::pf_similarity;
 use super::status::pf_status;
 use super::{FfiError, boundary, non_null};
 use crate::camera::{Camera, CameraSet, Distortion};
-use crate::io::photo_files::{ImageSource, photo_paths};
 use crate::error::Error;
 use crate::io::cameras::{read_camera_set, write_camera_set};
+use crate::io::photo_files::{ImageSource, photo_paths};
 use crate::projection::undistort::write_undistorted_mlp;
 use crate::transform::{Similarity, orthonormalize};
 

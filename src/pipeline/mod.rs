@@ -452,7 +452,9 @@ pub fn run(config: &RunConfig, progress: &(dyn Fn(RunProgress) + Sync)) -> Resul
             raster.filename = crate::io::text::name_relative_to(&abs.to_string_lossy(), &out_abs);
         }
         let masks = match &config.masks {
-            Some(dir) => Some(paths.iter().map(|p| crate::io::photo_files::mask_path(dir, p)).collect::<Result<Vec<_>>>()?),
+            Some(dir) => {
+                Some(paths.iter().map(|p| crate::io::photo_files::mask_path(dir, p)).collect::<Result<Vec<_>>>()?)
+            }
             None => None,
         };
         let undistorted = crate::projection::undistort::undistort_rasters(
