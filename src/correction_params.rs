@@ -158,6 +158,20 @@ impl CorrectionParams {
         out
     }
 
+    /// The same parameters with `sfm_support` taken from each photo's own count (the SfM
+    /// support of the camera it was given, from [`crate::sfm_support::observations_per_camera`]
+    /// of that camera's set) when it is empty and every photo has one; a photo without (a
+    /// camera set without SfM points) leaves it empty for all, as [`Self::with_support_of`]
+    /// does for such a camera set, since a median over some of the photos would be no other
+    /// run's.
+    pub fn with_photo_support(&self, per_photo: &[Option<usize>]) -> CorrectionParams {
+        let mut out = self.clone();
+        if out.sfm_support.is_empty() {
+            out.sfm_support = per_photo.iter().copied().collect::<Option<Vec<usize>>>().unwrap_or_default();
+        }
+        out
+    }
+
     /// The vertices the tiled colouring's global fit samples, at most.
     pub fn fit_points(&self) -> usize {
         if self.fit_points > 0 { self.fit_points } else { 16 * self.max_anchors }

@@ -96,6 +96,9 @@ pub struct pf_camera_set {
     names: Vec<CString>,
     /// The file or folder the set was read from, against which relative photo names resolve.
     source: std::path::PathBuf,
+    /// Per camera, its SfM support (`sfm_support::observations_per_camera` of `set`, counted
+    /// once here, not per photo added); `None` when the set has no SfM points.
+    support: Option<Vec<usize>>,
 }
 
 impl pf_camera_set {
@@ -114,12 +117,19 @@ impl pf_camera_set {
             .map(|w| CString::new(w.into_bytes().into_iter().filter(|&b| b != 0).collect::<Vec<u8>>()))
             .collect::<Result<Vec<_>, _>>()
             .expect("NUL bytes were removed");
-        Ok(pf_camera_set { set, warnings, names, source: path.to_path_buf() })
+        let support = crate::sfm_support::observations_per_camera(&set);
+        Ok(pf_camera_set { set, warnings, names, source: path.to_path_buf(), support })
     }
 
     /// The cameras, for other parts of the ABI that take a camera set.
     pub(crate) fn camera_set(&self) -> &CameraSet {
         &self.set
+    }
+
+    /// The SfM support of camera `index` (the observations of triangulated points it has);
+    /// `None` when the set has no SfM points or `index` is out of range.
+    pub(crate) fn sfm_support(&self, index: usize) -> Option<usize> {
+        self.support.as_ref()?.get(index).copied()
     }
 
     fn camera(&self, index: usize) -> Result<&Camera, FfiError> {
@@ -224,6 +234,7 @@ pub unsafe extern "C" fn pf_camera_set_clone(set: *const pf_camera_set, out: *mu
             warnings: set.warnings.clone(),
             names: set.names.clone(),
             source: set.source.clone(),
+            support: set.support.clone(),
         };
         // SAFETY: checked non-NULL above.
         unsafe { out.write(into_handle(copy)) };
@@ -404,6 +415,7 @@ pub unsafe extern "C" fn pf_camera_set_transform(
         moved
             .validate()
             .map_err(|e| FfiError::Invalid(format!("`target_from_source` moves the set out of range: {e}")))?;
+        // `support` holds: the tracks move with their points (`CameraSet::transformed`).
         set.set = moved;
         Ok(())
     })

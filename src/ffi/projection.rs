@@ -197,6 +197,18 @@ pub extern "C" fn pf_projection_params_default() -> pf_projection_params {
 /// `pf_photo_set_new`, freed by `pf_photo_set_free`.
 pub struct pf_photo_set {
     photos: Vec<PhotoEntry>,
+    /// Per photo, the SfM support of its camera in the camera set it came from (`None`: that
+    /// set had no SfM points), for the correction's wrong-pose check, as `photofuse colorize`
+    /// gives it.
+    support: Vec<Option<usize>>,
+}
+
+impl pf_photo_set {
+    /// Appends a photo with the SfM support of camera `camera_index` of `cameras`.
+    fn push(&mut self, photo: PhotoEntry, cameras: &pf_camera_set, camera_index: usize) {
+        self.photos.push(photo);
+        self.support.push(cameras.sfm_support(camera_index));
+    }
 }
 
 /// One photo of a set: pixels the caller gave (copied in), or a file decoded only while a
@@ -253,7 +265,7 @@ pub unsafe extern "C" fn pf_photo_set_new(out: *mut *mut pf_photo_set) -> pf_sta
         if out.is_null() {
             return Err(FfiError::Null("out"));
         }
-        let handle = into_handle(pf_photo_set { photos: Vec::new() });
+        let handle = into_handle(pf_photo_set { photos: Vec::new(), support: Vec::new() });
         // SAFETY: checked non-NULL above.
         unsafe { out.write(handle) };
         Ok(())
@@ -296,7 +308,10 @@ fn camera_of(cameras: &pf_camera_set, index: usize) -> Result<Camera, FfiError> 
 /// the file must stay in place until then (an error there names it). Errors: PF_STATUS_IO
 /// (missing or unreadable file), PF_STATUS_PARSE (an undecodable header, a size over the decode
 /// limit, or a size other than the camera's: the message names the file and both sizes),
-/// PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged.
+/// PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged. The photo also
+/// takes the camera's SfM support (its observations of the set's triangulated points) where
+/// the camera set has SfM points, for the correction's wrong-pose check (see
+/// `pf_project_colors`).
 ///
 /// # Safety
 /// `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -332,7 +347,7 @@ pub unsafe extern "C" fn pf_photo_set_add_file(
             )
             .into());
         }
-        set.photos.push(PhotoEntry::File { camera, path: path.to_path_buf(), mask: None });
+        set.push(PhotoEntry::File { camera, path: path.to_path_buf(), mask: None }, cameras_ref, camera_index);
         Ok(())
     })
 }
@@ -410,7 +425,8 @@ unsafe fn read_image(view: &pf_image_view) -> Result<PhotoImage, FfiError> {
 /// becomes the mask). The image's size must equal the camera's, else
 /// PF_STATUS_INVALID_ARGUMENT naming both sizes; an unknown `pixel_format` is
 /// PF_STATUS_INVALID_ENUM; a stride shorter than a row PF_STATUS_INVALID_ARGUMENT. On failure
-/// the set is unchanged.
+/// the set is unchanged. As with `pf_photo_set_add_file`, the photo takes the camera's SfM
+/// support where the camera set has SfM points.
 ///
 /// # Safety
 /// `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -441,7 +457,7 @@ pub unsafe extern "C" fn pf_photo_set_add_image(
         // SAFETY: the caller's contract for the pixel data.
         let image = unsafe { read_image(view)? };
         let photo = Photo::new(camera, image)?;
-        set.photos.push(PhotoEntry::Decoded(photo));
+        set.push(PhotoEntry::Decoded(photo), cameras_ref, camera_index);
         Ok(())
     })
 }
@@ -573,8 +589,12 @@ pub unsafe extern "C" fn pf_photo_set_set_mask(
 /// points->count values, how many photos contributed (0: unseen); `out_displacement_px` (NULL
 /// to skip): points->count floats, the mean displacement the local correction applied, in
 /// pixels (0 without correction). `params->correction_mode` other than 0, 1, 2 is
-/// PF_STATUS_INVALID_ENUM. On success `*written` =
-/// 3 * points->count. The result does not depend on the number of threads.
+/// PF_STATUS_INVALID_ENUM. When every photo came from a camera set with SfM points, the
+/// correction's wrong-pose check weighs each photo's SfM support against the median of the
+/// set's photos, as `photofuse colorize` does with such a camera file; when any photo's set
+/// had none, no photo's support is used (colour alone, as for a camera file without points).
+/// On success `*written` = 3 * points->count. The result does not depend on the number of
+/// threads.
 ///
 /// # Safety
 /// Every pointer is NULL or valid as described: the point data as `pf_points` states, faces
@@ -754,6 +774,8 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
                 normals
             }
         };
+        // The wrong-pose check hears each photo's SfM support, as `photofuse colorize` tells it.
+        params.correction = params.correction.with_photo_support(&photos.support);
         // Photo files are decoded as the projection reaches them and dropped after.
         let field = project_colors_from(
             &world,
