@@ -763,3 +763,139 @@ fn null_normals_get_the_library_checks() {
     let blue = rgb.chunks_exact(3).filter(|c| near(c, [0.0, 0.0, 1.0])).count();
     assert!(red > 100 && blue > 100, "{red} red and {blue} blue of 400 points");
 }
+
+/// The scene of `correction_scenes::a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement`
+/// through the C ABI: photo 5 placed 6° round the vase from where it was taken, and SfM
+/// tracks that give it 117 observations against about 1,000 for every other. The consensus
+/// correction leaves it out only when it hears that support; a photo set built from a camera
+/// set with those tracks now passes it on, so `pf_project_colors` gives the colours
+/// `colorize` (the CLI's path) gives, bit for bit, and not the ones without the support.
+#[test]
+fn each_photo_s_sfm_support_reaches_the_wrong_pose_check() {
+    use photofuse::camera::SfmPoints;
+    use photofuse::cloud::PointCloud;
+    use photofuse::colorize::{ColorizeInputs, ImageSource, colorize};
+    use photofuse::correction::{CorrectionMode, CorrectionParams};
+    use photofuse::io::cameras::read_camera_set;
+    use photofuse::io::ply::PlyData;
+    use photofuse::projection::{Photo, PhotoImage, ProjectionParams};
+    use photofuse::synthetic::textured::{TexturedSceneSpec, textured_scene};
+
+    let scene = textured_scene(&TexturedSceneSpec {
+        seed: 8,
+        n_theta: 384,
+        n_z: 288,
+        photos: 16,
+        width: 640,
+        height: 480,
+        relief: (6, 0.12),
+        ..Default::default()
+    });
+    let mut cameras: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let c = cameras[5].centre();
+    let t = 6f64.to_radians();
+    let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
+    cameras[5].camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
+    let tracks: Vec<Vec<(u32, [f64; 2])>> = (0..cameras.len() as u32)
+        .flat_map(|k| {
+            let n = if k == 5 { 117 } else { 1000 + 7 * k as usize };
+            (0..n).map(move |j| vec![(k, [(j % 600) as f64 + 10.0, 10.0])])
+        })
+        .collect();
+    let points = SfmPoints { cloud: PointCloud::from_points(vec![[0.0, 0.0, 1.0]; tracks.len()]), tracks };
+    // Both paths use the cameras as the file holds them (COLMAP stores quaternions).
+    let dir = tempfile::tempdir().unwrap();
+    let model = dir.path().join("model");
+    write_colmap(&model, &CameraSet { cameras, points: Some(points) }, ColmapFormat::Text).unwrap();
+    let (read, _) = read_camera_set(&model).unwrap();
+    assert_eq!(photofuse::sfm_support::observations_per_camera(&read).unwrap()[5], 117);
+    let c = CString::new(model.to_str().unwrap()).unwrap();
+    let mut handle = null_mut();
+    assert_eq!(unsafe { pf_camera_set_new_from_file(c.as_ptr(), &mut handle) }, pf_status::Ok, "{}", last_message());
+    let cams = Cameras(handle);
+
+    // The photos as 8-bit RGB with their masks, the same bytes in memory and through the ABI.
+    let set = new_photos();
+    let mut photos = Vec::new();
+    for (k, (p, camera)) in scene.photos.iter().zip(&read.cameras).enumerate() {
+        let rgb = p.image.to_rgb8().into_raw();
+        let view = pf_image_view {
+            data: rgb.as_ptr(),
+            width: p.image.width,
+            height: p.image.height,
+            row_stride_bytes: 3 * p.image.width as usize,
+            pixel_format: pf_pixel_format::Rgb8 as u32,
+        };
+        assert_eq!(unsafe { pf_photo_set_add_image(set.0, cams.0, k, &view) }, pf_status::Ok, "{}", last_message());
+        let mut image = PhotoImage::from_rgb8(p.image.width, p.image.height, rgb).unwrap();
+        if let Some(mask) = &p.image.mask {
+            let (w, h) = (p.image.width, p.image.height);
+            let status = unsafe { pf_photo_set_set_mask(set.0, k, mask.as_ptr(), w, h, w as usize) };
+            assert_eq!(status, pf_status::Ok, "{}", last_message());
+            image.mask = Some(mask.clone());
+        }
+        photos.push(Photo::new(camera.clone(), image).unwrap());
+    }
+
+    let params = ProjectionParams {
+        correction: CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() },
+        ..Default::default()
+    };
+    let inputs = |cameras: CameraSet| ColorizeInputs {
+        scan: PlyData {
+            cloud: PointCloud::from_points(scene.points.clone()),
+            faces: scene.faces.clone(),
+            ..Default::default()
+        },
+        cameras,
+        cameras_path: model.clone(),
+        images: ImageSource::FromCameras,
+        masks: None,
+        scan_from_cameras: None,
+    };
+    let (_, with) = colorize(&inputs(read.clone()), &photos, &params, false).unwrap();
+    let (_, without) = colorize(&inputs(CameraSet { points: None, ..read.clone() }), &photos, &params, false).unwrap();
+    let left_out = |f: &photofuse::fusion::ColorField| -> Vec<usize> {
+        let s = f.correction.as_ref().unwrap();
+        s.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose).map(|(k, _)| k).collect()
+    };
+    assert_eq!(left_out(&with), vec![5], "with the support photo 5 is left out");
+    assert!(left_out(&without).is_empty(), "without it the photo stays");
+
+    let n = scene.points.len();
+    let mut pf = pf_projection_params_default();
+    pf.correction_mode = pf_correction_mode::Consensus as u32;
+    let faces: Vec<u32> = scene.faces.iter().flatten().copied().collect();
+    let points = pf_points {
+        data: scene.points.as_ptr().cast(),
+        count: n,
+        stride_bytes: 24,
+        scalar_type: pf_scalar_type::F64 as u32,
+    };
+    let (mut rgb, mut n_photos, mut written) = (vec![-1.0f32; 3 * n], vec![0u16; n], 0usize);
+    let status = unsafe {
+        pf_project_colors(
+            &points,
+            null(),
+            faces.as_ptr(),
+            scene.faces.len(),
+            set.0,
+            &pf,
+            rgb.as_mut_ptr(),
+            rgb.len(),
+            null_mut(),
+            n_photos.as_mut_ptr(),
+            null_mut(),
+            &mut written,
+        )
+    };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    let differ = with.colors.iter().zip(&without.colors).filter(|(a, b)| a != b).count();
+    println!("the SfM support changes {differ} of {n} colours");
+    assert!(differ > n / 100, "the support changes {differ} of {n} colours");
+    let bits = |colors: &[[f32; 3]]| -> Vec<u32> { colors.iter().flatten().map(|v| v.to_bits()).collect() };
+    let abi: Vec<u32> = rgb.iter().map(|v| v.to_bits()).collect();
+    assert_eq!(abi, bits(&with.colors), "the ABI's colours are colorize's with the SfM support");
+    assert_eq!(n_photos, with.n_photos);
+    assert_ne!(abi, bits(&without.colors), "and not the colours without it");
+}
