@@ -994,7 +994,10 @@ size_t pf_photo_set_len(const struct pf_photo_set *set);
  * the file must stay in place until then (an error there names it). Errors: PF_STATUS_IO
  * (missing or unreadable file), PF_STATUS_PARSE (an undecodable header, a size over the decode
  * limit, or a size other than the camera's: the message names the file and both sizes),
- * PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged.
+ * PF_STATUS_INVALID_ARGUMENT (bad index). On failure the set is unchanged. The photo also
+ * takes the camera's SfM support (its observations of the set's triangulated points) where
+ * the camera set has SfM points, for the correction's wrong-pose check (see
+ * `pf_project_colors`).
  *
  * # Safety
  * `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -1011,7 +1014,8 @@ pf_status pf_photo_set_add_file(struct pf_photo_set *set,
  * becomes the mask). The image's size must equal the camera's, else
  * PF_STATUS_INVALID_ARGUMENT naming both sizes; an unknown `pixel_format` is
  * PF_STATUS_INVALID_ENUM; a stride shorter than a row PF_STATUS_INVALID_ARGUMENT. On failure
- * the set is unchanged.
+ * the set is unchanged. As with `pf_photo_set_add_file`, the photo takes the camera's SfM
+ * support where the camera set has SfM points.
  *
  * # Safety
  * `set` is NULL or a live handle no other call is using; `cameras` is NULL or a live handle;
@@ -1076,8 +1080,12 @@ pf_status pf_photo_set_set_mask(struct pf_photo_set *set,
  * points->count values, how many photos contributed (0: unseen); `out_displacement_px` (NULL
  * to skip): points->count floats, the mean displacement the local correction applied, in
  * pixels (0 without correction). `params->correction_mode` other than 0, 1, 2 is
- * PF_STATUS_INVALID_ENUM. On success `*written` =
- * 3 * points->count. The result does not depend on the number of threads.
+ * PF_STATUS_INVALID_ENUM. When every photo came from a camera set with SfM points, the
+ * correction's wrong-pose check weighs each photo's SfM support against the median of the
+ * set's photos, as `photofuse colorize` does with such a camera file; when any photo's set
+ * had none, no photo's support is used (colour alone, as for a camera file without points).
+ * On success `*written` = 3 * points->count. The result does not depend on the number of
+ * threads.
  *
  * # Safety
  * Every pointer is NULL or valid as described: the point data as `pf_points` states, faces
