@@ -13,7 +13,7 @@ import numpy as np
 from ._arrays import as_path, as_points
 from ._cameras import CameraSet
 from ._errors import InvalidArgumentError, PhotofuseIOError, ParseError, check
-from ._mesh import Mesh, read_ply
+from ._mesh import Mesh, _faces_array, read_ply
 from ._lib import (
     CORRECTION_MODES,
     PIXEL_BGR8,
@@ -265,17 +265,7 @@ def colorize(
     point_view, point_keep = as_points(vertices, "vertices")
     n = point_view.count
 
-    face_arr = None
-    if faces is not None:
-        f = np.asarray(faces)
-        if f.ndim != 2 or f.shape[1] != 3:
-            raise InvalidArgumentError(f"`faces` must have shape (F, 3), not {f.shape}")
-        if f.dtype.kind not in "iu":
-            raise InvalidArgumentError(f"`faces` must hold integers, not {f.dtype}")
-        if f.size and (f.min() < 0 or f.max() >= n):
-            bad = int(np.flatnonzero(((f < 0) | (f >= n)).any(axis=1))[0])
-            raise InvalidArgumentError(f"`faces`: face {bad} {f[bad].tolist()} indexes outside the {n} vertices")
-        face_arr = np.ascontiguousarray(f, dtype=np.uint32)
+    face_arr = _faces_array(faces, n)
     normal_view = None
     normal_keep = None
     if normals is not None:
