@@ -20,7 +20,7 @@ use std::path::{Path, PathBuf};
 const LAYERS: &[(&str, &[&str])] = &[
     ("C ABI (top of the stack)", &["ffi"]),
     ("pipeline", &["pipeline"]),
-    ("tiling, SfM and the synthetic scenes", &["tiling", "sfm", "synthetic"]),
+    ("tiling, SfM, texture and the synthetic scenes", &["tiling", "sfm", "texture", "synthetic"]),
     ("engine", &["fusion", "colorize"]),
     ("correction", &["correction"]),
     ("projection, registration, preprocessing and rendering", &["projection", "registration", "preprocess", "render"]),

@@ -10,4 +10,5 @@ pub mod mlp;
 pub mod photo_files;
 pub mod ply;
 pub mod text;
+pub mod textured_mesh;
 pub mod transform_json;
