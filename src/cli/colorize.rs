@@ -53,21 +53,22 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     let budget = args.tiling.budget()?;
     let header = ply::PlyStream::open(&args.input.scan)?.header();
     let largest = cameras.cameras.iter().map(|c| c.width as u64 * c.height as u64).max().unwrap_or(0);
-    let need =
-        budget.in_memory_need(header.vertices as u64, header.face_records as u64, largest, mode != CorrectionMode::Off);
-    if args.tiling.tile_points.is_some() || need > budget.cap_bytes {
+    let placement = budget.placement(
+        header.vertices as u64,
+        header.face_records as u64,
+        largest,
+        mode != CorrectionMode::Off,
+        args.tiling.tile_points,
+    );
+    if placement.is_tiled() {
         if args.debug_masks.is_some() || args.report.is_some() {
             return Err(Error::invalid_param(
                 "debug-masks",
                 "--debug-masks and --report need the scan in memory; not available tile by tile",
             ));
         }
-        if args.tiling.tile_points.is_none() {
-            eprintln!(
-                "photofuse: the scan needs about {} in memory, more than the cap of {}: colouring it tile by tile",
-                photofuse::tiling::memory::format_bytes(need),
-                photofuse::tiling::memory::format_bytes(budget.cap_bytes)
-            );
+        if let Some(reason) = placement.over_cap_reason() {
+            eprintln!("photofuse: {reason}: colouring it tile by tile");
         }
         let inputs = args.input.tile_inputs();
         let params = photofuse::projection::ProjectionParams { best_k: args.best, correction, ..Default::default() };

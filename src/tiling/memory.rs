@@ -68,6 +68,29 @@ impl MemoryBudget {
         BASE_BYTES + points * per_point + faces * IN_MEMORY_BYTES_PER_FACE + self.photo_bytes(largest_photo_pixels)
     }
 
+    /// In memory or tile by tile, for a scan of `points` vertices and `faces` face records
+    /// coloured from photos of at most `largest_photo_pixels` pixels (with the local correction
+    /// when `correcting`): tiled when a tile size is given (`tile_points`), or when
+    /// [`MemoryBudget::in_memory_need`] is over the cap; a need equal to the cap stays in memory.
+    pub fn placement(
+        &self,
+        points: u64,
+        faces: u64,
+        largest_photo_pixels: u64,
+        correcting: bool,
+        tile_points: Option<usize>,
+    ) -> Placement {
+        if tile_points.is_some() {
+            return Placement::TiledOnRequest;
+        }
+        let need_bytes = self.in_memory_need(points, faces, largest_photo_pixels, correcting);
+        if need_bytes > self.cap_bytes {
+            Placement::TiledOverCap { need_bytes, cap_bytes: self.cap_bytes }
+        } else {
+            Placement::InMemory { need_bytes }
+        }
+    }
+
     /// The planner's least need: its tables, one photo's depth buffer, and room for a range of
     /// a tile's worth of positions. Independent of the scan's size.
     pub fn plan_need(&self, largest_photo_pixels: u64) -> u64 {
@@ -148,6 +171,37 @@ impl MemoryBudget {
     /// Vertices the merge assembles at once.
     pub fn merge_range(&self) -> u64 {
         (self.cap_bytes.saturating_sub(BASE_BYTES) / MERGE_BYTES_PER_POINT).max(MIN_TILE_POINTS)
+    }
+}
+
+/// Where a scan is coloured: whole in memory, or tile by tile. The one decision both
+/// `photofuse colorize` and `photofuse run` ask ([`MemoryBudget::placement`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Placement {
+    /// The in-memory colouring's estimate is within the cap.
+    InMemory { need_bytes: u64 },
+    /// Tiles were asked for (a tile size given), whatever the memory.
+    TiledOnRequest,
+    /// The in-memory colouring's estimate is over the cap.
+    TiledOverCap { need_bytes: u64, cap_bytes: u64 },
+}
+
+impl Placement {
+    pub fn is_tiled(&self) -> bool {
+        !matches!(self, Placement::InMemory { .. })
+    }
+
+    /// Why the scan goes tile by tile when nobody asked for it: `the scan needs about 1.20 GiB
+    /// in memory, more than the cap of 1.00 GiB`; `None` otherwise.
+    pub fn over_cap_reason(&self) -> Option<String> {
+        match *self {
+            Placement::TiledOverCap { need_bytes, cap_bytes } => Some(format!(
+                "the scan needs about {} in memory, more than the cap of {}",
+                format_bytes(need_bytes),
+                format_bytes(cap_bytes)
+            )),
+            Placement::InMemory { .. } | Placement::TiledOnRequest => None,
+        }
     }
 }
 
@@ -241,6 +295,39 @@ mod tests {
             let e = parse_bytes(bad).unwrap_err().to_string();
             assert!(e.contains("max-memory"), "{bad}: {e}");
         }
+    }
+
+    #[test]
+    fn placement_tiles_only_above_the_cap_or_on_request() {
+        let budget = MemoryBudget { cap_bytes: 0, photos_in_flight: 2 };
+        let (points, faces, pixels) = (100_000u64, 200_000u64, 1_000_000u64);
+        let need = budget.in_memory_need(points, faces, pixels, false);
+        assert_eq!(
+            need,
+            BASE_BYTES + points * IN_MEMORY_BYTES_PER_POINT + faces * IN_MEMORY_BYTES_PER_FACE + 2 * pixels * PHOTO_BYTES_PER_PIXEL
+        );
+        // A need equal to the cap fits; one byte more does not.
+        let at = MemoryBudget { cap_bytes: need, ..budget };
+        assert_eq!(at.placement(points, faces, pixels, false, None), Placement::InMemory { need_bytes: need });
+        assert!(!at.placement(points, faces, pixels, false, None).is_tiled());
+        let below = MemoryBudget { cap_bytes: need - 1, ..budget };
+        let p = below.placement(points, faces, pixels, false, None);
+        assert_eq!(p, Placement::TiledOverCap { need_bytes: need, cap_bytes: need - 1 });
+        assert!(p.is_tiled());
+        let reason = p.over_cap_reason().unwrap();
+        assert!(reason.starts_with("the scan needs about ") && reason.contains("more than the cap of"), "{reason}");
+        // The correction's larger need tips the same scan over the same cap.
+        assert!(at.placement(points, faces, pixels, true, None).is_tiled());
+        let need_corr = budget.in_memory_need(points, faces, pixels, true);
+        assert_eq!(need_corr - need, points * (CORRECTION_BYTES_PER_POINT - IN_MEMORY_BYTES_PER_POINT));
+        // A tile size given tiles whatever the memory, and says no over-cap reason.
+        let huge = MemoryBudget { cap_bytes: u64::MAX, ..budget };
+        assert_eq!(huge.placement(points, faces, pixels, true, Some(5000)), Placement::TiledOnRequest);
+        assert_eq!(huge.placement(points, faces, pixels, true, Some(5000)).over_cap_reason(), None);
+        assert_eq!(huge.placement(points, faces, pixels, true, None).over_cap_reason(), None);
+        // An empty scan without photos needs only the process's base.
+        let base = MemoryBudget { cap_bytes: BASE_BYTES, ..budget };
+        assert_eq!(base.placement(0, 0, 0, true, None), Placement::InMemory { need_bytes: BASE_BYTES });
     }
 
     #[test]
