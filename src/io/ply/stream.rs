@@ -7,10 +7,10 @@ use std::fs::File;
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 
-use super::{
-    Body, Element, Format, Header, PlyData, VertexPlan, VertexSink, face_list_property, parse_header, push_face,
-    read_vertices, write_face_records, write_header, write_vertex_records,
-};
+use super::PlyData;
+use super::header::{Element, Format, Header, parse_header};
+use super::read::{Body, VertexSink, push_face, read_vertices};
+use super::write::{Layout, write_face_records, write_header, write_vertex_records};
 use crate::error::{Error, Result};
 
 /// Bytes read from the file at a time.
@@ -34,9 +34,6 @@ pub struct StreamedHeader {
 pub struct PlyStream {
     path: PathBuf,
     header: Header,
-    vertex_plan: VertexPlan,
-    vertex_count: usize,
-    face_list: Option<usize>,
     file_len: usize,
 }
 
@@ -50,7 +47,7 @@ impl PlyStream {
     /// Every ⌈n / max⌉-th vertex position (at most `max` of the n), streamed; a non-finite
     /// coordinate anywhere in the file is an error naming the vertex.
     pub fn sample_vertices(&self, max: usize) -> Result<Vec<[f64; 3]>> {
-        let n = self.vertex_count;
+        let n = self.header.vertex_count;
         let stride = n.div_ceil(max.max(1)).max(1);
         let mut out = Vec::with_capacity(n.div_ceil(stride));
         self.read(
@@ -85,36 +82,21 @@ impl PlyStream {
         let mut head = Vec::new();
         (&mut file).take(MAX_HEADER as u64).read_to_end(&mut head).map_err(|e| Error::io(path, e))?;
         let header = parse_header(&head, path)?;
-        let vertex_el = header
-            .elements
-            .iter()
-            .find(|e| e.name == "vertex")
-            .ok_or_else(|| Error::parse(path, "the header declares no `vertex` element"))?;
-        let vertex_plan = VertexPlan::new(vertex_el, path)?;
-        let vertex_count = vertex_el.count;
-        let face_list = match header.elements.iter().find(|e| e.name == "face") {
-            Some(el) => face_list_property(el, path)?,
-            None => None,
-        };
-        Ok(PlyStream { path: path.to_path_buf(), header, vertex_plan, vertex_count, face_list, file_len })
+        Ok(PlyStream { path: path.to_path_buf(), header, file_len })
     }
 
     pub fn header(&self) -> StreamedHeader {
-        let face_records = match self.face_list {
-            Some(_) => self.header.elements.iter().find(|e| e.name == "face").map_or(0, |e| e.count),
-            None => 0,
-        };
         StreamedHeader {
-            vertices: self.vertex_count,
-            face_records,
-            has_normals: self.vertex_plan.normals.is_some(),
+            vertices: self.header.vertex_count,
+            face_records: self.header.face_records(),
+            has_normals: self.header.vertex_plan.normals.is_some(),
             ascii: self.header.format == Format::Ascii,
         }
     }
 
     /// The vertex properties read as scalar fields, in order.
     pub fn scalar_names(&self) -> Vec<String> {
-        self.vertex_plan.scalars.iter().map(|(_, name)| name.clone()).collect()
+        self.header.vertex_plan.scalars.iter().map(|(_, name)| name.clone()).collect()
     }
 
     pub fn path(&self) -> &Path {
@@ -139,7 +121,7 @@ impl PlyStream {
             vals.clear();
             vals.resize(el.props.len(), 0.0);
             let fixed = format != Format::Ascii && !el.has_lists();
-            let is_faces = el.name == "face" && self.face_list.is_some();
+            let is_faces = el.name == "face" && self.header.face_list.is_some();
             let wanted = match el.name.as_str() {
                 "vertex" => on_vertices.is_some(),
                 _ if is_faces => on_faces.is_some(),
@@ -169,7 +151,7 @@ impl PlyStream {
                     let part = Element { count: complete, ..el.clone() };
                     let mut out = PlyData::default();
                     let mut body = Body { data: win.avail(), pos: 0, format, line, file_len, path };
-                    read_vertices(&mut body, &part, &self.vertex_plan, &mut out)?;
+                    read_vertices(&mut body, &part, &self.header.vertex_plan, &mut out)?;
                     if complete < k {
                         return Err(body.truncated(el, first + complete));
                     }
@@ -182,9 +164,9 @@ impl PlyStream {
                 continue;
             }
             // Record by record: ascii, lists, faces, and elements skipped record by record.
-            let keep = if is_faces { self.face_list } else { None };
+            let keep = if is_faces { self.header.face_list } else { None };
             let mut sink =
-                (el.name == "vertex" && wanted).then(|| VertexSink::new(&self.vertex_plan, chunk.min(el.count)));
+                (el.name == "vertex" && wanted).then(|| VertexSink::new(&self.header.vertex_plan, chunk.min(el.count)));
             let mut sink_first = 0;
             let mut faces: Vec<[u32; 3]> = Vec::new();
             for i in 0..el.count {
@@ -192,7 +174,7 @@ impl PlyStream {
                 let mut body = Body { data: win.avail(), pos: 0, format, line, file_len, path };
                 body.record(el, i, keep, &mut vals, &mut list)?;
                 if is_faces && wanted {
-                    push_face(&body, el, i, &list, self.vertex_count, &mut faces)?;
+                    push_face(&body, el, i, &list, self.header.vertex_count, &mut faces)?;
                 }
                 let used = body.pos;
                 line = body.line;
@@ -201,7 +183,7 @@ impl PlyStream {
                     s.push(&vals);
                     if i + 1 - sink_first == chunk || i + 1 == el.count {
                         let full =
-                            std::mem::replace(s, VertexSink::new(&self.vertex_plan, chunk.min(el.count - i - 1)));
+                            std::mem::replace(s, VertexSink::new(&self.header.vertex_plan, chunk.min(el.count - i - 1)));
                         let mut out = PlyData::default();
                         full.finish(&mut out);
                         if let Some(cb) = on_vertices.as_mut() {
@@ -345,7 +327,7 @@ impl<'w, W: Write> PlyChunkWriter<'w, W> {
         if !same {
             return Err(bad("a vertex chunk's properties differ from the header's".into()));
         }
-        super::Layout::check(chunk).map_err(|e| bad(e.to_string()))?;
+        Layout::check(chunk).map_err(|e| bad(e.to_string()))?;
         if self.written_vertices + chunk.cloud.points.len() > self.vertices {
             return Err(bad(format!("more than the {} vertices announced", self.vertices)));
         }
