@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::colouring::{Colouring, Coloured};
+use super::colouring::{Coloured, Colouring};
 use super::register::Registered;
 use super::{RunArtifacts, RunConfig, RunProgress, RunSummary, UNDISTORTED_DIR, report};
 use crate::error::{Error, Result};

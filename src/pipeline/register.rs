@@ -58,20 +58,15 @@ pub(super) fn register_cameras(
                 ),
             ));
         }
-        let r = crate::registration::register_with_progress(
-            sfm_points,
-            &scan.cloud.points,
-            &config.icp,
-            None,
-            &|s, f| {
+        let r =
+            crate::registration::register_with_progress(sfm_points, &scan.cloud.points, &config.icp, None, &|s, f| {
                 let stage = match s {
                     Stage::Index => "SICP: kd-trees",
                     Stage::Coarse => "SICP: coarse alignment",
                     Stage::Refine => "SICP: refining",
                 };
                 progress(RunProgress { stage, fraction: f })
-            },
-        )?;
+            })?;
         // SICP's own fitness uses its adaptive inlier distance, which a wrong pose can inflate;
         // the gate counts the SfM points that land within 1 % of the scan's size of its surface.
         let measured = RegistrationCheck::measure(sfm_points, &scan.cloud.points, &r.target_from_source)?;

@@ -2,7 +2,7 @@
 //! that decide the result.
 
 use super::cameras::Cameras;
-use super::colouring::{Colouring, Coloured};
+use super::colouring::{Coloured, Colouring};
 use super::outputs::Staged;
 use super::register::Registered;
 use super::state::RunState;

@@ -304,7 +304,10 @@ mod tests {
         let need = budget.in_memory_need(points, faces, pixels, false);
         assert_eq!(
             need,
-            BASE_BYTES + points * IN_MEMORY_BYTES_PER_POINT + faces * IN_MEMORY_BYTES_PER_FACE + 2 * pixels * PHOTO_BYTES_PER_PIXEL
+            BASE_BYTES
+                + points * IN_MEMORY_BYTES_PER_POINT
+                + faces * IN_MEMORY_BYTES_PER_FACE
+                + 2 * pixels * PHOTO_BYTES_PER_PIXEL
         );
         // A need equal to the cap fits; one byte more does not.
         let at = MemoryBudget { cap_bytes: need, ..budget };

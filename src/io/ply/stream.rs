@@ -182,8 +182,10 @@ impl PlyStream {
                 if let Some(s) = sink.as_mut() {
                     s.push(&vals);
                     if i + 1 - sink_first == chunk || i + 1 == el.count {
-                        let full =
-                            std::mem::replace(s, VertexSink::new(&self.header.vertex_plan, chunk.min(el.count - i - 1)));
+                        let full = std::mem::replace(
+                            s,
+                            VertexSink::new(&self.header.vertex_plan, chunk.min(el.count - i - 1)),
+                        );
                         let mut out = PlyData::default();
                         full.finish(&mut out);
                         if let Some(cb) = on_vertices.as_mut() {

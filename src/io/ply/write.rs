@@ -198,7 +198,13 @@ fn ascii_float(v: f64) -> String {
 }
 
 /// The header for `n` vertices and `n_faces` faces with the properties `data` has.
-pub(super) fn write_header(w: &mut impl Write, data: &PlyData, n: usize, n_faces: usize, double: bool) -> std::io::Result<()> {
+pub(super) fn write_header(
+    w: &mut impl Write,
+    data: &PlyData,
+    n: usize,
+    n_faces: usize,
+    double: bool,
+) -> std::io::Result<()> {
     write_header_in(w, data, n, n_faces, double, "binary_little_endian")
 }
 
@@ -304,7 +310,6 @@ mod tests {
     use super::*;
     use crate::io::ply::read_ply;
     use crate::io::ply::test_support::{parse, sample, to_bytes};
-    use crate::io::ply::ScalarField;
 
     #[test]
     fn writer_chooses_double_for_large_coordinates() {
