@@ -503,7 +503,16 @@ fn glb_files_round_trip_and_pass_the_khronos_validator() {
         assert_eq!(std::fs::read(&path).unwrap(), std::fs::read(&again).unwrap(), "{name}");
         files.push(path);
     }
-    let Some(reports) = validate(&files) else { return };
+    // A copy that claims glTF 3.0: the validator must see the error (so it is really running).
+    let bytes = std::fs::read(&files[0]).unwrap();
+    let at = bytes.windows(15).position(|w| w == b"\"version\":\"2.0\"").expect("asset.version");
+    let mut broken = bytes.clone();
+    broken[at + 11] = b'3';
+    let broken_path = dir.path().join("broken.glb");
+    std::fs::write(&broken_path, &broken).unwrap();
+    let Some(mut reports) = validate(&[files.clone(), vec![broken_path]].concat()) else { return };
+    let broken = reports.pop().unwrap();
+    assert!(broken["issues"]["numErrors"].as_u64().unwrap() > 0, "the validator finds nothing wrong with glTF 3.0: {broken}");
     assert_eq!(reports.len(), files.len());
     for (report, file) in reports.iter().zip(&files) {
         let issues = &report["issues"];
