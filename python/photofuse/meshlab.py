@@ -9,6 +9,9 @@
     new_id, result = photofuse.meshlab.colorize(ms, cameras="project.mlp")
     ms.save_current_mesh("coloured.ply")
 
+:func:`add_textured_mesh` puts a textured mesh given as arrays (wedge UVs, atlas images) into a
+``MeshSet``.
+
 Meshes are read in world coordinates (each layer's matrix applied), as MeshLab shows them and as
 a project's cameras see them.
 """
@@ -16,7 +19,11 @@ a project's cameras see them.
 from __future__ import annotations
 
 import os
-from typing import Any, Optional, Tuple
+import struct
+import tempfile
+import zlib
+from pathlib import Path
+from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 import pymeshlab
@@ -139,3 +146,142 @@ def register(
 def cameras_of_project(path: "str | os.PathLike") -> CameraSet:
     """The rasters' cameras of a MeshLab project (the same file ``ms.load_project`` read)."""
     return CameraSet.load(path)
+
+
+def add_textured_mesh(
+    ms: "pymeshlab.MeshSet",
+    vertices: Any,
+    faces: Any,
+    wedge_uvs: Any,
+    atlases: Sequence[Any],
+    *,
+    face_atlas: Any = None,
+    normals: Any = None,
+    name: str = "textured",
+    folder: "str | os.PathLike | None" = None,
+) -> int:
+    """Adds a textured triangle mesh to ``ms`` (made current) with its wedge texture
+    coordinates and one texture per atlas, and returns its mesh id.
+
+    PyMeshLab cannot attach an image from memory (``pymeshlab.Mesh`` takes wedge coordinates but
+    no texture, and ``pymeshlab.Image`` has no pixels to set), so the mesh is written as OBJ +
+    MTL + PNG (the layout photofuse's OBJ writer uses: unlit materials ``atlas_<k>``, ``v``
+    flipped up) and loaded with ``ms.load_new_mesh``. Without ``folder`` the files go to a
+    temporary folder removed after loading: MeshLab keeps the textures in memory (they show,
+    and ``save_current_mesh`` writes them), but the filters that read a texture again by its
+    path (``compute_color_from_texture_per_vertex``, ...) need ``folder``, where the files
+    stay. Texture names are ``<name>_<k>.png``; the faces keep their order.
+
+    Args:
+        vertices: (N, 3) positions.
+        faces: (F, 3) vertex indices.
+        wedge_uvs: (F, 3, 2) per face corner ``(u, v)`` in [0, 1], ``v`` DOWN from the atlas's
+            top row (photofuse's and glTF's convention; MeshLab shows ``1 - v``).
+        atlases: images, each (H, W, 3) uint8 or uint16 (16-bit PNG), rows from the top.
+        face_atlas: (F,) index of each face's atlas (default: all 0).
+        normals: optional (N, 3) per-vertex normals.
+        name: the mesh's label, and the stem of the file names (no path separator or space).
+        folder: an existing folder to write ``<name>.obj``, ``.mtl`` and ``_<k>.png`` into and
+            keep (replacing files of those names); None: a temporary one.
+    """
+    if not isinstance(ms, pymeshlab.MeshSet):
+        raise InvalidArgumentError(f"`ms` must be a pymeshlab.MeshSet, not {type(ms).__name__}")
+    if not name or any(c in name for c in "/\\ \t\n\r") or name.startswith("."):
+        raise InvalidArgumentError(f"`name` {name!r}: a file name stem without path separators, spaces or a leading dot")
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        raise InvalidArgumentError(f"`vertices` must be (N, 3) with N > 0, not {v.shape}")
+    if not np.isfinite(v).all():
+        raise InvalidArgumentError(f"`vertices` row {int(np.flatnonzero(~np.isfinite(v).all(axis=1))[0])} is not finite")
+    f = np.asarray(faces)
+    if f.ndim != 2 or f.shape[1] != 3 or len(f) == 0 or not np.issubdtype(f.dtype, np.integer):
+        raise InvalidArgumentError(f"`faces` must be (F, 3) integers with F > 0, not {f.shape} {f.dtype}")
+    bad = np.flatnonzero(((f < 0) | (f >= len(v))).any(axis=1))
+    if len(bad):
+        raise InvalidArgumentError(f"`faces` row {int(bad[0])} indexes a vertex outside 0..{len(v) - 1}")
+    uv = np.asarray(wedge_uvs, dtype=np.float64)
+    if uv.shape != (len(f), 3, 2):
+        raise InvalidArgumentError(f"`wedge_uvs` must be ({len(f)}, 3, 2), not {uv.shape}")
+    if not np.isfinite(uv).all():
+        raise InvalidArgumentError(f"`wedge_uvs` face {int(np.flatnonzero(~np.isfinite(uv).all(axis=(1, 2)))[0])} is not finite")
+    images = [np.asarray(a) for a in atlases]
+    if not images:
+        raise InvalidArgumentError("`atlases` is empty: a textured mesh needs at least one atlas image")
+    for k, a in enumerate(images):
+        if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0 or a.dtype not in (np.uint8, np.uint16):
+            raise InvalidArgumentError(f"`atlases[{k}]` must be (H, W, 3) uint8 or uint16, not {a.shape} {a.dtype}")
+    fa = np.zeros(len(f), dtype=np.int64) if face_atlas is None else np.asarray(face_atlas)
+    if fa.shape != (len(f),) or not np.issubdtype(fa.dtype, np.integer):
+        raise InvalidArgumentError(f"`face_atlas` must be ({len(f)},) integers, not {fa.shape} {fa.dtype}")
+    bad = np.flatnonzero((fa < 0) | (fa >= len(images)))
+    if len(bad):
+        raise InvalidArgumentError(f"`face_atlas` face {int(bad[0])} names atlas {int(fa[bad[0]])} of {len(images)}")
+    n = None
+    if normals is not None:
+        n = np.asarray(normals, dtype=np.float64)
+        if n.shape != v.shape or not np.isfinite(n).all():
+            raise InvalidArgumentError(f"`normals` must be finite and {v.shape}, not {n.shape}")
+
+    tmp = None
+    try:
+        if folder is None:
+            tmp = tempfile.TemporaryDirectory(prefix="photofuse_textured_")
+            d = Path(tmp.name)
+        else:
+            d = Path(folder)
+            if not d.is_dir():
+                raise InvalidArgumentError(f"`folder` {str(d)!r} is not an existing folder")
+        pngs = [f"{name}_{k}.png" for k in range(len(images))]
+        files = {png: _png_bytes(a) for png, a in zip(pngs, images)}
+        files[f"{name}.mtl"] = "".join(
+            f"newmtl atlas_{k}\nKa 0 0 0\nKd 1 1 1\nKs 0 0 0\nd 1\nillum 0\nmap_Kd {png}\n\n" for k, png in enumerate(pngs)).encode()
+        lines = [f"mtllib {name}.mtl\n"]
+        lines += [f"v {x!r} {y!r} {z!r}\n" for x, y, z in v.tolist()]
+        if n is not None:
+            lines += [f"vn {x!r} {y!r} {z!r}\n" for x, y, z in n.tolist()]
+        # One vt per face corner, v up.
+        lines += [f"vt {a!r} {1.0 - b!r}\n" for a, b in uv.reshape(-1, 2).tolist()]
+        # The faces in their given order (so face i of the MeshSet's mesh is face i here), a
+        # `usemtl` wherever the atlas changes.
+        current = None
+        for i, k in enumerate(fa.tolist()):
+            if k != current:
+                lines.append(f"usemtl atlas_{k}\n")
+                current = k
+            c = [(int(f[i, j]) + 1, 3 * i + j + 1) for j in range(3)]
+            lines.append("f " + " ".join(f"{a}/{t}/{a}" if n is not None else f"{a}/{t}" for a, t in c) + "\n")
+        files[f"{name}.obj"] = "".join(lines).encode()
+        # Each file through a temporary sibling, renamed when all are written.
+        staged = []
+        try:
+            for file, data in files.items():
+                t = d / f".{file}.{os.getpid()}.tmp"
+                staged.append((t, d / file))
+                t.write_bytes(data)
+            for t, final in staged:
+                os.replace(t, final)
+        finally:
+            for t, _ in staged:
+                t.unlink(missing_ok=True)
+        ms.load_new_mesh(str(d / f"{name}.obj"))
+    finally:
+        if tmp is not None:
+            tmp.cleanup()
+    mesh = ms.current_mesh()
+    mesh.set_label(name)
+    return ms.current_mesh_id()
+
+
+def _png_bytes(a: np.ndarray) -> bytes:
+    """An RGB PNG (8 or 16 bits, as the array) with zlib only."""
+    h, w = a.shape[:2]
+    bits = 16 if a.dtype == np.uint16 else 8
+    raw = np.ascontiguousarray(a).astype(">u2").tobytes() if bits == 16 else np.ascontiguousarray(a).tobytes()
+    stride = w * 3 * bits // 8
+    rows = b"".join(b"\x00" + raw[y * stride:(y + 1) * stride] for y in range(h))
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, bits, 2, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(rows, 6)) + chunk(b"IEND", b""))

@@ -141,3 +141,75 @@ def test_a_layer_matrix_is_applied(project, tmp_path):
     assert np.abs(result.colors_float[inside] - albedo(v[inside, 0], v[inside, 1])).max() < 3 / 255
     assert np.allclose(ms.mesh(new_id).transform_matrix(), ms.mesh(0).transform_matrix())
     assert np.allclose(ms.mesh(new_id).transformed_vertex_matrix(), v, atol=1e-6)
+
+
+def _cell_textured_soup(rng, n_faces=24, atlases=2, side=64, cell=8, dtype=np.uint8):
+    """Disjoint triangles (three vertices each), face i painted a random colour in its own cell
+    of atlas i % atlases, its wedge UVs (v down) inside the cell a texel and a half from its
+    edges. Returns vertices, faces, wedge UVs, atlases, face_atlas and each face's colour."""
+    v = rng.normal(size=(3 * n_faces, 3))
+    f = np.arange(3 * n_faces).reshape(n_faces, 3)
+    fa = np.arange(n_faces) % atlases
+    top = 65535 if dtype == np.uint16 else 255
+    colours = rng.integers(0, top + 1, size=(n_faces, 3)).astype(dtype)
+    images = [np.zeros((side, side, 3), dtype) for _ in range(atlases)]
+    uv = np.zeros((n_faces, 3, 2))
+    per_row = side // cell
+    for i in range(n_faces):
+        k, slot = fa[i], i // atlases
+        cx, cy = (slot % per_row) * cell, (slot // per_row) * cell
+        images[k][cy:cy + cell, cx:cx + cell] = colours[i]
+        corners = [[1.5, 1.5], [6.5, 1.5], [1.5, 6.5]] if i % 2 == 0 else [[6.5, 6.5], [1.5, 6.5], [6.5, 1.5]]
+        uv[i] = (np.array([cx, cy]) + np.array(corners)) / side
+    return v, f, uv, images, fa, colours
+
+
+def test_add_textured_mesh_gives_meshlab_the_wedge_uvs_and_textures(rng, tmp_path):
+    v, f, uv, images, fa, colours = _cell_textured_soup(rng)
+    ms = pymeshlab.MeshSet()
+    mesh_id = pml.add_textured_mesh(ms, v, f, uv, images, face_atlas=fa, name="scan", folder=tmp_path)
+    assert ms.current_mesh_id() == mesh_id
+    m = ms.current_mesh()
+    assert m.label() == "scan" and m.has_wedge_tex_coord()
+    assert np.array_equal(m.vertex_matrix(), v) and np.array_equal(m.face_matrix(), f), "vertices and faces kept, in order"
+    w = m.wedge_tex_coord_matrix().reshape(-1, 3, 2)
+    assert np.abs(w[..., 0] - uv[..., 0]).max() < 1e-12
+    assert np.abs(w[..., 1] - (1.0 - uv[..., 1])).max() < 1e-12, "MeshLab keeps v up"
+    assert {k: (i.width(), i.height()) for k, i in m.textures().items()} == {"scan_0.png": (64, 64), "scan_1.png": (64, 64)}
+    # MeshLab's own texture lookup at each corner gives the face's colour: the right atlas per
+    # face and the right v.
+    ms.compute_color_from_texture_per_vertex()
+    got = np.round(ms.current_mesh().vertex_color_matrix()[:, :3] * 255).astype(int).reshape(-1, 3, 3)
+    assert np.array_equal(got, np.repeat(colours[:, None, :].astype(int), 3, axis=1))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["scan.mtl", "scan.obj", "scan_0.png", "scan_1.png"]
+
+
+def test_add_textured_mesh_without_a_folder_keeps_the_textures_in_memory(rng, tmp_path):
+    v, f, uv, images, fa, _ = _cell_textured_soup(rng, atlases=3, dtype=np.uint16)
+    n = rng.normal(size=v.shape)
+    ms = pymeshlab.MeshSet()
+    pml.add_textured_mesh(ms, v, f, uv, images, face_atlas=fa, normals=n / np.linalg.norm(n, axis=1, keepdims=True))
+    m = ms.current_mesh()
+    assert m.texture_number() == 3 and m.has_wedge_tex_coord()
+    # The temporary folder is gone, and saving writes the textures from memory.
+    ms.save_current_mesh(str(tmp_path / "out.obj"))
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".png") == [f"textured_{k}.png" for k in range(3)]
+
+
+def test_add_textured_mesh_names_bad_arguments(rng):
+    v, f, uv, images, fa, _ = _cell_textured_soup(rng)
+    ms = pymeshlab.MeshSet()
+    bad = [
+        (dict(faces=f + len(v)), "`faces` row 0"),
+        (dict(wedge_uvs=uv[:-1]), "`wedge_uvs` must be"),
+        (dict(atlases=[images[0].astype(np.float32)]), "`atlases[0]`"),
+        (dict(face_atlas=fa + 1), "`face_atlas` face 1 names atlas 2 of 2"),
+        (dict(name="a b"), "`name`"),
+        (dict(atlases=[]), "`atlases` is empty"),
+    ]
+    for change, message in bad:
+        args = dict(vertices=v, faces=f, wedge_uvs=uv, atlases=images, face_atlas=fa)
+        args.update(change)
+        with pytest.raises(pf.InvalidArgumentError, match=message.replace("[", r"\[").replace("]", r"\]")):
+            pml.add_textured_mesh(ms, **args)
+    assert ms.mesh_number() == 0
