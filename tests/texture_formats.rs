@@ -71,7 +71,8 @@ fn mesh(spec: Spec) -> (TexturedMesh, Vec<[u16; 3]>) {
             let z = h(x, y);
             positions.push([spec.offset[0] + x, spec.offset[1] + y, spec.offset[2] + z]);
             let e = 1e-6 * spec.extent;
-            let n = Vector3::new(-(h(x + e, y) - h(x - e, y)) / (2.0 * e), -(h(x, y + e) - h(x, y - e)) / (2.0 * e), 1.0);
+            let n =
+                Vector3::new(-(h(x + e, y) - h(x - e, y)) / (2.0 * e), -(h(x, y + e) - h(x, y - e)) / (2.0 * e), 1.0);
             // Not quite unit: the writer normalises.
             let n = n.normalize() * 1.0001;
             normals.push([n.x as f32, n.y as f32, n.z as f32]);
@@ -90,17 +91,14 @@ fn mesh(spec: Spec) -> (TexturedMesh, Vec<[u16; 3]>) {
     }
     let nf = faces.len();
     let face_atlas: Vec<u32> = (0..nf).map(|f| (f % spec.atlases) as u32).collect();
-    let colours: Vec<[u16; 3]> = (0..nf)
-        .map(|_| {
-            [0, 1, 2].map(|_| {
-                if spec.sixteen {
-                    (rng.range(0.0, 65535.0)) as u16
-                } else {
-                    (rng.range(0.0, 255.0)) as u16
-                }
+    let colours: Vec<[u16; 3]> =
+        (0..nf)
+            .map(|_| {
+                [0, 1, 2].map(|_| {
+                    if spec.sixteen { (rng.range(0.0, 65535.0)) as u16 } else { (rng.range(0.0, 255.0)) as u16 }
+                })
             })
-        })
-        .collect();
+            .collect();
     // Cells in each atlas: a square grid big enough for its faces, the side a power of two.
     let per_atlas = nf.div_ceil(spec.atlases);
     let cells_side = (per_atlas as f64).sqrt().ceil() as u32;
@@ -119,7 +117,11 @@ fn mesh(spec: Spec) -> (TexturedMesh, Vec<[u16; 3]>) {
         }
         let t = |x: f32, y: f32| [(cx as f32 + x) / side as f32, (cy as f32 + y) / side as f32];
         // Alternate orientations, so some triangles point down and some up in the atlas.
-        face_uvs.push(if f % 2 == 0 { [t(1.0, 1.0), t(7.0, 1.0), t(7.0, 7.0)] } else { [t(1.0, 1.0), t(7.0, 7.0), t(1.0, 7.0)] });
+        face_uvs.push(if f % 2 == 0 {
+            [t(1.0, 1.0), t(7.0, 1.0), t(7.0, 7.0)]
+        } else {
+            [t(1.0, 1.0), t(7.0, 7.0), t(1.0, 7.0)]
+        });
     }
     if spec.continuous {
         // One chart: every corner's UV is its vertex's grid position (shared by the faces around
@@ -137,7 +139,11 @@ fn mesh(spec: Spec) -> (TexturedMesh, Vec<[u16; 3]>) {
         .map(|p| Atlas {
             width: side,
             height: side,
-            pixels: if spec.sixteen { AtlasPixels::Rgb16(p) } else { AtlasPixels::Rgb8(p.into_iter().map(|v| v as u8).collect()) },
+            pixels: if spec.sixteen {
+                AtlasPixels::Rgb16(p)
+            } else {
+                AtlasPixels::Rgb8(p.into_iter().map(|v| v as u8).collect())
+            },
         })
         .collect();
     let mut m = TexturedMesh { positions, normals, faces, face_uvs, face_atlas, atlases };
@@ -280,7 +286,8 @@ fn check_glb(path: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], options: &G
     let tol = extent * options.metres_per_unit * 2e-7;
 
     let prims = j["meshes"][0]["primitives"].as_array().unwrap();
-    let used: Vec<usize> = (0..mesh.atlases.len()).filter(|&k| mesh.face_atlas.iter().any(|&a| a as usize == k)).collect();
+    let used: Vec<usize> =
+        (0..mesh.atlases.len()).filter(|&k| mesh.face_atlas.iter().any(|&a| a as usize == k)).collect();
     assert_eq!(prims.len(), used.len(), "one primitive per atlas with faces");
     let mut faces_seen = 0;
     for (prim, &k) in prims.iter().zip(&used) {
@@ -311,8 +318,11 @@ fn check_glb(path: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], options: &G
 
         let faces: Vec<usize> = (0..mesh.faces.len()).filter(|&f| mesh.face_atlas[f] as usize == k).collect();
         assert_eq!(idx.len(), faces.len() * 3);
-        let distinct: HashSet<(u32, [u32; 2])> =
-            faces.iter().flat_map(|&f| (0..3).map(move |c| (f, c))).map(|(f, c)| (mesh.faces[f][c], mesh.face_uvs[f][c].map(f32::to_bits))).collect();
+        let distinct: HashSet<(u32, [u32; 2])> = faces
+            .iter()
+            .flat_map(|&f| (0..3).map(move |c| (f, c)))
+            .map(|(f, c)| (mesh.faces[f][c], mesh.face_uvs[f][c].map(f32::to_bits)))
+            .collect();
         assert_eq!(pos.len() / 3, distinct.len(), "vertices split by (vertex, uv), each pair once");
         for (t_i, &f) in faces.iter().enumerate() {
             for c in 0..3 {
@@ -322,7 +332,11 @@ fn check_glb(path: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], options: &G
                 let p = mesh.positions[mesh.faces[f][c] as usize];
                 let truth = gltf_from_scan * (Vector3::from(p) * options.metres_per_unit);
                 assert!((world - truth).norm() < tol, "face {f} corner {c}: {world} vs {truth}");
-                assert_eq!([uv[2 * i] as f32, uv[2 * i + 1] as f32], mesh.face_uvs[f][c], "face {f} corner {c}: UV as kept (v down)");
+                assert_eq!(
+                    [uv[2 * i] as f32, uv[2 * i + 1] as f32],
+                    mesh.face_uvs[f][c],
+                    "face {f} corner {c}: UV as kept (v down)"
+                );
                 if let Some(n) = &nrm {
                     let n_world = r * Vector3::new(n[3 * i], n[3 * i + 1], n[3 * i + 2]);
                     let m = mesh.normals[mesh.faces[f][c] as usize];
@@ -381,7 +395,11 @@ fn parse_obj(path: &Path) -> Obj {
                 assert_eq!(w.len(), 4, "triangles: {line}");
                 let corner = |t: &str| {
                     let p: Vec<&str> = t.split('/').collect();
-                    (p[0].parse::<usize>().unwrap() - 1, p[1].parse::<usize>().unwrap() - 1, p.get(2).map(|n| n.parse::<usize>().unwrap() - 1))
+                    (
+                        p[0].parse::<usize>().unwrap() - 1,
+                        p[1].parse::<usize>().unwrap() - 1,
+                        p.get(2).map(|n| n.parse::<usize>().unwrap() - 1),
+                    )
                 };
                 o.f.push((material.clone(), [corner(w[1]), corner(w[2]), corner(w[3])]));
             }
@@ -410,10 +428,12 @@ fn check_obj(dir: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], sixteen: boo
     let o = parse_obj(&dir.join("model.obj"));
     assert_eq!(o.v, mesh.positions, "positions in scan units, to the bit");
     assert_eq!(o.vn.len(), mesh.normals.len());
-    let distinct: HashSet<[u32; 2]> = mesh.face_uvs.iter().flatten().map(|uv| [uv[0], 1.0 - uv[1]].map(f32::to_bits)).collect();
+    let distinct: HashSet<[u32; 2]> =
+        mesh.face_uvs.iter().flatten().map(|uv| [uv[0], 1.0 - uv[1]].map(f32::to_bits)).collect();
     assert_eq!(o.vt.len(), distinct.len(), "each distinct texture coordinate once");
     assert_eq!(o.maps.len(), mesh.atlases.len());
-    let images: BTreeMap<&String, image::DynamicImage> = o.maps.iter().map(|(m, p)| (m, image::open(p).unwrap())).collect();
+    let images: BTreeMap<&String, image::DynamicImage> =
+        o.maps.iter().map(|(m, p)| (m, image::open(p).unwrap())).collect();
     for img in images.values() {
         assert_eq!(matches!(img, image::DynamicImage::ImageRgb16(_)), sixteen, "PNG depth as the atlas");
     }
@@ -428,7 +448,10 @@ fn check_obj(dir: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], sixteen: boo
             let (v, t, n) = corners[c];
             assert_eq!(v, mesh.faces[f][c] as usize);
             let vt = o.vt[t];
-            assert!((vt[0] - mesh.face_uvs[f][c][0]).abs() < 1e-6 && (1.0 - vt[1] - mesh.face_uvs[f][c][1]).abs() < 1e-6, "face {f}: v up");
+            assert!(
+                (vt[0] - mesh.face_uvs[f][c][0]).abs() < 1e-6 && (1.0 - vt[1] - mesh.face_uvs[f][c][1]).abs() < 1e-6,
+                "face {f}: v up"
+            );
             uvs[c] = [vt[0], 1.0 - vt[1]];
             if !mesh.normals.is_empty() {
                 assert_eq!(n, Some(v));
@@ -475,10 +498,21 @@ fn glb_files_round_trip_and_pass_the_khronos_validator() {
     let dir = tempfile::tempdir().unwrap();
     let cases: Vec<(&str, Spec, GlbOptions)> = vec![
         ("one_atlas", Spec::default(), GlbOptions::default()),
-        ("three_atlases_no_normals", Spec { seed: 2, atlases: 3, normals: false, ..Spec::default() }, GlbOptions::default()),
+        (
+            "three_atlases_no_normals",
+            Spec { seed: 2, atlases: 3, normals: false, ..Spec::default() },
+            GlbOptions::default(),
+        ),
         (
             "sixteen_bit_z_up_mm",
-            Spec { seed: 3, atlases: 2, sixteen: true, offset: [51234.5, -80211.25, 1203.0], extent: 250.0, ..Spec::default() },
+            Spec {
+                seed: 3,
+                atlases: 2,
+                sixteen: true,
+                offset: [51234.5, -80211.25, 1203.0],
+                extent: 250.0,
+                ..Spec::default()
+            },
             GlbOptions { metres_per_unit: 0.001, up_axis: UpAxis::Z },
         ),
         (
@@ -512,7 +546,10 @@ fn glb_files_round_trip_and_pass_the_khronos_validator() {
     std::fs::write(&broken_path, &broken).unwrap();
     let Some(mut reports) = validate(&[files.clone(), vec![broken_path]].concat()) else { return };
     let broken = reports.pop().unwrap();
-    assert!(broken["issues"]["numErrors"].as_u64().unwrap() > 0, "the validator finds nothing wrong with glTF 3.0: {broken}");
+    assert!(
+        broken["issues"]["numErrors"].as_u64().unwrap() > 0,
+        "the validator finds nothing wrong with glTF 3.0: {broken}"
+    );
     assert_eq!(reports.len(), files.len());
     for (report, file) in reports.iter().zip(&files) {
         let issues = &report["issues"];
@@ -540,7 +577,8 @@ fn obj_files_round_trip_with_v_up_and_their_atlases() {
             assert_eq!(files.texcoords, m.positions.len(), "one vt per grid vertex on a continuous chart");
         }
         check_obj(dir.path(), &m, &colours, spec.sixteen);
-        let names: Vec<String> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+        let names: Vec<String> =
+            std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
         assert_eq!(names.len(), 2 + m.atlases.len(), "no temporary file stays: {names:?}");
     }
 }
@@ -593,7 +631,10 @@ fn pymeshlab_opens_the_obj_with_its_textures_and_wedge_coordinates() {
         assert_eq!(f[t], m.faces[i]);
         for c in 0..3 {
             let (got, want) = (uv[3 * t + c], m.face_uvs[i][c]);
-            assert!((got[0] - want[0] as f64).abs() < 1e-6 && (got[1] - (1.0 - want[1] as f64)).abs() < 1e-6, "face {i}: {got:?} {want:?}");
+            assert!(
+                (got[0] - want[0] as f64).abs() < 1e-6 && (got[1] - (1.0 - want[1] as f64)).abs() < 1e-6,
+                "face {i}: {got:?} {want:?}"
+            );
         }
     }
 }

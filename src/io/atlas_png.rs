@@ -22,9 +22,9 @@ pub fn encode_atlas_png(atlas: &Atlas, index: usize, depth: PngDepth) -> Result<
     }
     let want = w as usize * h as usize * 3;
     let image = match (&atlas.pixels, depth) {
-        (AtlasPixels::Rgb8(p), _) if p.len() == want => {
-            image::DynamicImage::ImageRgb8(image::RgbImage::from_raw(w, h, p.clone()).ok_or_else(|| bad("size".into()))?)
-        }
+        (AtlasPixels::Rgb8(p), _) if p.len() == want => image::DynamicImage::ImageRgb8(
+            image::RgbImage::from_raw(w, h, p.clone()).ok_or_else(|| bad("size".into()))?,
+        ),
         (AtlasPixels::Rgb16(p), PngDepth::Keep) if p.len() == want => image::DynamicImage::ImageRgb16(
             image::ImageBuffer::from_raw(w, h, p.clone()).ok_or_else(|| bad("size".into()))?,
         ),

@@ -259,7 +259,8 @@ fn encode(mesh: &TexturedMesh, options: &GlbOptions) -> Result<(Vec<u8>, GlbSumm
         accessors.push(json!({
             "bufferView": view, "componentType": UNSIGNED_INT, "count": prim.indices.len(), "type": "SCALAR",
         }));
-        json_primitives.push(json!({ "attributes": attributes, "indices": accessors.len() - 1, "material": m, "mode": 4 }));
+        json_primitives
+            .push(json!({ "attributes": attributes, "indices": accessors.len() - 1, "material": m, "mode": 4 }));
         materials.push(json!({
             "name": crate::io::obj::material_name(prim.atlas),
             "pbrMetallicRoughness": {
@@ -317,7 +318,8 @@ fn encode(mesh: &TexturedMesh, options: &GlbOptions) -> Result<(Vec<u8>, GlbSumm
         "bufferViews": views,
         "accessors": accessors,
     });
-    let mut json_bytes = serde_json::to_vec(&gltf).map_err(|e| Error::invalid_param("mesh", format!("glTF JSON: {e}")))?;
+    let mut json_bytes =
+        serde_json::to_vec(&gltf).map_err(|e| Error::invalid_param("mesh", format!("glTF JSON: {e}")))?;
     while json_bytes.len() % 4 != 0 {
         json_bytes.push(b' ');
     }

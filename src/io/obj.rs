@@ -57,12 +57,8 @@ pub fn write_obj(dir: &Path, stem: &str, mesh: &TexturedMesh, options: &ObjOptio
     let obj_path = dir.join(format!("{stem}.obj"));
     let mtl_path = dir.join(format!("{stem}.mtl"));
     let png_names: Vec<String> = (0..mesh.atlases.len()).map(|k| format!("{stem}_{k}.png")).collect();
-    let pngs: Vec<Vec<u8>> = mesh
-        .atlases
-        .iter()
-        .enumerate()
-        .map(|(k, a)| encode_atlas_png(a, k, PngDepth::Keep))
-        .collect::<Result<_>>()?;
+    let pngs: Vec<Vec<u8>> =
+        mesh.atlases.iter().enumerate().map(|(k, a)| encode_atlas_png(a, k, PngDepth::Keep)).collect::<Result<_>>()?;
 
     let mut staged = Staged::default();
     let mut texcoords = 0;
@@ -100,14 +96,21 @@ fn check_stem(stem: &str) -> Result<()> {
     if bad {
         return Err(Error::invalid_param(
             "stem",
-            format!("{stem:?}: a file name stem without path separators, whitespace or a leading dot is needed (the .mtl names the files by it)"),
+            format!(
+                "{stem:?}: a file name stem without path separators, whitespace or a leading dot is needed (the .mtl names the files by it)"
+            ),
         ));
     }
     Ok(())
 }
 
 /// The `.obj` text; returns the number of `vt` lines.
-fn write_obj_text(w: &mut impl Write, mtl_name: &str, mesh: &TexturedMesh, options: &ObjOptions) -> std::io::Result<usize> {
+fn write_obj_text(
+    w: &mut impl Write,
+    mtl_name: &str,
+    mesh: &TexturedMesh,
+    options: &ObjOptions,
+) -> std::io::Result<usize> {
     let normals = !options.omit_normals && !mesh.normals.is_empty();
     writeln!(w, "# photofuse {}", env!("CARGO_PKG_VERSION"))?;
     if let Some(c) = &options.comment {
