@@ -356,6 +356,9 @@ fn check_glb(path: &Path, mesh: &TexturedMesh, colours: &[[u16; 3]], options: &G
 
 // --- OBJ parsing --------------------------------------------------------------------------------
 
+/// A face corner's (vertex, texture coordinate, normal) indices.
+type Corner = (usize, usize, Option<usize>);
+
 /// The OBJ's vertices, texture coordinates, normals, and faces with their material (1-based
 /// indices made 0-based), and the MTL's map_Kd per material.
 struct Obj {
@@ -363,7 +366,7 @@ struct Obj {
     vt: Vec<[f32; 2]>,
     vn: Vec<[f32; 3]>,
     /// (material, [(v, vt, vn)])
-    f: Vec<(String, [(usize, usize, Option<usize>); 3])>,
+    f: Vec<(String, [Corner; 3])>,
     maps: BTreeMap<String, PathBuf>,
 }
 

@@ -191,7 +191,7 @@ fn encode(mesh: &TexturedMesh, options: &GlbOptions) -> Result<(Vec<u8>, GlbSumm
     let mut views: Vec<Value> = Vec::new();
     let mut accessors: Vec<Value> = Vec::new();
     let mut add_view = |bin: &mut Vec<u8>, data: &[u8], target: Option<u32>| -> usize {
-        while bin.len() % 4 != 0 {
+        while !bin.len().is_multiple_of(4) {
             bin.push(0);
         }
         let mut v = json!({ "buffer": 0, "byteOffset": bin.len(), "byteLength": data.len() });
@@ -320,10 +320,10 @@ fn encode(mesh: &TexturedMesh, options: &GlbOptions) -> Result<(Vec<u8>, GlbSumm
     });
     let mut json_bytes =
         serde_json::to_vec(&gltf).map_err(|e| Error::invalid_param("mesh", format!("glTF JSON: {e}")))?;
-    while json_bytes.len() % 4 != 0 {
+    while !json_bytes.len().is_multiple_of(4) {
         json_bytes.push(b' ');
     }
-    while bin.len() % 4 != 0 {
+    while !bin.len().is_multiple_of(4) {
         bin.push(0);
     }
     let total = 12 + 8 + json_bytes.len() + 8 + bin.len();
