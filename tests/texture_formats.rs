@@ -640,4 +640,33 @@ fn pymeshlab_opens_the_obj_with_its_textures_and_wedge_coordinates() {
             );
         }
     }
+
+    // MeshLab's own texture lookup, on the same faces as disjoint triangles (so each vertex
+    // has one face): every corner gets its face's colour, from the face's atlas, v flipped back.
+    let (shared, colours) = mesh(Spec { seed: 6, atlases: 3, ..Spec::default() });
+    let soup = TexturedMesh {
+        positions: shared.faces.iter().flat_map(|f| f.map(|v| shared.positions[v as usize])).collect(),
+        normals: shared.faces.iter().flat_map(|f| f.map(|v| shared.normals[v as usize])).collect(),
+        faces: (0..shared.faces.len() as u32).map(|f| [3 * f, 3 * f + 1, 3 * f + 2]).collect(),
+        ..shared.clone()
+    };
+    let files = write_obj(dir.path(), "soup", &soup, &ObjOptions::default()).unwrap();
+    let script = format!(
+        "import json, pymeshlab\nms = pymeshlab.MeshSet()\nms.load_new_mesh({obj:?})\n\
+         ms.compute_color_from_texture_per_vertex()\nm = ms.current_mesh()\n\
+         print(json.dumps(dict(f=m.face_matrix().tolist(), c=(m.vertex_color_matrix()[:, :3] * 255).round().astype(int).tolist())))\n",
+        obj = files.obj.to_str().unwrap()
+    );
+    let out = Command::new(python()).args(["-c", &script]).env("QT_QPA_PLATFORM", "offscreen").output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let r: Value = serde_json::from_str(String::from_utf8_lossy(&out.stdout).lines().last().unwrap()).unwrap();
+    let f: Vec<[usize; 3]> = serde_json::from_value(r["f"].clone()).unwrap();
+    let c: Vec<[u16; 3]> = serde_json::from_value(r["c"].clone()).unwrap();
+    assert_eq!(f.len(), soup.faces.len());
+    for face in &f {
+        let original = face[0] / 3;
+        for &v in face {
+            assert_eq!(c[v], colours[original], "face {original}, vertex {v}: MeshLab's texture colour");
+        }
+    }
 }
