@@ -358,4 +358,28 @@ mod tests {
         let e = metres_per_unit("ft").unwrap_err().to_string();
         assert!(e.contains("--scan-units") && e.contains("\"ft\"") && e.contains("m, cm, mm, in"), "{e}");
     }
+
+    #[test]
+    fn bad_normals_and_units_are_refused_before_anything_is_written() {
+        use crate::io::textured_mesh::{Atlas, AtlasPixels};
+        let mesh = TexturedMesh {
+            positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+            normals: vec![[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]],
+            faces: vec![[0, 1, 2]],
+            face_uvs: vec![[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]],
+            face_atlas: vec![0],
+            atlases: vec![Atlas { width: 1, height: 1, pixels: AtlasPixels::Rgb8(vec![1, 2, 3]) }],
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("m.glb");
+        let e = write_glb(&path, &mesh, &GlbOptions::default()).unwrap_err().to_string();
+        assert!(e.contains("mesh.normals") && e.contains("vertex 1"), "{e}");
+        let ok = TexturedMesh { normals: vec![], ..mesh };
+        let e =
+            write_glb(&path, &ok, &GlbOptions { metres_per_unit: 0.0, ..Default::default() }).unwrap_err().to_string();
+        assert!(e.contains("metres_per_unit"), "{e}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
+        let summary = write_glb(&path, &ok, &GlbOptions::default()).unwrap();
+        assert_eq!((summary.primitives, summary.vertices), (1, 3));
+    }
 }
