@@ -64,7 +64,7 @@ pub struct CorrectionParams {
     pub fit_points: usize,
     /// Consensus: per camera, the observations of triangulated SfM points it has (empty:
     /// unknown). A photo SfM placed from a fraction of the others' observations is left out
-    /// for a wrong pose at a lower colour disagreement ([`crate::correction::pose_check::wrong_poses`]).
+    /// for a wrong pose at a lower colour disagreement ([`crate::correction::pose_check::judge`]).
     #[serde(default)]
     pub sfm_support: Vec<usize>,
 }

@@ -221,9 +221,9 @@ pub(crate) fn correct_consensus(
         (0..n).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).collect();
     let (colors, displacement_px) = results.into_iter().unzip();
     // Photos whose colours no field within the search range reconciles with the others'.
-    let consistency = pose_check::disagreements(input, &anchors, applied);
+    let searches = (&saturated[..], &attempted[..]);
+    let (consistency, pose) = pose_check::evidence(input, &anchors, applied, &limits, searches, &params.sfm_support);
     let weak = pose_check::weakly_supported(&params.sfm_support, n_photos);
-    let (wrong, _) = pose_check::wrong_poses(&consistency, &weak);
     timings.blending = t_blend.elapsed().as_secs_f64();
     let photos = (0..n_photos)
         .map(|k| PhotoCorrection {
@@ -246,7 +246,8 @@ pub(crate) fn correct_consensus(
             local_check_px: verdicts_local[k].check_px,
             local_gauge,
             disagreement: consistency[k].median,
-            wrong_pose: wrong.contains(&k),
+            wrong_pose: pose[k].wrong,
+            pose: pose[k],
             sfm_support: params.sfm_support.get(k).copied(),
             weak_support: weak[k],
         })
@@ -1138,3 +1139,7 @@ mod tests {
         assert_eq!((explicit.search_px, explicit.widened_px), (9.0, 0.0));
     }
 }
+
+#[cfg(test)]
+#[path = "consensus_tests.rs"]
+mod function_tests;

@@ -121,9 +121,13 @@ pub struct PhotoCorrection {
     pub local_gauge: f64,
     /// The photo's colour disagreement with the other photos of its points (median L1, 0..3).
     pub disagreement: f64,
-    /// Its disagreement is far above every other photo's: its pose is wrong, and the projection
-    /// leaves it out.
+    /// Its pose is wrong ([`pose_check::judge`]: its colours disagree with the others' beyond
+    /// what the other cues allow), and the projection leaves it out.
     pub wrong_pose: bool,
+    /// The cues behind that decision (all zero in fits written before they were recorded, and
+    /// for a photo left out of the pass that made this correction).
+    #[serde(default)]
+    pub pose: pose_check::PoseEvidence,
     /// The observations of triangulated SfM points the photo has, when known, and whether that
     /// is weak (below a fifth of the median over the photos): weak support lowers the bar of
     /// disagreement at which the photo is left out.

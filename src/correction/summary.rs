@@ -32,6 +32,8 @@ pub struct PhotoReport {
     pub silhouette_inconsistent: usize,
     pub disagreement: f64,
     pub wrong_pose: bool,
+    /// The cues the wrong-pose decision weighed, and its score (left out at 1).
+    pub pose: super::pose_check::PoseEvidence,
     /// SfM's triangulated observations of the photo (when known), and whether that is weak.
     pub sfm_support: Option<usize>,
     pub weak_support: bool,
@@ -59,6 +61,7 @@ pub fn photo_reports(photos: &[PhotoCorrection], names: &[String]) -> Vec<PhotoR
             silhouette_inconsistent: p.silhouette_inconsistent,
             disagreement: p.disagreement,
             wrong_pose: p.wrong_pose,
+            pose: p.pose,
             sfm_support: p.sfm_support,
             weak_support: p.weak_support,
         })
@@ -125,8 +128,30 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
         let weak = list(&|p| p.wrong_pose && p.weak_support);
         let also = if weak.is_empty() { String::new() } else { format!(" (weak SfM support too: {})", short(&weak)) };
         out.push(format!("left out for a wrong pose: {}{also}", short(&wrong)));
+        for (k, p) in photos.iter().enumerate().filter(|(_, p)| p.wrong_pose && p.pose.score > 0.0) {
+            out.push(format!("  {}: {}", name(k), pose_cues(&p.pose)));
+        }
     }
     out
+}
+
+/// The cues of a wrong-pose decision, in words.
+fn pose_cues(e: &super::pose_check::PoseEvidence) -> String {
+    let mut cues = vec![format!(
+        "colours {:.1} times the typical photo's disagreement ({:.1} deviations above it)",
+        e.colour_ratio, e.colour_sigmas
+    )];
+    if e.support > 0.0 {
+        cues.push(format!("SfM support {:.2} of the median photo's", e.support_ratio));
+    }
+    if e.search > 0.0 {
+        cues.push(format!(
+            "{:.1} times the median photo's share of saturated searches, {:.0} % of its points at the search limit",
+            e.saturation_ratio,
+            100.0 * e.at_limit
+        ));
+    }
+    format!("{} (evidence {:.2}; left out at 1)", cues.join("; "), e.score)
 }
 
 /// The largest search limit among the saturated photos (`search_px` where none is recorded).
@@ -182,6 +207,7 @@ mod tests {
             local_gauge: 1.0,
             disagreement: 0.1,
             wrong_pose: false,
+            pose: Default::default(),
             sfm_support: None,
             weak_support: false,
         }

@@ -169,6 +169,7 @@ mod tests {
             local_gauge: 1.0,
             disagreement: 0.0,
             wrong_pose: false,
+            pose: crate::correction::pose_check::PoseEvidence::default(),
             sfm_support: None,
             weak_support: false,
         }
