@@ -68,20 +68,48 @@ fn without_masks(photos: &[Photo]) -> Vec<Photo> {
 }
 
 /// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB, and the
-/// disturbed run's fields against the truth (printed per photo as `name`).
+/// disturbed run's fields against the truth (printed per photo as `name`). Asserts what the
+/// truth decides of the verdicts: with exact cameras no photo's field or grid is kept (the true
+/// displacement is zero) and the blend comes back byte for byte; with the disturbed ones every
+/// photo whose true displacement is 1.5 px or more keeps its field; no photo is flagged as a
+/// wrong pose.
 fn figures(
     name: &str,
     scene: &TexturedScene,
     photos_exact: &[Photo],
     photos_disturbed: &[Photo],
 ) -> ([f64; 4], Vec<FieldError>) {
-    let exact = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Off));
+    let exact_blend = colour(scene, photos_exact, CorrectionMode::Off);
+    let exact = psnr(scene, &exact_blend);
     let blur = psnr(scene, &colour(scene, photos_disturbed, CorrectionMode::Off));
     let corrected = colour(scene, photos_disturbed, CorrectionMode::Consensus);
     let corr = psnr(scene, &corrected);
     let fields = field_report(name, scene, photos_disturbed, &corrected);
-    let exact_corr = psnr(scene, &colour(scene, photos_exact, CorrectionMode::Consensus));
+    let exact_corrected = colour(scene, photos_exact, CorrectionMode::Consensus);
+    let exact_corr = psnr(scene, &exact_corrected);
+    assert_unchanged(name, &exact_blend, &exact_corrected);
+    let photos = &corrected.correction.as_ref().unwrap().photos;
+    for (k, (e, p)) in fields.iter().zip(photos).enumerate() {
+        assert!(
+            e.truth_median_px < 1.5 || p.accepted,
+            "{name} photo {k}: truth {:.2} px, field rejected",
+            e.truth_median_px
+        );
+        assert!(!p.wrong_pose, "{name} photo {k} flagged as a wrong pose at ordinary errors: {:?}", p.pose);
+    }
     ([exact, blur, corr, exact_corr], fields)
+}
+
+/// Exact cameras: every photo's field and local grid rejected, and the blend's colours back
+/// bit for bit.
+fn assert_unchanged(name: &str, blend: &ColorField, corrected: &ColorField) {
+    let photos = &corrected.correction.as_ref().expect("a correction summary").photos;
+    for (k, p) in photos.iter().enumerate() {
+        assert!(!p.accepted && !p.local_accepted && !p.wrong_pose, "{name}, exact cameras, photo {k}: {p:?}");
+    }
+    let moved =
+        blend.colors.iter().zip(&corrected.colors).filter(|(a, b)| a.map(f32::to_bits) != b.map(f32::to_bits)).count();
+    assert_eq!(moved, 0, "{name}, exact cameras: {moved} of {} colours differ from the blend's", blend.colors.len());
 }
 
 /// Per photo, the correction's applied field (parametric plus local grid) against the true
@@ -152,8 +180,11 @@ fn open_scan_with_masks_of_the_closed_object() {
             println!(
                 "open scan seed {seed} masks {masks}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
             );
-            assert!((exact_corr - exact).abs() < 0.3, "exact cameras: {exact_corr:.2} vs blend {exact:.2} dB");
-            assert!(corr > exact - 1.5, "corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+            assert_eq!(exact_corr, exact, "exact cameras leave the blend unchanged");
+            // README: within 0.4 dB of the exact-camera blend with masks (measured 0.06 and 0.30
+            // on seeds 1 and 2), 0.8 dB without (0.71 on seed 1).
+            let claim = if masks { 0.4 } else { 0.8 };
+            assert!(corr > exact - claim, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
             let (median, p95) = worst(&fields);
             assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{label}: field error {median:.2} / {p95:.2} px");
         }
@@ -174,8 +205,9 @@ fn meander_band_and_near_symmetric_body() {
         println!(
             "{name}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
-        assert!((exact_corr - exact).abs() < 0.3, "{name} exact cameras: {exact_corr:.2} vs {exact:.2} dB");
-        assert!(corr > exact - 1.5, "{name}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
+        assert_eq!(exact_corr, exact, "{name}: exact cameras leave the blend unchanged");
+        // README: within 0.1-0.3 dB of the exact-camera blend.
+        assert!(corr > exact - 0.3, "{name}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
         let (median, p95) = worst(&fields);
         assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "{name}: field error {median:.2} / {p95:.2} px");
     }
@@ -201,15 +233,18 @@ fn colour_casts_and_radial_distortion() {
             project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params(mode)).unwrap()
         };
         let run = |photos: &[Photo], mode| psnr(&scene, &field(photos, mode));
-        let (exact, blur) = (run(&scene.photos, CorrectionMode::Off), run(&d, CorrectionMode::Off));
+        let exact_blend = field(&scene.photos, CorrectionMode::Off);
+        let (exact, blur) = (psnr(&scene, &exact_blend), run(&d, CorrectionMode::Off));
         let corrected = field(&d, CorrectionMode::Consensus);
         let corr = psnr(&scene, &corrected);
         let fields = field_report(&format!("distortion k1 {k1}"), &scene, &d, &corrected);
-        let exact_corr = run(&scene.photos, CorrectionMode::Consensus);
+        let exact_corrected = field(&scene.photos, CorrectionMode::Consensus);
+        let exact_corr = psnr(&scene, &exact_corrected);
+        assert_unchanged(&format!("k1 {k1}"), &exact_blend, &exact_corrected);
         println!(
             "colour casts + distortion k1 {k1}: exact blend {exact:.2}, disturbed blend {blur:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB"
         );
-        assert!((exact_corr - exact).abs() < 0.3, "k1 {k1}, exact cameras: {exact_corr:.2} vs {exact:.2} dB");
+        assert_eq!(exact_corr, exact, "k1 {k1}: exact cameras leave the blend unchanged");
         assert!(corr > exact - 1.5, "k1 {k1}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
         let (median, p95) = worst(&fields);
         assert!(median < FIELD_MEDIAN_PX && p95 < FIELD_P95_PX, "k1 {k1}: field error {median:.2} / {p95:.2} px");

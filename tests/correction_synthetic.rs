@@ -111,15 +111,21 @@ fn consensus_brings_disturbed_cameras_within_1_5_db_of_exact_ones_and_keeps_edge
 }
 
 #[test]
-fn consensus_changes_nothing_beyond_0_3_db_with_exact_cameras() {
+fn consensus_gives_the_blend_back_bit_for_bit_with_exact_cameras() {
     let fx = fixture();
     let exact = colour(&fx.scene, &fx.scene.photos, mode(CorrectionMode::Off));
     let corrected = colour(&fx.scene, &fx.scene.photos, mode(CorrectionMode::Consensus));
     let (a, b) = (psnr(&fx.scene, &exact), psnr(&fx.scene, &corrected));
     println!("exact cameras: blend {a:.2} dB, consensus {b:.2} dB");
-    assert!((a - b).abs() < 0.3, "{a:.2} vs {b:.2} dB");
-    let mean = corrected.displacement_px.iter().sum::<f32>() / corrected.displacement_px.len() as f32;
-    assert!(mean < 0.5, "exact cameras moved by {mean:.2} px on average");
+    // The truth (no displacement) decides every verdict: no field, no grid, no wrong pose.
+    let photos = &corrected.correction.as_ref().expect("correction summary").photos;
+    for (k, p) in photos.iter().enumerate() {
+        assert!(!p.accepted && !p.local_accepted && !p.wrong_pose, "photo {k}: {p:?}");
+    }
+    // So no point moves, and every colour is the blend's, bit for bit.
+    assert!(corrected.displacement_px.iter().all(|d| *d == 0.0));
+    let differ = exact.colors.iter().zip(&corrected.colors).filter(|(x, y)| x.map(f32::to_bits) != y.map(f32::to_bits));
+    assert_eq!(differ.count(), 0, "colours that differ from the blend's");
 }
 
 #[test]
