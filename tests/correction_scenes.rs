@@ -182,7 +182,7 @@ fn open_scan_with_masks_of_the_closed_object() {
             );
             assert_eq!(exact_corr, exact, "exact cameras leave the blend unchanged");
             // README: within 0.4 dB of the exact-camera blend with masks (measured 0.06 and 0.30
-            // on seeds 1 and 2), 0.8 dB without (0.71 on seed 1).
+            // on seeds 1 and 2), 0.8 dB without (0.71 and 0.27).
             let claim = if masks { 0.4 } else { 0.8 };
             assert!(corr > exact - claim, "{label}: corrected {corr:.2} dB vs exact blend {exact:.2} dB");
             let (median, p95) = worst(&fields);
