@@ -5,6 +5,7 @@
 //! "SfM cloud" sees part of it, noisily, with outliers, in a frame of its own.
 
 pub mod field_error;
+pub mod suite;
 pub mod textured;
 
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
