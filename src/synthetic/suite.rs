@@ -180,7 +180,10 @@ pub fn suite_scene(spec: &SuiteSpec) -> SuiteScene {
     let albedo_at = |p: [f64; 3]| texture.albedo(shape.coords(p));
     let albedo: Vec<[f32; 3]> = points.par_iter().map(|&p| albedo_at(p)).collect();
 
-    let mut cameras = shape.cameras(spec, &mut rng);
+    // The bounding sphere of what the photos show, about where the cameras look.
+    let c = shape.centre;
+    let radius = shown.0.iter().map(|p| (p[0] - c[0]).hypot(p[1] - c[1]).hypot(p[2] - c[2])).fold(0.0, f64::max);
+    let mut cameras = shape.cameras(spec, radius, &mut rng);
     for c in &mut cameras {
         c.distortion = spec.distortion;
     }
@@ -371,8 +374,9 @@ impl Shape {
     }
 
     /// The exact cameras: rings (two or three elevations) around the body, uneven in azimuth,
-    /// or an arc in front of a relief; framing the object in 70-90 % of the shorter side.
-    fn cameras(&self, spec: &SuiteSpec, rng: &mut Rng) -> Vec<Camera> {
+    /// or an arc in front of a relief; 1.75-2.75 diameters of its bounding sphere (`radius`)
+    /// away, framing that sphere in 70-90 % of the shorter side.
+    fn cameras(&self, spec: &SuiteSpec, radius: f64, rng: &mut Rng) -> Vec<Camera> {
         let n = spec.photos;
         let rings = if rng.uniform() < 0.5 { 2 } else { 3 };
         let elevations: Vec<f64> = (0..rings)
@@ -388,8 +392,8 @@ impl Shape {
             let span = rng.range(80.0, 130.0);
             (-90.0 - span / 2.0, span)
         };
-        let extent = if self.revolves() { self.height.max(1.8) } else { 2.0f64.max(self.height) };
-        let distance = rng.range(3.5, 5.5) * extent / 2.0;
+        let extent = 2.0 * radius;
+        let distance = rng.range(1.75, 2.75) * extent;
         let zoom = rng.range(0.7, 0.9);
         let step = span / if self.revolves() { n as f64 } else { (n - 1).max(1) as f64 };
         (0..n)
@@ -398,7 +402,7 @@ impl Shape {
                 let el = elevations[k % rings].to_radians();
                 let t = self.centre;
                 let c = [t[0] + distance * el.cos() * az.cos(), t[1] + distance * el.cos() * az.sin(), t[2] + distance * el.sin()];
-                let focal = zoom * spec.width.min(spec.height) as f64 * distance / (extent * 1.15);
+                let focal = zoom * spec.width.min(spec.height) as f64 * distance / extent;
                 Camera::new(
                     format!("suite{k:02}.png"),
                     spec.width,

@@ -1,0 +1,197 @@
+//! The correction on 24 random scenes nobody tuned to (`synthetic::suite`), with and without
+//! masks: per scene the blend, the corrected result and the exact-camera blend (PSNR of vertex
+//! colour against the true albedo, over the points seen), the exact cameras corrected, and the
+//! fitted fields' error against the true displacement per photo (median over the photos of each
+//! photo's median, the worst photo's median and 95th percentile). Then the figures the issue's
+//! targets are about: the gap to the exact blend (median, 90th percentile, worst), scenes below
+//! the blend, exact cameras against the blend, warped scenes.
+//!
+//! `cargo run --release --example correction_suite [seed ...] [--photos]`: no seed runs the
+//! suite's 24 (drawn once, from /dev/urandom, and written down here and in BENCHMARKS.md);
+//! `--photos` prints every photo's field error and verdicts.
+use photofuse::camera::Camera;
+use photofuse::correction::{CorrectionMode, CorrectionParams};
+use photofuse::fusion::{ColorField, project_colors};
+use photofuse::projection::{Photo, ProjectionParams};
+use photofuse::synthetic::field_error::{FieldError, field_errors};
+use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
+
+/// The suite's seeds, drawn once.
+pub const SEEDS: [u64; 24] = [
+    8099616, 11955665, 8589609, 11805419, 11465454, 4349209, 3841039, 11457941, 11386106, 995013, 13092804, 6695236,
+    334876, 11815624, 7095224, 12860455, 10422477, 9205680, 10186584, 11902234, 6877281, 16664324, 12422439, 7056524,
+];
+
+fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorField {
+    let params = ProjectionParams {
+        exposure_iterations: 3,
+        correction: CorrectionParams { mode, ..Default::default() },
+        ..Default::default()
+    };
+    project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
+}
+
+fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
+        if k > 0 {
+            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
+            n += 3;
+        }
+    }
+    10.0 * (sum / n.max(1) as f64).recip().log10()
+}
+
+fn unmasked(photos: &[Photo]) -> Vec<Photo> {
+    photos
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q.image.mask = None;
+            q
+        })
+        .collect()
+}
+
+fn fields(scene: &SuiteScene, f: &ColorField, label: &str, print: bool) -> Vec<FieldError> {
+    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let photos = &f.correction.as_ref().expect("a correction summary").photos;
+    let tol = 0.0075 * bounds_diagonal(&scene.points);
+    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
+    if print {
+        for (k, (fe, p)) in e.iter().zip(photos).enumerate() {
+            println!(
+                "  {label} photo {k:2}: field error {:.2} / {:.2} px (truth {:.2} / {:.2}, {} pts) field {} local {} \
+                 saturated {}/{} matches {} silhouette {}",
+                fe.median_px,
+                fe.p95_px,
+                fe.truth_median_px,
+                fe.truth_p95_px,
+                fe.points,
+                p.accepted,
+                p.local_accepted,
+                p.saturated,
+                p.attempted,
+                p.matches,
+                p.silhouette_used
+            );
+        }
+    }
+    e
+}
+
+fn bounds_diagonal(points: &[[f64; 3]]) -> f64 {
+    photofuse::cloud::bounds_of(points).map_or(1.0, |b| b.diagonal())
+}
+
+/// (median over photos of the photo medians, worst photo median, worst photo p95), pixels,
+/// over the photos that see at least 200 points.
+fn field_summary(e: &[FieldError]) -> (f64, f64, f64) {
+    let seen: Vec<&FieldError> = e.iter().filter(|f| f.points >= 200).collect();
+    let mut m: Vec<f64> = seen.iter().map(|f| f.median_px).collect();
+    m.sort_unstable_by(f64::total_cmp);
+    if m.is_empty() {
+        return (f64::NAN, f64::NAN, f64::NAN);
+    }
+    (m[m.len() / 2], m[m.len() - 1], seen.iter().map(|f| f.p95_px).fold(0.0, f64::max))
+}
+
+struct Row {
+    seed: u64,
+    warp: bool,
+    exact: f64,
+    exact_corr: f64,
+    blend: f64,
+    corr: f64,
+    exact_nm: f64,
+    blend_nm: f64,
+    corr_nm: f64,
+}
+
+fn quantile(v: &[f64], q: f64) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_unstable_by(f64::total_cmp);
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let print = args.iter().any(|a| a == "--photos");
+    let chosen: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
+    let seeds = if chosen.is_empty() { SEEDS.to_vec() } else { chosen };
+    println!(
+        "| seed | scene | error mean/max px | exact | blend | corrected | exact corrected | field med/worst/p95 px | \
+         no masks: exact | blend | corrected | field med/worst/p95 px |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut rows = Vec::new();
+    for seed in seeds {
+        let t = std::time::Instant::now();
+        let scene = suite_scene(&SuiteSpec::draw(seed));
+        let given = scene.given_photos();
+        let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+        let exact_corr = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Consensus));
+        let blend = psnr(&scene, &colour(&scene, &given, CorrectionMode::Off));
+        let c = colour(&scene, &given, CorrectionMode::Consensus);
+        let corr = psnr(&scene, &c);
+        let fm = field_summary(&fields(&scene, &c, "masks", print));
+        let (ex_nm, gv_nm) = (unmasked(&scene.photos), unmasked(&given));
+        let exact_nm = psnr(&scene, &colour(&scene, &ex_nm, CorrectionMode::Off));
+        let blend_nm = psnr(&scene, &colour(&scene, &gv_nm, CorrectionMode::Off));
+        let c_nm = colour(&scene, &gv_nm, CorrectionMode::Consensus);
+        let corr_nm = psnr(&scene, &c_nm);
+        let fn_ = field_summary(&fields(&scene, &c_nm, "no masks", print));
+        let (mean, max) = scene.misregistration_px;
+        println!(
+            "| {seed} | {} | {mean:.1} / {max:.1} | {exact:.2} | {blend:.2} | {corr:.2} | {exact_corr:.2} | \
+             {:.2} / {:.2} / {:.2} | {exact_nm:.2} | {blend_nm:.2} | {corr_nm:.2} | {:.2} / {:.2} / {:.2} |",
+            scene.spec.describe(),
+            fm.0,
+            fm.1,
+            fm.2,
+            fn_.0,
+            fn_.1,
+            fn_.2,
+        );
+        eprintln!("seed {seed}: {:.1} s", t.elapsed().as_secs_f64());
+        rows.push(Row {
+            seed,
+            warp: scene.spec.warp_px > 0.0,
+            exact,
+            exact_corr,
+            blend,
+            corr,
+            exact_nm,
+            blend_nm,
+            corr_nm,
+        });
+    }
+    // Gaps to the exact blend (positive: below it); warped scenes have no exact camera.
+    let plain: Vec<&Row> = rows.iter().filter(|r| !r.warp).collect();
+    let gap: Vec<f64> = plain.iter().map(|r| r.exact - r.corr).collect();
+    let gap_nm: Vec<f64> = plain.iter().map(|r| r.exact_nm - r.corr_nm).collect();
+    if !gap.is_empty() {
+        println!(
+            "\nmasks, {} unwarped scenes: gap to the exact blend median {:.2} dB, 90th pct {:.2}, worst {:.2} (seed {})",
+            gap.len(),
+            quantile(&gap, 0.5),
+            quantile(&gap, 0.9),
+            quantile(&gap, 1.0),
+            plain[gap.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0].seed
+        );
+        println!(
+            "no masks: gap median {:.2} dB, 90th pct {:.2}, worst {:.2}",
+            quantile(&gap_nm, 0.5),
+            quantile(&gap_nm, 0.9),
+            quantile(&gap_nm, 1.0)
+        );
+    }
+    let below: Vec<u64> = rows.iter().filter(|r| r.corr < r.blend || r.corr_nm < r.blend_nm).map(|r| r.seed).collect();
+    println!("below the blend (masks or not): {below:?}");
+    let exact_dev = rows.iter().filter(|r| !r.warp).map(|r| (r.exact_corr - r.exact).abs()).fold(0.0, f64::max);
+    println!("exact cameras corrected vs their blend: largest |difference| {exact_dev:.2} dB");
+    let warped: Vec<f64> = rows.iter().filter(|r| r.warp).map(|r| r.corr).collect();
+    if !warped.is_empty() {
+        println!("warped scenes corrected (masks): {warped:.2?} dB");
+    }
+}
