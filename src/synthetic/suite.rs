@@ -304,7 +304,10 @@ impl Shape {
                 0.35 + (0.55 + bulge) * t.sqrt()
             }
             Body::Box => 0.55 * (1.0 - 0.12 * z / self.height),
-            _ => base + bulge * (-((z - at) / width).powi(2)).exp() + lip * (-((z - self.height) / lip_width).powi(2)).exp(),
+            _ => {
+                base + bulge * (-((z - at) / width).powi(2)).exp()
+                    + lip * (-((z - self.height) / lip_width).powi(2)).exp()
+            }
         }
     }
 
@@ -401,7 +404,11 @@ impl Shape {
                 let az = (start + step * (k as f64 + rng.range(-0.2, 0.2))).to_radians();
                 let el = elevations[k % rings].to_radians();
                 let t = self.centre;
-                let c = [t[0] + distance * el.cos() * az.cos(), t[1] + distance * el.cos() * az.sin(), t[2] + distance * el.sin()];
+                let c = [
+                    t[0] + distance * el.cos() * az.cos(),
+                    t[1] + distance * el.cos() * az.sin(),
+                    t[2] + distance * el.sin(),
+                ];
                 let focal = zoom * spec.width.min(spec.height) as f64 * distance / extent;
                 Camera::new(
                     format!("suite{k:02}.png"),
@@ -461,14 +468,22 @@ impl Texture {
             z += h + rng.range(0.1, 0.4);
         }
         let lines = (0..(4 + (rng.uniform() * 8.0) as usize))
-            .map(|_| [rng.range(0.0, 2.2), rng.range(0.0, 0.08), (1 + (rng.uniform() * 6.0) as u32) as f64, rng.range(0.0, 6.3)])
+            .map(|_| {
+                [
+                    rng.range(0.0, 2.2),
+                    rng.range(0.0, 0.08),
+                    (1 + (rng.uniform() * 6.0) as u32) as f64,
+                    rng.range(0.0, 6.3),
+                ]
+            })
             .collect();
         Texture { pattern, seed, ground, ink, scale, width, bands, lines, slant: rng.range(0.3, 1.2) }
     }
 
     /// A hash of a lattice cell, uniform in [0, 1).
     fn hash(&self, i: i64, j: i64, k: u64) -> f64 {
-        let mut x = self.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
+        let mut x =
+            self.seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F);
         x = x.wrapping_add(k.wrapping_mul(0x1656_67B1_9E37_79F9));
         x ^= x >> 30;
         x = x.wrapping_mul(0xBF58_476D_1CE4_E5B9);
@@ -489,7 +504,10 @@ impl Texture {
             for dc in -1..=1 {
                 let (c, r) = (c0 + dc, r0 + dr);
                 let wrapped = c.rem_euclid(cols);
-                let s = [(c as f64 + 0.1 + 0.8 * self.hash(wrapped, r, 1)) * w, (r as f64 + 0.1 + 0.8 * self.hash(wrapped, r, 2)) * size];
+                let s = [
+                    (c as f64 + 0.1 + 0.8 * self.hash(wrapped, r, 1)) * w,
+                    (r as f64 + 0.1 + 0.8 * self.hash(wrapped, r, 2)) * size,
+                ];
                 let d = (s[0] - q[0]).powi(2) + (s[1] - q[1]).powi(2);
                 if d < best.0 {
                     best = (d, (wrapped, r));
@@ -522,10 +540,8 @@ impl Texture {
                         if self.hash(c, r, 3) > 0.45 {
                             continue;
                         }
-                        let s = [
-                            ((c0 + dc) as f64 + self.hash(c, r, 1)) * w,
-                            (r as f64 + self.hash(c, r, 2)) * self.scale,
-                        ];
+                        let s =
+                            [((c0 + dc) as f64 + self.hash(c, r, 1)) * w, (r as f64 + self.hash(c, r, 2)) * self.scale];
                         let radius = self.width * (0.5 + self.hash(c, r, 4));
                         if (s[0] - q[0]).hypot(s[1] - q[1]) < radius {
                             return self.ink;
@@ -580,8 +596,13 @@ impl Texture {
 }
 
 /// The meander's dark strokes, as rectangles [x0, x1, y0, y1] of one period's unit square.
-const MEANDER: [[f64; 4]; 5] =
-    [[0.0, 1.0, 0.0, 0.1], [0.0, 1.0, 0.9, 1.0], [0.0, 0.15, 0.1, 0.75], [0.0, 0.6, 0.6, 0.75], [0.45, 0.6, 0.25, 0.75]];
+const MEANDER: [[f64; 4]; 5] = [
+    [0.0, 1.0, 0.0, 0.1],
+    [0.0, 1.0, 0.9, 1.0],
+    [0.0, 0.15, 0.1, 0.75],
+    [0.0, 0.6, 0.6, 0.75],
+    [0.45, 0.6, 0.25, 0.75],
+];
 
 #[cfg(test)]
 mod tests {
