@@ -29,6 +29,7 @@ pub mod render;
 pub mod sfm;
 pub mod sfm_support;
 pub mod synthetic;
+pub mod texture;
 pub mod tiling;
 pub mod transform;
 
