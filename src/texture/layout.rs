@@ -13,8 +13,9 @@ use crate::error::{Error, Result};
 
 /// Texels of gutter on each side of a chart's rectangle (so 2 x this between two charts).
 pub const GUTTER: u32 = 4;
-/// Content starts this far into the rectangle: the gutter plus the conservative ring.
-pub const MARGIN: u32 = GUTTER + 1;
+/// Content starts this far into the rectangle: the gutter plus the conservative rings (texel
+/// centres up to 1.414 texels from a face).
+pub const MARGIN: u32 = GUTTER + 2;
 
 /// A chart placed in its own rectangle at the chosen texel size.
 #[derive(Debug, Clone)]

@@ -2,14 +2,14 @@
 //! each one lies.
 //!
 //! A texel whose centre lies in a face belongs to that face (barycentrics of the centre). Then,
-//! so that bilinear lookups at a chart's edge find surface colour, every texel the chart's faces
-//! touch (centre within `CONSERVATIVE_RADIUS` texels of a face) is taken too, at the nearest
-//! point of the nearest face (clamped barycentrics). The same pass finds overlaps: a texel
+//! so that bilinear lookups at a chart's edge find surface colour, every texel a bilinear lookup
+//! inside a face can read (centre within `CONSERVATIVE_RADIUS` texels of a face) is taken too, at
+//! the nearest point of the nearest face (clamped barycentrics). The same pass finds overlaps: a texel
 //! centre strictly inside one face and inside another of the same chart.
 
-/// Texel centres within this distance of a face (in texels) are covered: half the diagonal,
-/// so every texel a face touches.
-pub const CONSERVATIVE_RADIUS: f64 = 0.7072;
+/// Texel centres within this distance of a face (in texels) are covered: a texel's diagonal,
+/// so every texel a bilinear lookup at a point of the face reads (and every texel it touches).
+pub const CONSERVATIVE_RADIUS: f64 = 1.4143;
 
 /// A barycentric coordinate above this is strictly inside.
 const STRICT: f64 = 1e-4;
@@ -153,7 +153,8 @@ mod tests {
         let a = [[2.0, 2.0], [6.0, 2.0], [6.0, 6.0]];
         let b = [[2.0, 2.0], [6.0, 6.0], [2.0, 6.0]];
         let s = rasterise(&[a, b], 8, 8).unwrap();
-        // Centres inside: 4 x 4; touched (centre within 0.707 of the square): 6 x 6 minus corners.
+        // Centres inside: 4 x 4; within a diagonal of the square: 6 x 6 (the next ring out is
+        // 1.5 texels away).
         let exact = s.iter().filter(|t| {
             let (x, y) = (t.texel % 8, t.texel / 8);
             (2..6).contains(&x) && (2..6).contains(&y)
