@@ -102,56 +102,76 @@ pub fn flood(
 /// Push-pull: every texel not `KNOWN` gets the average of the known texels of its block at the
 /// finest pyramid level where that block holds any. `fallback` is used when none is known.
 pub fn push_pull(colour: &mut [[f32; 3]], state: &[u8], width: u32, height: u32, fallback: [f32; 3]) {
-    // Pull: weighted averages up a pyramid.
+    // Pull: weighted sums up a pyramid, from level 1 (level 0 is read in place).
     let mut levels: Vec<(Vec<[f32; 3]>, Vec<f32>, u32, u32)> = Vec::new();
-    let base_w: Vec<f32> = state.iter().map(|&s| if s == KNOWN { 1.0 } else { 0.0 }).collect();
-    let base_c: Vec<[f32; 3]> = colour.iter().zip(&base_w).map(|(c, &w)| c.map(|v| v * w)).collect();
-    levels.push((base_c, base_w, width, height));
-    while {
-        let (_, _, w, h) = levels.last().unwrap();
-        *w > 1 || *h > 1
-    } {
-        let (c, wt, w, h) = levels.last().unwrap();
+    let (mut w, mut h) = (width, height);
+    while w > 1 || h > 1 {
         let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));
         let mut pc = vec![[0f32; 3]; nw as usize * nh as usize];
         let mut pw = vec![0f32; nw as usize * nh as usize];
-        for y in 0..*h {
-            for x in 0..*w {
-                let i = y as usize * *w as usize + x as usize;
+        for y in 0..h {
+            for x in 0..w {
+                let i = y as usize * w as usize + x as usize;
                 let j = (y / 2) as usize * nw as usize + (x / 2) as usize;
-                pw[j] += wt[i];
-                for k in 0..3 {
-                    pc[j][k] += c[i][k];
+                let (c, wt) = match levels.last() {
+                    None => (colour[i], if state[i] == KNOWN { 1.0 } else { 0.0 }),
+                    Some((c, wt, _, _)) => (c[i], wt[i]),
+                };
+                if wt > 0.0 {
+                    pw[j] += wt;
+                    for k in 0..3 {
+                        pc[j][k] += c[k];
+                    }
                 }
             }
         }
         levels.push((pc, pw, nw, nh));
+        (w, h) = (nw, nh);
+    }
+    // Every level above 0 holds sums of known level-0 colours and their counts: averages now.
+    for (c, wt, _, _) in levels.iter_mut() {
+        for (ci, &wi) in c.iter_mut().zip(wt.iter()) {
+            if wi > 0.0 {
+                *ci = ci.map(|v| v / wi);
+            }
+        }
     }
     // Push: from the top down, an empty block takes its parent's average.
-    let top = levels.len() - 1;
-    let mut parent: Vec<[f32; 3]> = {
-        let (c, w, _, _) = &levels[top];
-        vec![if w[0] > 0.0 { c[0].map(|v| v / w[0]) } else { fallback }]
-    };
-    for l in (0..top).rev() {
-        let (c, w, lw, lh) = &levels[l];
-        let pw = levels[l + 1].2;
-        let mut here = vec![[0f32; 3]; *lw as usize * *lh as usize];
+    if let Some(top) = levels.last_mut()
+        && top.1[0] == 0.0
+    {
+        top.0[0] = fallback;
+        top.1[0] = 1.0;
+    }
+    for l in (0..levels.len().saturating_sub(1)).rev() {
+        let (lower, upper) = levels.split_at_mut(l + 1);
+        let (c, wt, lw, lh) = &mut lower[l];
+        let (pc, _, pw, _) = &upper[0];
         for y in 0..*lh {
             for x in 0..*lw {
                 let i = y as usize * *lw as usize + x as usize;
-                here[i] = if w[i] > 0.0 {
-                    c[i].map(|v| v / w[i])
-                } else {
-                    parent[(y / 2) as usize * pw as usize + (x / 2) as usize]
-                };
+                if wt[i] == 0.0 {
+                    c[i] = pc[(y / 2) as usize * *pw as usize + (x / 2) as usize];
+                }
             }
         }
-        parent = here;
     }
-    for (i, c) in colour.iter_mut().enumerate() {
-        if state[i] != KNOWN {
-            *c = parent[i];
+    let parent = match levels.first() {
+        Some(l) => l,
+        None => {
+            if state.first() != Some(&KNOWN) {
+                colour.iter_mut().for_each(|c| *c = fallback);
+            }
+            return;
+        }
+    };
+    let pw = parent.2;
+    for y in 0..height {
+        for x in 0..width {
+            let i = y as usize * width as usize + x as usize;
+            if state[i] != KNOWN {
+                colour[i] = parent.0[(y / 2) as usize * pw as usize + (x / 2) as usize];
+            }
         }
     }
 }

@@ -42,7 +42,8 @@ enum Outcome {
 }
 
 /// Lays out `charts` (with their flattenings) at `texel_size`, every rectangle at most
-/// `max_size` on a side; the result keeps the input order, a split chart's pieces in its place.
+/// `max_size` on a side, and charts of more than one face at most `max_side` (smaller pieces
+/// pack tighter); the result keeps the input order, a split chart's pieces in its place.
 pub fn lay_out(
     positions: &[[f64; 3]],
     faces: &[[u32; 3]],
@@ -50,6 +51,7 @@ pub fn lay_out(
     charts: &[(Chart, ChartUv)],
     texel_size: f64,
     max_size: u32,
+    max_side: u32,
 ) -> Result<Vec<LaidChart>> {
     // Each item carries its path in the split tree (input index, then piece indices), so that
     // sorting by path puts a split chart's pieces in its place whatever the rounds.
@@ -57,8 +59,10 @@ pub fn lay_out(
         charts.iter().enumerate().map(|(i, (c, u))| (vec![i as u32], c.clone(), u.clone())).collect();
     let mut done: Vec<(Vec<u32>, LaidChart)> = Vec::new();
     while !work.is_empty() {
-        let outcomes: Vec<Result<Outcome>> =
-            work.par_iter().map(|(_, c, uv)| place(positions, faces, adjacency, c, uv, texel_size, max_size)).collect();
+        let outcomes: Vec<Result<Outcome>> = work
+            .par_iter()
+            .map(|(_, c, uv)| place(positions, faces, adjacency, c, uv, texel_size, max_size, max_side))
+            .collect();
         let mut next = Vec::new();
         for (outcome, (path, _, _)) in outcomes.into_iter().zip(work) {
             match outcome? {
@@ -78,6 +82,7 @@ pub fn lay_out(
     Ok(done.into_iter().map(|(_, l)| l).collect())
 }
 
+#[allow(clippy::too_many_arguments)]
 fn place(
     positions: &[[f64; 3]],
     faces: &[[u32; 3]],
@@ -86,6 +91,7 @@ fn place(
     uv: &ChartUv,
     texel_size: f64,
     max_size: u32,
+    max_side: u32,
 ) -> Result<Outcome> {
     let (corners, width, height) = if chart.collapsed {
         let c = MARGIN as f64 + 0.5;
@@ -115,6 +121,9 @@ fn place(
                 ),
             ));
         }
+        return Ok(Outcome::Split(split(positions, faces, adjacency, chart, uv)));
+    }
+    if (width > max_side as f64 || height > max_side as f64) && chart.faces.len() > 1 {
         return Ok(Outcome::Split(split(positions, faces, adjacency, chart, uv)));
     }
     let (width, height) = (width as u32, height as u32);

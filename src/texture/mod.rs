@@ -210,7 +210,10 @@ pub fn build(
                 ),
             ));
         }
-        laid = layout::lay_out(positions, faces, &adjacency, &flat, texel, params.max_texture_size)?;
+        // Charts at most a third of the side of a square holding all texels: large round charts
+        // waste the corners of their rectangles and shelf-pack poorly.
+        let max_side = ((estimate.sqrt() / 3.0).ceil() as u32).clamp(64, params.max_texture_size);
+        laid = layout::lay_out(positions, faces, &adjacency, &flat, texel, params.max_texture_size, max_side)?;
         let covered: u64 = laid.iter().map(|l| l.texels).sum();
         match params.max_texels {
             Some(b) if covered > b => {
