@@ -394,7 +394,7 @@ fn the_default_texel_size_is_the_finest_photo_footprint_and_a_budget_raises_it()
     // The nearest surface is 3 units from a camera: footprint 3 / 1000; a low percentile lies
     // just above it.
     let f = s.footprint.unwrap();
-    assert!(f >= 3.0 / 1000.0 * 0.999 && f < 3.3 / 1000.0, "footprint {f}");
+    assert!((3.0 / 1000.0 * 0.999..3.3 / 1000.0).contains(&f), "footprint {f}");
     assert_eq!(s.texel_size, f);
     // A budget below what that needs raises the texel size and is kept.
     let budget = s.chart_texels / 4;

@@ -139,10 +139,11 @@ pub fn segment(normals: &[Option<[f64; 3]>], adjacency: &Adjacency, max_cone_rad
     loop {
         let mut joined = Vec::new();
         for f in 0..n {
-            if chart_of[f] == u32::MAX && normals[f].is_none() {
-                if let Some(&g) = adjacency.of(f as u32).iter().find(|&&g| chart_of[g as usize] != u32::MAX) {
-                    joined.push((f, chart_of[g as usize]));
-                }
+            if chart_of[f] == u32::MAX
+                && normals[f].is_none()
+                && let Some(&g) = adjacency.of(f as u32).iter().find(|&&g| chart_of[g as usize] != u32::MAX)
+            {
+                joined.push((f, chart_of[g as usize]));
             }
         }
         if joined.is_empty() {

@@ -99,11 +99,14 @@ pub fn flood(
     filled
 }
 
+/// One pyramid level: colours, weights, width, height.
+type Level = (Vec<[f32; 3]>, Vec<f32>, u32, u32);
+
 /// Push-pull: every texel not `KNOWN` gets the average of the known texels of its block at the
 /// finest pyramid level where that block holds any. `fallback` is used when none is known.
 pub fn push_pull(colour: &mut [[f32; 3]], state: &[u8], width: u32, height: u32, fallback: [f32; 3]) {
     // Pull: weighted sums up a pyramid, from level 1 (level 0 is read in place).
-    let mut levels: Vec<(Vec<[f32; 3]>, Vec<f32>, u32, u32)> = Vec::new();
+    let mut levels: Vec<Level> = Vec::new();
     let (mut w, mut h) = (width, height);
     while w > 1 || h > 1 {
         let (nw, nh) = (w.div_ceil(2), h.div_ceil(2));

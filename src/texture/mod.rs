@@ -67,7 +67,7 @@ impl TextureParams {
     /// Checks ranges; the error names the parameter, its value and the reason.
     pub fn validate(&self, n_faces: usize) -> Result<()> {
         let m = self.max_texture_size;
-        if !m.is_power_of_two() || m < pack::MIN_ATLAS_SIZE || m > 32768 {
+        if !m.is_power_of_two() || !(pack::MIN_ATLAS_SIZE..=32768).contains(&m) {
             return Err(Error::invalid_param(
                 "max_texture_size",
                 format!("{m} is not a power of two between {} and 32768", pack::MIN_ATLAS_SIZE),
@@ -274,7 +274,7 @@ pub fn build(
             total += laid[end].texels;
             end += 1;
         }
-        let group: Vec<(Vec<(u32, u32)>, Vec<[f64; 3]>, Vec<[f32; 3]>)> = (start..end)
+        let group: Vec<ChartPoints> = (start..end)
             .into_par_iter()
             .map(|c| {
                 surface_points(
@@ -398,7 +398,9 @@ pub fn build(
 
 /// One chart's covered texels as (atlas, texel index) targets with their surface points and unit
 /// normals (interpolated vertex normals; the face normal, then the chart axis, where those cancel).
-#[allow(clippy::type_complexity)]
+/// A chart's texel targets (atlas, texel index), surface points and unit normals.
+type ChartPoints = (Vec<(u32, u32)>, Vec<[f64; 3]>, Vec<[f32; 3]>);
+
 fn surface_points(
     l: &LaidChart,
     p: pack::Placement,
@@ -407,7 +409,7 @@ fn surface_points(
     faces: &[[u32; 3]],
     face_normals: &[Option<[f64; 3]>],
     vertex_normals: &[[f32; 3]],
-) -> (Vec<(u32, u32)>, Vec<[f64; 3]>, Vec<[f32; 3]>) {
+) -> ChartPoints {
     let samples = l.samples();
     let mut targets = Vec::with_capacity(samples.len());
     let mut points = Vec::with_capacity(samples.len());

@@ -15,12 +15,15 @@ pub struct Placement {
     pub y: u32,
 }
 
+/// One placement per rectangle, and each atlas's (width, height).
+pub type Packing = (Vec<Placement>, Vec<(u32, u32)>);
+
 /// The smallest atlas edge tried.
 pub const MIN_ATLAS_SIZE: u32 = 64;
 
 /// Packs `sizes` (width, height in texels, each at most `max_size`) into atlases; returns one
 /// placement per size and each atlas's (width, height).
-pub fn pack(sizes: &[(u32, u32)], max_size: u32) -> Result<(Vec<Placement>, Vec<(u32, u32)>)> {
+pub fn pack(sizes: &[(u32, u32)], max_size: u32) -> Result<Packing> {
     if let Some((i, &(w, h))) =
         sizes.iter().enumerate().find(|&(_, &(w, h))| w > max_size || h > max_size || w == 0 || h == 0)
     {

@@ -62,7 +62,7 @@ pub fn singular_values(p: [[f64; 3]; 3], uv: [[f64; 2]; 3]) -> Option<(f64, f64)
     let l1 = norm(e1);
     let n = cross(e1, e2);
     let ln = norm(n);
-    if !(l1 > 0.0 && ln > 1e-12 * dot(e1, e1).max(dot(e2, e2))) || !ln.is_finite() {
+    if !(l1 > 0.0 && ln > 1e-12 * dot(e1, e1).max(dot(e2, e2)) && ln.is_finite()) {
         return None;
     }
     let x = scale(e1, 1.0 / l1);
