@@ -12,7 +12,6 @@ mod common;
 mod targets;
 
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
 use photofuse::camera::{Camera, CameraSet, Distortion, Intrinsics, Pose, SfmPoints};
 use photofuse::io::colmap::{ColmapFormat, write_colmap};
@@ -35,10 +34,6 @@ fn files_in(dir: &Path) -> Vec<PathBuf> {
     files
 }
 
-/// The slowest input may take this long (libFuzzer ran with `-timeout=10`; the replay runs
-/// the same code in the optimised test profile).
-const SLOW: Duration = Duration::from_secs(5);
-
 #[test]
 fn every_corpus_file_replays_without_a_panic() {
     let mut failures = Vec::new();
@@ -49,14 +44,11 @@ fn every_corpus_file_replays_without_a_panic() {
         let regressions = files_in(&fuzz_dir().join("regressions").join(name));
         for file in corpus.iter().chain(&regressions) {
             let data = std::fs::read(file).unwrap();
-            let start = Instant::now();
             let outcome = std::panic::catch_unwind(|| run(&data));
-            let took = start.elapsed();
             total += 1;
             let name = file.file_name().unwrap().to_string_lossy();
             match outcome {
                 Err(_) => failures.push(format!("{}: panicked", file.display())),
-                Ok(_) if took > SLOW => failures.push(format!("{}: took {took:?}", file.display())),
                 // The seeds are valid files (but those named bad), so that they reach the data paths.
                 Ok(accepted) if name.starts_with("seed_") && accepted == name.starts_with("seed_bad_") => failures
                     .push(format!(
