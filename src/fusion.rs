@@ -4,6 +4,10 @@
 //! photos when asked and hands each prepared photo to this job, which keeps what the correction
 //! reads of it (its covered window, its silhouette samples).
 
+mod fitted;
+
+pub use fitted::{FittedColouring, PhotoSource, SurfaceSamples, colour_points_with_fit};
+
 use std::borrow::Cow;
 use std::sync::Mutex;
 use std::time::Instant;
@@ -15,7 +19,7 @@ use crate::correction::{self, CorrectionMode, CorrectionParams, CorrectionSummar
 use crate::error::{Error, Result};
 use crate::projection::blend::Blend;
 use crate::projection::{
-    DepthBuffer, PassExtras, Photo, PhotoMaps, ProjectionParams, ProjectionTimings, ProjectionWarning, Scene,
+    DepthBuffer, PassExtras, Photo, PhotoMaps, PixelBox, ProjectionParams, ProjectionTimings, ProjectionWarning, Scene,
     blend_pass, check_inputs, weights,
 };
 
@@ -86,6 +90,17 @@ impl ColorField {
         let sum: f64 =
             self.displacement_px.iter().zip(&self.n_photos).filter(|(_, k)| **k > 0).map(|(d, _)| *d as f64).sum();
         sum / seen as f64
+    }
+
+    /// Replaces the blend's colours by the correction's `corrected` where some photo saw the
+    /// point (keeping the blend's elsewhere) and records the `displacement_px` applied; returns
+    /// the blend's colours.
+    fn apply_corrected(&mut self, corrected: Vec<[f32; 3]>, displacement_px: Vec<f32>) -> Vec<[f32; 3]> {
+        let blended = std::mem::take(&mut self.colors);
+        self.colors =
+            blended.iter().zip(corrected).zip(&self.n_photos).map(|((b, c), &k)| if k > 0 { c } else { *b }).collect();
+        self.displacement_px = displacement_px;
+        blended
     }
 
     /// Colours as 8-bit (rounded, clamped); `fallback` where no photo contributed.
@@ -317,12 +332,13 @@ impl Job<'_, '_> {
         };
         let keep_levels = correction::levels_to_keep(&params.correction);
         let kept: Vec<Mutex<Option<PhotoKeep>>> = (0..n_photos).map(|_| Mutex::new(None)).collect();
-        let on_photo = |k: usize, photo: &Photo, maps: &PhotoMaps| -> Result<()> {
+        let on_photo = |k: usize, photo: &Photo, maps: &PhotoMaps, _: Option<PixelBox>| -> Result<()> {
             let keep = self.keep(photo, maps, border, &keep_levels, &params.correction);
             *kept[k].lock().unwrap_or_else(|e| e.into_inner()) = Some(keep);
             Ok(())
         };
-        let extras = PassExtras { best_photos: params.correction.per_point(), on_photo: Some(&on_photo) };
+        let extras =
+            PassExtras { best_photos: params.correction.per_point(), on_photo: Some(&on_photo), ..Default::default() };
         let (blend, observations, mut timings) =
             blend_pass(self.scene, normals, n_photos, get, params, excluded, &extras)?;
         let mut field: ColorField = blend.into();
@@ -358,14 +374,7 @@ impl Job<'_, '_> {
         }
         let copy_bytes = input.photos.iter().map(StoredPhoto::bytes).sum();
         let c = correction::correct(&input, &params.correction)?;
-        let blended = std::mem::take(&mut field.colors);
-        field.colors = blended
-            .iter()
-            .zip(&c.colors)
-            .zip(&field.n_photos)
-            .map(|((b, c), &k)| if k > 0 { *c } else { *b })
-            .collect();
-        field.displacement_px = c.displacement_px;
+        let blended = field.apply_corrected(c.colors, c.displacement_px);
         field.correction = Some(CorrectionSummary {
             mode: params.correction.mode,
             fields: c.fields,
@@ -546,6 +555,67 @@ mod tests {
                 assert_eq!(b, reference, "{threads} threads, streaming");
             }
         }
+    }
+
+    #[test]
+    fn fitted_colouring_of_any_batches_is_the_in_memory_colouring() {
+        let (points, faces, normals, photos) = scene(5);
+        let cameras: Vec<Camera> = photos.iter().map(|p| p.camera.clone()).collect();
+        let diag = crate::cloud::bounds_of(&points).unwrap().diagonal();
+        let consensus = CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() };
+        let paper = CorrectionParams { mode: CorrectionMode::Paper, ..Default::default() };
+        for params in [
+            ProjectionParams::default(),
+            ProjectionParams { exposure_iterations: 2, best_k: 3, ..Default::default() },
+            ProjectionParams { correction: consensus, exposure_iterations: 1, ..Default::default() },
+            ProjectionParams { correction: paper, ..Default::default() },
+        ] {
+            let memory = project_colors(&points, &normals, Some(&faces), &photos, &params).unwrap();
+            let fit = FittedColouring::of_field(&memory);
+            let load = |k: usize| Ok(photos[k].clone());
+            let depth = |k: usize| Ok(DepthBuffer::rasterise_mesh(&cameras[k], &points, &faces));
+            let source = PhotoSource {
+                cameras: &cameras,
+                load: &load,
+                depth: &depth,
+                tolerance: params.depth_tolerance * diag,
+                progress: None,
+            };
+            // Batches of any size, in any order: each point's colour is its own.
+            let mut colours = vec![[0.0f32; 3]; points.len()];
+            let (mut weights, mut counts) = (vec![0.0f32; points.len()], vec![0u16; points.len()]);
+            for range in [1700..points.len(), 0..1, 1..1700] {
+                let samples = SurfaceSamples { points: &points[range.clone()], normals: &normals[range.clone()] };
+                let part = colour_points_with_fit(samples, &source, &fit, &params).unwrap();
+                colours[range.clone()].copy_from_slice(&part.colors);
+                weights[range.clone()].copy_from_slice(&part.weight_sum);
+                counts[range].copy_from_slice(&part.n_photos);
+            }
+            let mode = params.correction.mode;
+            assert!(memory.coloured() > 1000, "{mode:?}");
+            assert_eq!(colours, memory.colors, "{mode:?}, exposure {}", params.exposure_iterations);
+            assert_eq!(weights, memory.weight_sum, "{mode:?}");
+            assert_eq!(counts, memory.n_photos, "{mode:?}");
+        }
+    }
+
+    #[test]
+    fn fitted_colouring_refuses_a_fit_of_other_photos() {
+        let (points, faces, normals, photos) = scene(3);
+        let cameras: Vec<Camera> = photos.iter().map(|p| p.camera.clone()).collect();
+        let load = |k: usize| Ok(photos[k].clone());
+        let depth = |k: usize| Ok(DepthBuffer::rasterise_mesh(&cameras[k], &points, &faces));
+        let source = PhotoSource { cameras: &cameras, load: &load, depth: &depth, tolerance: 0.01, progress: None };
+        let samples = SurfaceSamples { points: &points, normals: &normals };
+        let params = ProjectionParams::default();
+        let err = colour_points_with_fit(samples, &source, &FittedColouring::none(2), &params).unwrap_err();
+        assert!(err.to_string().contains("for 3 photos"), "{err}");
+        let consensus = ProjectionParams {
+            correction: CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() },
+            ..Default::default()
+        };
+        let err = colour_points_with_fit(samples, &source, &FittedColouring::none(3), &consensus).unwrap_err();
+        assert!(err.to_string().contains("fitted fields"), "{err}");
     }
 
     #[test]

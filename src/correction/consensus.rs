@@ -73,7 +73,6 @@ pub(crate) fn correct_consensus(
     params: &CorrectionParams,
     sizes: ResolvedSizes,
 ) -> Correction {
-    let n = input.points.len();
     let n_photos = input.photos.len();
     let zero: Vec<PhotoField> = input.cameras.iter().map(|c| PhotoField::zero(c.width, c.height)).collect();
     let mut fields = zero.clone();
@@ -217,9 +216,6 @@ pub(crate) fn correct_consensus(
         let k = o.photo as usize;
         applied_shift(&fields[k], &locals[k], o, limits[k])
     };
-    let results: Vec<([f32; 3], f32)> =
-        (0..n).into_par_iter().with_min_len(1024).map(|i| corrected_blend(input, i, applied)).collect();
-    let (colors, displacement_px) = results.into_iter().unzip();
     // Photos whose colours no field within the search range reconciles with the others'.
     let consistency = pose_check::disagreements(input, &anchors, applied);
     let weak = pose_check::weakly_supported(&params.sfm_support, n_photos);
@@ -250,7 +246,11 @@ pub(crate) fn correct_consensus(
             sfm_support: params.sfm_support.get(k).copied(),
             weak_support: weak[k],
         })
-        .collect();
+        .collect::<Vec<PhotoCorrection>>();
+    // The colours: re-blended with the fields as any fitted colouring is applied.
+    let t_apply = Instant::now();
+    let (colors, displacement_px) = apply_fitted(input, &photos, sizes);
+    timings.blending += t_apply.elapsed().as_secs_f64();
     Correction {
         colors,
         displacement_px,

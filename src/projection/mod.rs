@@ -373,15 +373,41 @@ pub fn point_contribution(
 pub struct PassExtras<'a> {
     /// Keep each point's best `best_photos` photos by weight, with their pixels (0: none).
     pub best_photos: usize,
-    /// Called with each photo (its index, image and maps) while the pass holds it, every photo
+    /// Called with each photo (its index, image, maps, and with [`PassExtras::pixel_boxes`]
+    /// the box of the pixels it contributed at) while the pass holds it, every photo loaded
     /// once, in parallel over the photos prepared together; its wall time is
     /// [`ProjectionTimings::copies`].
     #[allow(clippy::type_complexity)]
-    pub on_photo: Option<&'a (dyn Fn(usize, &Photo, &PhotoMaps) -> Result<()> + Sync)>,
+    pub on_photo: Option<&'a (dyn Fn(usize, &Photo, &PhotoMaps, Option<PixelBox>) -> Result<()> + Sync)>,
+    /// Give [`PassExtras::on_photo`] the box of each photo's contributing pixels (with
+    /// `best_photos` > 0 only).
+    pub pixel_boxes: bool,
+    /// Exposure gains fitted before (one per photo): each contribution is added times its
+    /// photo's gain, its weight rounded to `f32` as the compensation does, and no gain is
+    /// estimated. Used only with `exposure_iterations` > 0.
+    pub gains: Option<&'a [f32]>,
+    /// Photos not to load at all (they see nothing, get no [`PassExtras::on_photo`] call, and
+    /// are named after their camera in `cameras`): `(skip, cameras)`, one of each per photo.
+    pub skip: Option<(&'a [bool], &'a [crate::camera::Camera])>,
+    /// Called with (photos added, photos to add) as each loaded photo is added.
+    pub progress: Option<&'a (dyn Fn(usize, usize) + Sync)>,
 }
 
-/// One blend of the photos not `excluded` (those are loaded but see nothing): the colours, each
-/// point's best photos when `extras` asks (finished: ordered by weight), and the timings.
+/// The pixels `[x0, y0, x1, y1]` (inclusive, sub-pixel) at which a photo contributed.
+pub type PixelBox = [f64; 4];
+
+/// The box of no pixel (x0 > x1).
+const EMPTY_BOX: PixelBox = [f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY];
+
+fn union(a: PixelBox, b: PixelBox) -> PixelBox {
+    [a[0].min(b[0]), a[1].min(b[1]), a[2].max(b[2]), a[3].max(b[3])]
+}
+
+/// One blend of the photos not `excluded` (those are loaded but see nothing) nor skipped
+/// ([`PassExtras::skip`]: not loaded): the colours, each point's best photos when `extras` asks
+/// (finished: ordered by weight), and the timings. Each point adds its photos in photo order,
+/// so the result does not depend on the thread count nor on which photos were skipped as
+/// seeing nothing.
 pub fn blend_pass<'p>(
     scene: &Scene<'_>,
     normals: &[[f32; 3]],
@@ -397,10 +423,17 @@ pub fn blend_pass<'p>(
     let n = points.len();
     let mut acc = vec![blend::Accumulator::default(); n];
     let mut photo_points = vec![0usize; n_photos];
-    let mut names = Vec::with_capacity(n_photos);
-    let compensate = params.exposure_iterations > 0;
-    // Per photo, its contributions (point, weight, colour), kept only for exposure compensation.
-    let mut kept: Vec<Vec<(u32, f32, [f32; 3])>> = Vec::new();
+    let mut names = vec![String::new(); n_photos];
+    // Gains fitted before are applied as the photos are added; otherwise, with compensation,
+    // every photo's contributions (point, weight, colour) are kept to fit them.
+    let fixed_gains = extras.gains.filter(|_| params.exposure_iterations > 0);
+    if let Some(g) = fixed_gains
+        && g.len() != n_photos
+    {
+        return Err(Error::invalid_param("gains", format!("{} gains for {n_photos} photos", g.len())));
+    }
+    let compensate = params.exposure_iterations > 0 && fixed_gains.is_none();
+    let mut kept: Vec<Vec<(u32, f32, [f32; 3])>> = vec![Vec::new(); if compensate { n_photos } else { 0 }];
     let best = extras.best_photos > 0;
     if best && n_photos >= Observation::NONE as usize {
         return Err(Error::invalid_param(
@@ -408,17 +441,31 @@ pub fn blend_pass<'p>(
             format!("{n_photos} photos: the local correction indexes at most {} photos", Observation::NONE - 1),
         ));
     }
+    let order: Vec<usize> = match extras.skip {
+        Some((skip, cameras)) => {
+            if skip.len() != n_photos || cameras.len() != n_photos {
+                return Err(Error::invalid_param("skip", format!("not one per photo of {n_photos}")));
+            }
+            for (k, c) in cameras.iter().enumerate().filter(|(k, _)| skip[*k]) {
+                names[k] = c.name.clone();
+            }
+            (0..n_photos).filter(|&k| !skip[k]).collect()
+        }
+        None => (0..n_photos).collect(),
+    };
     let mut observations = Observations::new(if best { n } else { 0 }, extras.best_photos.max(1));
     let mut mask_warnings = Vec::new();
+    let mut added = 0;
+    if let Some(progress) = extras.progress {
+        progress(0, order.len());
+    }
     // Prepare as many photos at once as there are threads; then add them one by one, in order,
     // and drop them before the next group is loaded.
     let chunk = rayon::current_num_threads().max(1);
-    let mut start = 0;
-    while start < n_photos {
-        let end = (start + chunk).min(n_photos);
-        let prepared: Vec<Result<Prepared<'p>>> = (start..end)
-            .into_par_iter()
-            .map(|i| {
+    for group_ids in order.chunks(chunk) {
+        let prepared: Vec<Result<Prepared<'p>>> = group_ids
+            .par_iter()
+            .map(|&i| {
                 let t0 = Instant::now();
                 let photo = get(i)?;
                 let t1 = Instant::now();
@@ -435,33 +482,39 @@ pub fn blend_pass<'p>(
             })
             .collect();
         let mut group = Vec::with_capacity(prepared.len());
-        for r in prepared {
+        for (&i, r) in group_ids.iter().zip(prepared) {
             let (photo, maps, secs) = r?;
             timings.load += secs[0];
             timings.visibility += secs[1];
             timings.weights += secs[2];
             if let Some(all_object) = photo.image.mask_without_edge() {
                 mask_warnings.push(ProjectionWarning::MaskWithoutEdge {
-                    photo: start + group.len(),
+                    photo: i,
                     name: photo.camera.name.clone(),
                     all_object,
                 });
             }
-            group.push((photo, maps));
+            group.push((photo, maps, None));
         }
         let t_blend = Instant::now();
-        for (k, (photo, m)) in group.iter().enumerate() {
+        for (&photo_index, (photo, m, pixel_box)) in group_ids.iter().zip(group.iter_mut()) {
             let photo: &Photo = photo;
             let centre = photo.camera.centre();
             let contribution = |i: usize| {
                 let normal = if params.use_angle { normals[i] } else { [0.0; 3] };
                 point_contribution(photo, m, centre, points[i], normal, scene.tolerance, params)
             };
-            let photo_index = (start + k) as u16;
             let observation = |w: f64, uv: [f64; 2]| Observation {
-                photo: photo_index,
+                photo: photo_index as u16,
                 weight: w as f32,
                 pixel: [uv[0] as f32, uv[1] as f32],
+            };
+            let gain = fixed_gains.map(|g| g[photo_index]);
+            // With gains the weight is kept as f32 and the colour multiplied by the gain, as
+            // the compensation adds its kept contributions.
+            let add = |a: &mut blend::Accumulator, w: f64, rgb: [f32; 3]| match gain {
+                None => a.add(w, rgb, params.best_k),
+                Some(g) => a.add(w as f32 as f64, rgb.map(|v| v * g), params.best_k),
             };
             let count = if compensate {
                 let list: Vec<(u32, f32, [f32; 3])> = (0..n)
@@ -477,8 +530,25 @@ pub fn blend_pass<'p>(
                     });
                 }
                 let c = list.len();
-                kept.push(list);
+                kept[photo_index] = list;
                 c
+            } else if best && extras.pixel_boxes {
+                let (count, bbox) = acc
+                    .par_iter_mut()
+                    .zip(observations.par_slots_mut())
+                    .with_min_len(1024)
+                    .enumerate()
+                    .map(|(i, (a, slots))| match contribution(i) {
+                        Some((w, rgb, uv)) => {
+                            add(a, w, rgb);
+                            best_photos::insert(slots, observation(w, uv));
+                            (1, [uv[0], uv[1], uv[0], uv[1]])
+                        }
+                        None => (0, EMPTY_BOX),
+                    })
+                    .reduce(|| (0, EMPTY_BOX), |x, y| (x.0 + y.0, union(x.1, y.1)));
+                *pixel_box = Some(bbox);
+                count
             } else if best {
                 acc.par_iter_mut()
                     .zip(observations.par_slots_mut())
@@ -486,7 +556,7 @@ pub fn blend_pass<'p>(
                     .enumerate()
                     .map(|(i, (a, slots))| match contribution(i) {
                         Some((w, rgb, uv)) => {
-                            a.add(w, rgb, params.best_k);
+                            add(a, w, rgb);
                             best_photos::insert(slots, observation(w, uv));
                             1
                         }
@@ -499,23 +569,27 @@ pub fn blend_pass<'p>(
                     .enumerate()
                     .map(|(i, a)| match contribution(i) {
                         Some((w, rgb, _)) => {
-                            a.add(w, rgb, params.best_k);
+                            add(a, w, rgb);
                             1
                         }
                         None => 0,
                     })
                     .sum()
             };
-            photo_points[start + k] = count;
-            names.push(photo.camera.name.clone());
+            photo_points[photo_index] = count;
+            names[photo_index] = photo.camera.name.clone();
+            added += 1;
+            if let Some(progress) = extras.progress {
+                progress(added, order.len());
+            }
         }
         timings.blend += t_blend.elapsed().as_secs_f64();
         if let Some(on_photo) = extras.on_photo {
             let t_copies = Instant::now();
-            group
+            group_ids
                 .par_iter()
-                .enumerate()
-                .map(|(k, (photo, m))| on_photo(start + k, photo, m))
+                .zip(group.par_iter())
+                .map(|(&k, (photo, m, pixel_box))| on_photo(k, photo, m, *pixel_box))
                 .collect::<Vec<Result<()>>>()
                 .into_iter()
                 .collect::<Result<Vec<()>>>()?;
@@ -523,10 +597,9 @@ pub fn blend_pass<'p>(
         }
         // `group` (images and maps) is dropped here, before the next photos are loaded.
         drop(group);
-        start = end;
     }
     let t_blend = Instant::now();
-    let mut gains = vec![1.0f32; n_photos];
+    let mut gains = fixed_gains.map_or_else(|| vec![1.0f32; n_photos], <[f32]>::to_vec);
     if compensate {
         gains = blend::exposure_gains(&kept, n, params.exposure_iterations);
         for (list, &g) in kept.iter().zip(&gains) {
