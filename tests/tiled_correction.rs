@@ -86,25 +86,20 @@ fn psnr(scene: &TexturedScene, ply: &PlyData) -> f64 {
     10.0 * (n as f64 / sum).log10()
 }
 
-/// Colours within 1/255, every field within 1e-6 relative (the displacement within 1e-4 px),
-/// the same fields in the same order and the same uncoloured points.
+/// The same bytes: the same points, faces, colours, and every field with the same values (bit
+/// for bit) in the same order.
 fn assert_same(tiled: &PlyData, memory: &PlyData) {
     assert_eq!(tiled.cloud.points, memory.cloud.points);
     assert_eq!(tiled.faces, memory.faces);
     let names: Vec<_> = tiled.scalars.iter().map(|f| f.name.as_str()).collect();
     let want: Vec<_> = memory.scalars.iter().map(|f| f.name.as_str()).collect();
     assert_eq!(names, want);
-    let worst = rgb8(tiled)
-        .iter()
-        .zip(rgb8(memory))
-        .flat_map(|(x, y)| (0..3).map(move |k| (x[k] as i32 - y[k] as i32).abs()))
-        .max();
-    assert!(worst <= Some(1), "colours differ by {worst:?}");
+    let differ = rgb8(tiled).iter().zip(rgb8(memory)).filter(|(x, y)| x != y).count();
+    assert_eq!(differ, 0, "{differ} colours differ");
     for f in &memory.scalars {
-        let tol = |y: f32| if f.name == "scalar_displacement_px" { 1e-4 } else { 1e-6 * y.abs().max(1e-30) };
-        for (i, (x, y)) in field(tiled, &f.name).iter().zip(&f.values).enumerate() {
-            assert!((x - y).abs() <= tol(*y), "{} at {i}: {x} vs {y}", f.name);
-        }
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        let differ = bits(field(tiled, &f.name)).iter().zip(bits(&f.values)).filter(|(x, y)| **x != *y).count();
+        assert_eq!(differ, 0, "{}: {differ} values differ", f.name);
     }
 }
 
@@ -230,12 +225,7 @@ fn paper_correction_and_exposure_gains_tiled_equal_them_in_memory() {
     assert!(report.tiles >= 5);
     assert_eq!(report.fit.as_ref().unwrap().gains, field.photo_gains);
     let tiled = read_ply(&out).unwrap();
-    let worst = rgb8(&tiled)
-        .iter()
-        .zip(rgb8(&memory))
-        .flat_map(|(x, y)| (0..3).map(move |k| (x[k] as i32 - y[k] as i32).abs()))
-        .max();
-    assert!(worst <= Some(1), "colours differ by {worst:?}");
+    assert_eq!(rgb8(&tiled), rgb8(&memory), "exposure-compensated colours tiled and in memory");
 }
 
 /// `photofuse run` tile by tile (`--tile-points`): the same coloured PLY and correction
@@ -274,7 +264,7 @@ fn run_colours_tile_by_tile_as_in_memory() {
         assert_eq!(t[key], m[key], "{key}");
     }
     let (a, b) = (t["mean_displacement_px"].as_f64().unwrap(), m["mean_displacement_px"].as_f64().unwrap());
-    assert!(b > 0.3 && (a - b).abs() < 1e-6 * b, "mean displacement {a} vs {b}");
+    assert!(b > 0.3 && a == b, "mean displacement {a} vs {b}");
     for name in ["project.mlp", "cameras", "transform.json"] {
         assert!(dir.path().join("tiled").join(name).exists(), "{name}");
     }

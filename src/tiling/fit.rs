@@ -17,7 +17,7 @@ use super::types::{Progress, TileEntry};
 use crate::camera::CameraSet;
 use crate::correction::{CorrectionMode, PhotoCorrection, ResolvedSizes};
 use crate::error::{Error, Result};
-use crate::fusion::{OpenBorder, project_sample_with_depth};
+use crate::fusion::{FittedColouring, OpenBorder, project_sample_with_depth};
 use crate::io::ply::PlyStream;
 use crate::projection::{Photo, ProjectionParams};
 
@@ -73,6 +73,19 @@ impl GlobalFit {
     /// Photos whose pose the fit found wrong (left out of every tile).
     pub fn wrong_pose(&self, photo: usize) -> bool {
         self.photos.get(photo).is_some_and(|p| p.wrong_pose)
+    }
+
+    /// The colouring every tile applies, checked to be one of `n_photos` photos.
+    pub fn colouring(&self, n_photos: usize) -> Result<FittedColouring> {
+        if self.gains.len() != n_photos || (!self.photos.is_empty() && self.photos.len() != n_photos) {
+            return Err(Error::invalid_param("fit", format!("not for this plan's {n_photos} photos")));
+        }
+        Ok(FittedColouring {
+            gains: self.gains.clone(),
+            photos: self.photos.clone(),
+            sizes: self.sizes,
+            excluded: (0..n_photos).map(|k| self.wrong_pose(k)).collect(),
+        })
     }
 }
 
