@@ -112,37 +112,58 @@ pub enum pf_correction_mode {
     Consensus = 2,
 }
 
+/// The one list of the fields `pf_projection_params` and `ProjectionParams` share: those of the
+/// same name and type, and the correction's flat `correction_<name>` ones with the
+/// `CorrectionParams` field each is (`correction_mode` and `correction_flat_std`, whose types
+/// differ, are converted beside it). `$make` gets both lists.
+macro_rules! shared_projection_fields {
+    ($make:ident ! ($($args:tt)*)) => {
+        $make!(
+            $($args)*;
+            depth_tolerance, use_angle, angle_exponent, angle_two_sided, use_depth_edges, depth_edge_ratio,
+            depth_edge_ramp, use_border, border_ramp, use_mask, mask_ramp, splat_neighbors, splat_radius_factor,
+            best_k, min_weight, exposure_iterations;
+            correction_block_px: block_px, correction_search_px: search_px, correction_max_photos: max_photos,
+            correction_max_anchors: max_anchors, correction_silhouettes: silhouettes
+        )
+    };
+}
+
+/// `pf_projection_params` from `$p`, a `&ProjectionParams`.
+macro_rules! to_c_params {
+    ($p:ident, $mode:expr, $flat_std:expr; $($plain:ident),*; $($c:ident: $r:ident),*) => {
+        pf_projection_params {
+            $($plain: $p.$plain,)*
+            $($c: $p.correction.$r,)*
+            correction_mode: $mode,
+            correction_flat_std: $flat_std,
+        }
+    };
+}
+
+/// `ProjectionParams` from `$p`, a `&pf_projection_params`.
+macro_rules! from_c_params {
+    ($p:ident, $mode:expr, $flat_std:expr; $($plain:ident),*; $($c:ident: $r:ident),*) => {
+        ProjectionParams {
+            $($plain: $p.$plain,)*
+            correction: CorrectionParams {
+                $($r: $p.$c,)*
+                mode: $mode,
+                flat_std: $flat_std,
+                ..CorrectionParams::default()
+            },
+        }
+    };
+}
+
 impl From<&ProjectionParams> for pf_projection_params {
     fn from(p: &ProjectionParams) -> Self {
-        pf_projection_params {
-            depth_tolerance: p.depth_tolerance,
-            use_angle: p.use_angle,
-            angle_exponent: p.angle_exponent,
-            angle_two_sided: p.angle_two_sided,
-            use_depth_edges: p.use_depth_edges,
-            depth_edge_ratio: p.depth_edge_ratio,
-            depth_edge_ramp: p.depth_edge_ramp,
-            use_border: p.use_border,
-            border_ramp: p.border_ramp,
-            use_mask: p.use_mask,
-            mask_ramp: p.mask_ramp,
-            splat_neighbors: p.splat_neighbors,
-            splat_radius_factor: p.splat_radius_factor,
-            best_k: p.best_k,
-            min_weight: p.min_weight,
-            exposure_iterations: p.exposure_iterations,
-            correction_mode: match p.correction.mode {
-                CorrectionMode::Off => pf_correction_mode::Off,
-                CorrectionMode::Paper => pf_correction_mode::Paper,
-                CorrectionMode::Consensus => pf_correction_mode::Consensus,
-            } as u32,
-            correction_block_px: p.correction.block_px,
-            correction_search_px: p.correction.search_px,
-            correction_max_photos: p.correction.max_photos,
-            correction_flat_std: p.correction.flat_std as f64,
-            correction_max_anchors: p.correction.max_anchors,
-            correction_silhouettes: p.correction.silhouettes,
-        }
+        let mode = match p.correction.mode {
+            CorrectionMode::Off => pf_correction_mode::Off,
+            CorrectionMode::Paper => pf_correction_mode::Paper,
+            CorrectionMode::Consensus => pf_correction_mode::Consensus,
+        } as u32;
+        shared_projection_fields!(to_c_params!(p, mode, p.correction.flat_std as f64))
     }
 }
 
@@ -156,34 +177,7 @@ impl TryFrom<&pf_projection_params> for ProjectionParams {
             2 => CorrectionMode::Consensus,
             other => return Err(FfiError::InvalidEnum { name: "params.correction_mode", value: other }),
         };
-        Ok(ProjectionParams {
-            depth_tolerance: p.depth_tolerance,
-            use_angle: p.use_angle,
-            angle_exponent: p.angle_exponent,
-            angle_two_sided: p.angle_two_sided,
-            use_depth_edges: p.use_depth_edges,
-            depth_edge_ratio: p.depth_edge_ratio,
-            depth_edge_ramp: p.depth_edge_ramp,
-            use_border: p.use_border,
-            border_ramp: p.border_ramp,
-            use_mask: p.use_mask,
-            mask_ramp: p.mask_ramp,
-            splat_neighbors: p.splat_neighbors,
-            splat_radius_factor: p.splat_radius_factor,
-            best_k: p.best_k,
-            min_weight: p.min_weight,
-            exposure_iterations: p.exposure_iterations,
-            correction: CorrectionParams {
-                mode,
-                block_px: p.correction_block_px,
-                search_px: p.correction_search_px,
-                max_photos: p.correction_max_photos,
-                flat_std: p.correction_flat_std as f32,
-                max_anchors: p.correction_max_anchors,
-                silhouettes: p.correction_silhouettes,
-                ..CorrectionParams::default()
-            },
-        })
+        Ok(shared_projection_fields!(from_c_params!(p, mode, p.correction_flat_std as f32)))
     }
 }
 
@@ -828,4 +822,48 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
         unsafe { written.write(needed) };
         Ok(())
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn projection_params_round_trip_through_the_c_struct_field_by_field() {
+        let p = ProjectionParams {
+            depth_tolerance: 0.007,
+            use_angle: false,
+            angle_exponent: 2.5,
+            angle_two_sided: true,
+            use_depth_edges: false,
+            depth_edge_ratio: 0.03,
+            depth_edge_ramp: 0.04,
+            use_border: false,
+            border_ramp: 0.05,
+            use_mask: false,
+            mask_ramp: 0.06,
+            splat_neighbors: 11,
+            splat_radius_factor: 1.5,
+            best_k: 4,
+            min_weight: 0.125,
+            exposure_iterations: 3,
+            correction: CorrectionParams {
+                mode: CorrectionMode::Paper,
+                block_px: 9,
+                search_px: 17.0,
+                max_photos: 5,
+                flat_std: 0.25,
+                max_anchors: 1234,
+                silhouettes: false,
+                ..CorrectionParams::default()
+            },
+        };
+        let c = pf_projection_params::from(&p);
+        assert_eq!(c.correction_mode, pf_correction_mode::Paper as u32);
+        assert_eq!(ProjectionParams::try_from(&c).unwrap(), p);
+        let d = ProjectionParams::default();
+        assert_eq!(ProjectionParams::try_from(&pf_projection_params::from(&d)).unwrap(), d);
+        let bad = pf_projection_params { correction_mode: 7, ..c };
+        assert!(matches!(ProjectionParams::try_from(&bad), Err(FfiError::InvalidEnum { value: 7, .. })));
+    }
 }
