@@ -191,8 +191,37 @@ fn register_colorize_and_run_write_the_same_bytes_on_1_2_and_4_threads() {
         let Some(Colors::Rgb8(c)) = &ply.cloud.colors else { panic!("no colours") };
         assert!(c.iter().filter(|v| **v != [0, 0, 0]).count() > c.len() / 3, "{mode}: too few points coloured");
         if mode != "off" {
-            assert!(ply.scalars.iter().any(|f| f.name == "scalar_displacement_px"), "{mode}: no displacement field");
+            let moved = ply.scalars.iter().find(|f| f.name == "scalar_displacement_px").expect("a displacement field");
+            // The correction moves pixels here (the comparison pins the correction, not an idle one).
+            let mean = moved.values.iter().map(|&d| d as f64).sum::<f64>() / moved.values.len() as f64;
+            assert!(mean > 0.3, "{mode}: mean displacement {mean} px");
         }
+    }
+    // colorize tile by tile with the consensus: the fit sees every vertex, so on any thread
+    // count the merged PLY is the in-memory one, byte for byte.
+    let memory = std::fs::read(d.join("coloured_consensus_1.ply")).unwrap();
+    for t in THREADS {
+        let out = d.join(format!("tiled_{t}.ply"));
+        let work = d.join(format!("tiles_{t}"));
+        let args = [
+            "colorize",
+            "--quiet",
+            "--scan",
+            s(&scan),
+            "--cameras",
+            s(&model),
+            "--images",
+            s(&photos),
+            "--tile-points",
+            "3000",
+            "--work-dir",
+            s(&work),
+            "--out",
+            s(&out),
+        ];
+        photofuse_with_threads(t, &args);
+        assert!(work.join("fit.json").is_file(), "{t} threads: not tiled");
+        assert!(std::fs::read(&out).unwrap() == memory, "colorize tiled, {t} threads: not the in-memory bytes");
     }
 
     // run, with the cameras in the SfM frame and the transform onto the scan

@@ -8,7 +8,7 @@ import pytest
 
 import photofuse as pf
 
-from conftest import albedo, make_plane_scene, plane_mesh, read_ply_vertices, write_png, write_ply
+from conftest import albedo, make_plane_scene, plane_mesh, read_ply_vertices, write_colmap, write_png, write_ply
 
 
 @pytest.fixture(scope="module")
@@ -114,6 +114,31 @@ def test_same_colours_as_the_cli(cli, scene, tmp_path, cli_args, kwargs):
     if "scalar_displacement_px" in ply.dtype.names:
         assert np.array_equal(got.displacement_px, ply["scalar_displacement_px"])
         assert f"mean displacement {got.correction.mean_displacement_px:.2f} px" in stdout
+
+
+def test_same_colours_as_the_cli_where_the_correction_moves_them(cli, scene, tmp_path):
+    """Cameras 1 and 2 moved sideways (about 2 and 4 pixels in their photos): the consensus moves
+    pixels, and Python's colours are the CLI's bit for bit, through the same engine."""
+    cams = [dict(c) for c in scene["cams"]]
+    for k, c in enumerate(cams):
+        c["t"] = np.asarray(c["t"], dtype=float) + np.array([0.04 * k, -0.03 * k, 0.0])
+    model = tmp_path / "model"
+    write_colmap(model, cams)
+    out_ply = tmp_path / "out.ply"
+    stdout = cli("colorize", "--scan", scene["mesh"], "--cameras", model, "--images", scene["photos"],
+                 "--masks", scene["mask_dir"], "--out", out_ply)
+    args = (scene["vertices"], scene["faces"])
+    got = pf.colorize(*args, cameras=str(model), photos=scene["photos"], masks=scene["mask_dir"])
+    off = pf.colorize(*args, cameras=str(model), photos=scene["photos"], masks=scene["mask_dir"], correction="off")
+    assert got.correction.mean_displacement_px > 0.3, got.correction.mean_displacement_px
+    assert not np.array_equal(got.colors, off.colors)
+    ply = read_ply_vertices(out_ply)
+    want = np.stack([ply["red"], ply["green"], ply["blue"]], axis=1)
+    assert np.array_equal(got.colors, want)
+    assert np.array_equal(got.weight_sum, ply["scalar_weight_sum"])
+    assert np.array_equal(got.n_photos.astype(np.float32), ply["scalar_n_photos"])
+    assert np.array_equal(got.displacement_px, ply["scalar_displacement_px"])
+    assert f"mean displacement {got.correction.mean_displacement_px:.2f} px" in stdout
 
 
 def test_correction_runs_and_reports(scene):
