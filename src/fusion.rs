@@ -260,12 +260,12 @@ impl Job<'_, '_> {
         params.correction.check_support(n_photos)?;
         let none = vec![false; n_photos];
         let (mut field, mut timings) = self.pass(normals, n_photos, get, params, &none)?;
-        let wrong: Vec<(usize, f64, bool)> = field
+        let wrong: Vec<(usize, f64, bool, correction::pose_check::PoseEvidence)> = field
             .correction
             .as_ref()
             .map(|c| {
                 let wrong = c.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose);
-                wrong.map(|(k, p)| (k, p.disagreement, p.weak_support)).collect()
+                wrong.map(|(k, p)| (k, p.disagreement, p.weak_support, p.pose.clone())).collect()
             })
             .unwrap_or_default();
         if wrong.is_empty() {
@@ -277,7 +277,7 @@ impl Job<'_, '_> {
         let typical = typical[typical.len() / 2];
         let names: Vec<String> = (0..n_photos).map(|k| field_name(&field, k)).collect();
         let mut excluded = none;
-        for &(k, _, _) in &wrong {
+        for &(k, ..) in &wrong {
             excluded[k] = true;
         }
         let support = &params.correction.sfm_support;
@@ -285,7 +285,7 @@ impl Job<'_, '_> {
         let (second, t2) = self.pass(normals, n_photos, get, params, &excluded)?;
         field = second;
         field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));
-        for &(k, d, weak) in &wrong {
+        for (k, d, weak, pose) in wrong {
             field.warnings.push(ProjectionWarning::WrongPose {
                 photo: k,
                 name: names[k].clone(),
@@ -297,6 +297,8 @@ impl Job<'_, '_> {
                 p.wrong_pose = true;
                 p.disagreement = d;
                 p.weak_support = weak;
+                // The cues that left it out (the second pass never judged it).
+                p.pose = pose;
             }
         }
         timings.add(&t2);
