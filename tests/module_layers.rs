@@ -211,7 +211,10 @@ fn rust_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for p in entries {
         if p.is_dir() {
             rust_files(&p, out);
-        } else if p.extension().is_some_and(|e| e == "rs") {
+        } else if p.extension().is_some_and(|e| e == "rs")
+            && !p.file_stem().is_some_and(|s| s.to_string_lossy().ends_with("_tests"))
+        {
+            // `x_tests.rs` holds the `#[cfg(test)]` module of `x.rs` (tests may use any layer).
             out.push(p);
         }
     }
