@@ -57,9 +57,60 @@ pub fn normals_estimated(scan: &PlyData) -> bool {
     scan.faces.is_empty() && scan.cloud.normals.is_none()
 }
 
+/// The photo (and mask) files of a job, resolved and checked to exist, with the cameras in the
+/// scan's frame: what [`colorize_streaming`] decodes photo by photo, and the texture after it.
+#[derive(Debug, Clone)]
+pub struct PhotoFiles {
+    /// One per photo, moved into the scan's frame by `scan_from_cameras`.
+    pub cameras: Vec<crate::camera::Camera>,
+    pub paths: Vec<PathBuf>,
+    /// One per photo, when masks were given.
+    pub masks: Option<Vec<PathBuf>>,
+}
+
+impl PhotoFiles {
+    /// Resolves every photo and mask path of `inputs`; a missing photo is an error naming it.
+    pub fn resolve(inputs: &ColorizeInputs) -> Result<PhotoFiles> {
+        let cameras = match &inputs.scan_from_cameras {
+            Some(t) => inputs.cameras.transformed(t),
+            None => inputs.cameras.clone(),
+        };
+        let paths = photo_paths(&cameras, &inputs.cameras_path, &inputs.images)?;
+        for path in &paths {
+            if !path.is_file() {
+                return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "photo not found")));
+            }
+        }
+        let masks: Option<Vec<PathBuf>> = match &inputs.masks {
+            Some(dir) => Some(paths.iter().map(|p| mask_path(dir, p)).collect::<Result<_>>()?),
+            None => None,
+        };
+        Ok(PhotoFiles { cameras: cameras.cameras, paths, masks })
+    }
+
+    /// Number of photos.
+    pub fn len(&self) -> usize {
+        self.paths.len()
+    }
+
+    /// True without photos.
+    pub fn is_empty(&self) -> bool {
+        self.paths.is_empty()
+    }
+
+    /// Decodes photo `i` and its mask.
+    pub fn load(&self, i: usize) -> Result<Photo> {
+        let mut photo = Photo::load(self.cameras[i].clone(), &self.paths[i])?;
+        if let Some(m) = &self.masks {
+            photo.load_mask(&m[i])?;
+        }
+        Ok(photo)
+    }
+}
+
 /// The parameters for `inputs`: the angle factor two-sided where normals are estimated, and
 /// the wrong-pose check told of each photo's SfM support when the cameras carry SfM points.
-fn params_for(inputs: &ColorizeInputs, params: &ProjectionParams) -> ProjectionParams {
+pub fn params_for(inputs: &ColorizeInputs, params: &ProjectionParams) -> ProjectionParams {
     let mut p = if normals_estimated(&inputs.scan) { params.for_normals_without_sign() } else { params.clone() };
     p.correction = p.correction.with_support_of(&inputs.cameras);
     p
@@ -161,31 +212,15 @@ pub fn colorize_streaming_timed(
     depth16: bool,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<(PlyData, ColorField, ProjectionTimings)> {
-    let cameras = match &inputs.scan_from_cameras {
-        Some(t) => inputs.cameras.transformed(t),
-        None => inputs.cameras.clone(),
-    };
-    let paths = photo_paths(&cameras, &inputs.cameras_path, &inputs.images)?;
-    for path in &paths {
-        if !path.is_file() {
-            return Err(Error::io(path, std::io::Error::new(std::io::ErrorKind::NotFound, "photo not found")));
-        }
-    }
-    let masks: Option<Vec<PathBuf>> = match &inputs.masks {
-        Some(dir) => Some(paths.iter().map(|p| mask_path(dir, p)).collect::<Result<_>>()?),
-        None => None,
-    };
+    let files = PhotoFiles::resolve(inputs)?;
     crate::cloud::validate_finite(&inputs.scan.cloud.points, "scan")?;
     let normals = scan_normals(&inputs.scan)?;
     let faces = (!inputs.scan.faces.is_empty()).then_some(inputs.scan.faces.as_slice());
     let params = &params_for(inputs, params);
     let done = AtomicUsize::new(0);
-    let total = paths.len();
+    let total = files.len();
     let load = |i: usize| -> Result<Photo> {
-        let mut photo = Photo::load(cameras.cameras[i].clone(), &paths[i])?;
-        if let Some(m) = &masks {
-            photo.load_mask(&m[i])?;
-        }
+        let photo = files.load(i)?;
         progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
         Ok(photo)
     };

@@ -6,8 +6,10 @@
 //! texel is coloured exactly as a vertex at that point would be.
 
 pub mod charts;
+pub mod colour;
 pub mod fill;
 pub mod layout;
+pub mod output;
 pub mod pack;
 pub mod sample;
 pub mod simplify;
