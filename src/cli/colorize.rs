@@ -36,6 +36,8 @@ pub struct ColorizeArgs {
     out: PathBuf,
     #[command(flatten)]
     tiling: super::inputs::TilingArgs,
+    #[command(flatten)]
+    texture: super::texture::TextureArgs,
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
@@ -45,6 +47,13 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     let mode = correction.mode;
     // An output that cannot be written fails now, not after the projection.
     photofuse::io::atomic::check_writable(&args.out)?;
+    let texture = match args.texture.wanted()? {
+        true => Some(args.texture.options()?),
+        false => None,
+    };
+    if texture.is_some() && args.debug_masks.is_some() {
+        return Err(Error::invalid_param("--debug-masks", "not available with --texture"));
+    }
     let (cameras, warnings) = cameras::read_camera_set(&args.input.cameras)?;
     for w in &warnings {
         eprintln!("photofuse: warning: {w}");
@@ -61,6 +70,13 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
         args.tiling.tile_points,
     );
     if placement.is_tiled() {
+        if texture.is_some() {
+            let why = placement.over_cap_reason().unwrap_or_else(|| "--tile-points asks for tiles".into());
+            return Err(Error::invalid_param(
+                "--texture",
+                format!("the texture needs the scan in memory and this scan is coloured tile by tile ({why})"),
+            ));
+        }
         if args.debug_masks.is_some() || args.report.is_some() {
             return Err(Error::invalid_param(
                 "debug-masks",
@@ -92,6 +108,35 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     let params = photofuse::projection::ProjectionParams { best_k: args.best, correction, ..Default::default() };
     let progress = |done: usize, _: usize| bar.set_position(done as u64);
     bar.set_message("decoding and projecting");
+    if let Some((options, glb)) = &texture {
+        if inputs.scan.faces.is_empty() {
+            return Err(Error::invalid_param(
+                "--texture",
+                format!("{}: the scan has no faces; a texture atlas needs a triangle mesh", args.input.scan.display()),
+            ));
+        }
+        let dir = args.texture.texture.as_deref().expect("texture wanted");
+        let out = photofuse::texture::colour::colorize_textured(&inputs, &params, args.depth16, options, &progress)?;
+        bar.set_message("writing PLY and texture");
+        ply::write_ply(&args.out, &out.scan)?;
+        let files = photofuse::texture::output::write_texture_dir(dir, &out, glb)?;
+        bar.finish_and_clear();
+        for w in &out.field.warnings {
+            eprintln!("photofuse: warning: {w}");
+        }
+        println!("{}", files.figures.describe());
+        println!(
+            "coloured {} of {} points from {} photos into {} and {} ({:.2} s{})",
+            out.field.coloured(),
+            out.field.len(),
+            inputs.cameras.cameras.len(),
+            args.out.display(),
+            dir.display(),
+            start.elapsed().as_secs_f64(),
+            super::tiles::peak_memory()
+        );
+        return Ok(());
+    }
     let (ply_out, field, n_photos) = match &args.debug_masks {
         // Streaming: each photo is decoded when the projection needs it and dropped after.
         None => {

@@ -11,4 +11,5 @@ pub mod register;
 pub mod render;
 pub mod run;
 pub mod sfm;
+pub mod texture;
 pub mod tiles;
