@@ -36,8 +36,12 @@ pub struct ColorizeArgs {
     out: PathBuf,
     #[command(flatten)]
     tiling: super::inputs::TilingArgs,
+    /// Also write a textured mesh here: model.obj + model.mtl + model_<k>.png, model.glb and
+    /// texture.json (the figures).
+    #[arg(long)]
+    texture: Option<PathBuf>,
     #[command(flatten)]
-    texture: super::texture::TextureArgs,
+    texture_options: super::texture::TextureArgs,
 }
 
 pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
@@ -47,10 +51,7 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
     let mode = correction.mode;
     // An output that cannot be written fails now, not after the projection.
     photofuse::io::atomic::check_writable(&args.out)?;
-    let texture = match args.texture.wanted()? {
-        true => Some(args.texture.options()?),
-        false => None,
-    };
+    let texture = args.texture_options.wanted(args.texture.is_some())?;
     if texture.is_some() && args.debug_masks.is_some() {
         return Err(Error::invalid_param("--debug-masks", "not available with --texture"));
     }
@@ -115,7 +116,7 @@ pub fn run_colorize(args: &ColorizeArgs, quiet: bool) -> Result<()> {
                 format!("{}: the scan has no faces; a texture atlas needs a triangle mesh", args.input.scan.display()),
             ));
         }
-        let dir = args.texture.texture.as_deref().expect("texture wanted");
+        let dir = args.texture.as_deref().expect("texture wanted");
         let out = photofuse::texture::colour::colorize_textured(&inputs, &params, args.depth16, options, &progress)?;
         bar.set_message("writing PLY and texture");
         ply::write_ply(&args.out, &out.scan)?;

@@ -63,6 +63,11 @@ pub struct RunArgs {
     pub json: bool,
     #[command(flatten)]
     pub tiling: super::inputs::TilingArgs,
+    /// Also write a textured mesh into OUT/texture/ (model.obj, model.glb, texture.json).
+    #[arg(long)]
+    pub texture: bool,
+    #[command(flatten)]
+    pub texture_options: super::texture::TextureArgs,
 }
 
 impl RunArgs {
@@ -86,6 +91,7 @@ impl RunArgs {
         c.max_memory = self.tiling.max_memory.as_deref().map(photofuse::tiling::memory::parse_bytes).transpose()?;
         c.work_dir = self.tiling.work_dir.clone();
         c.tile_points = self.tiling.tile_points;
+        c.texture = self.texture_options.wanted(self.texture)?;
         Ok(c)
     }
 }
@@ -130,6 +136,9 @@ pub fn print_summary(s: &RunSummary) {
     if let Some(first) = s.outputs.first() {
         let dir = first.parent().map(|p| p.display().to_string()).unwrap_or_default();
         println!("outputs in {dir}: coloured.ply, project.mlp (MeshLab), report.html");
+    }
+    if let Some(t) = &s.texture {
+        println!("{}", t.describe());
     }
     if s.undistorted_rasters > 0 {
         println!(

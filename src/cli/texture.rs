@@ -1,6 +1,5 @@
-//! The texture options `colorize` and `run` share, turned into the library's parameters.
-
-use std::path::PathBuf;
+//! The texture options `colorize --texture DIR` and `run --texture` share, turned into the
+//! library's parameters.
 
 use photofuse::io::gltf::{GlbOptions, metres_per_unit};
 use photofuse::texture::TextureParams;
@@ -9,10 +8,6 @@ use photofuse::{Error, Result};
 
 #[derive(clap::Args, Clone, Default)]
 pub struct TextureArgs {
-    /// Also write a textured mesh here: model.obj + model.mtl + model_<k>.png, model.glb and
-    /// texture.json (the figures).
-    #[arg(long)]
-    pub texture: Option<PathBuf>,
     /// With --texture: simplify the scan's mesh to about this many faces first (quadric error,
     /// meshoptimizer); without it the mesh is textured as it is.
     #[arg(long)]
@@ -33,9 +28,10 @@ pub struct TextureArgs {
 }
 
 impl TextureArgs {
-    /// Whether a texture was asked for; texture options without `--texture` are an error.
-    pub fn wanted(&self) -> Result<bool> {
-        if self.texture.is_none() {
+    /// The options when `texture` (`--texture` was given); texture options without it are an
+    /// error.
+    pub fn wanted(&self, texture: bool) -> Result<Option<(TexturedOptions, GlbOptions)>> {
+        if !texture {
             let given = [
                 ("--simplify", self.simplify.is_some()),
                 ("--max-texels", self.max_texels.is_some()),
@@ -43,10 +39,11 @@ impl TextureArgs {
                 ("--max-texture-size", self.max_texture_size != 8192),
             ];
             if let Some((flag, _)) = given.iter().find(|(_, g)| *g) {
-                return Err(Error::invalid_param(*flag, "needs --texture DIR"));
+                return Err(Error::invalid_param(*flag, "needs --texture"));
             }
+            return Ok(None);
         }
-        Ok(self.texture.is_some())
+        self.options().map(Some)
     }
 
     /// The library's options, checked where they need no mesh.

@@ -14,6 +14,7 @@ use crate::fusion::ColorField;
 use crate::io::photo_files::ImageSource;
 use crate::io::ply::PlyData;
 use crate::io::transform_json::{self, TransformFile};
+use crate::texture::colour::{TexturedColouring, colorize_textured};
 use crate::tiling::TileInputs;
 use crate::tiling::run::{TileEvent, TiledReport, colour_tiled};
 
@@ -29,6 +30,9 @@ pub(super) enum Colouring {
 pub(super) struct Coloured {
     pub colouring: Colouring,
     pub photo_paths: Vec<PathBuf>,
+    /// With `config.texture`: the textured mesh and its figures (its `scan` and `field` moved
+    /// into `colouring`).
+    pub texture: Option<TexturedColouring>,
 }
 
 /// Colours the scan (taken whole when the run is in memory; the tile jobs read it again).
@@ -46,6 +50,13 @@ pub(super) fn colour_scan(
     let images = ImageSource::Folder(config.images.clone());
     let photo_paths = crate::io::photo_files::photo_paths(aligned, &cameras.path, &images)?;
     let n_cams = aligned.cameras.len();
+    let mut texture = None;
+    if state.tiled() && config.texture.is_some() {
+        return Err(Error::invalid_param(
+            "--texture",
+            "the texture needs the scan in memory and this scan is coloured tile by tile (beyond --max-memory, or --tile-points)",
+        ));
+    }
     let colouring = if state.tiled() {
         // The tile jobs read the cameras as SfM (or the user) gave them and this run's
         // transform, as `colorize --transform` does.
@@ -103,12 +114,24 @@ pub(super) fn colour_scan(
         let done = |d: usize, _: usize| {
             progress(RunProgress { stage: "colour projection", fraction: d as f64 / n_cams.max(1) as f64 })
         };
-        let (coloured, field, ptimes) =
-            crate::colorize::colorize_streaming_timed(&inputs, &config.projection, config.depth16, &done)?;
-        state.times.correction = ptimes.correction;
+        let (coloured, field) = match &config.texture {
+            Some((options, _)) => {
+                let mut t = colorize_textured(&inputs, &config.projection, config.depth16, options, &done)?;
+                let coloured = std::mem::take(&mut t.scan);
+                let field = std::mem::take(&mut t.field);
+                texture = Some(t);
+                (coloured, field)
+            }
+            None => {
+                let (coloured, field, ptimes) =
+                    crate::colorize::colorize_streaming_timed(&inputs, &config.projection, config.depth16, &done)?;
+                state.times.correction = ptimes.correction;
+                (coloured, field)
+            }
+        };
         state.warnings.extend(field.warnings.iter().map(|w| w.to_string()));
         Colouring::InMemory { scan: inputs.scan, coloured, field }
     };
     state.times.colorize = t.elapsed().as_secs_f64() - state.times.correction;
-    Ok(Coloured { colouring, photo_paths })
+    Ok(Coloured { colouring, photo_paths, texture })
 }

@@ -74,6 +74,9 @@ pub struct RunConfig {
     pub work_dir: Option<PathBuf>,
     /// Colour tile by tile, at most this many points a tile, whatever the memory.
     pub tile_points: Option<usize>,
+    /// Also write a textured mesh into `result/texture/` (`run --texture`): how to build it and
+    /// the GLB's units. Needs the scan in memory.
+    pub texture: Option<(crate::texture::colour::TexturedOptions, crate::io::gltf::GlbOptions)>,
 }
 
 impl RunConfig {
@@ -99,6 +102,7 @@ impl RunConfig {
             max_memory: None,
             work_dir: None,
             tile_points: None,
+            texture: None,
         }
     }
 }
@@ -161,6 +165,8 @@ pub struct RunSummary {
     /// The largest shift those cameras' distortion makes at a frame corner, pixels: how far
     /// MeshLab's rasters would be off on the original photos.
     pub undistortion_corner_shift_px: f64,
+    /// With `--texture`: the texture's figures (texel size, atlases, fill, charts, stretch).
+    pub texture: Option<crate::texture::output::TextureFigures>,
     pub times: StageTimes,
     pub outputs: Vec<PathBuf>,
     pub settings: serde_json::Value,

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use super::colouring::{Colouring, Coloured};
+use super::colouring::{Coloured, Colouring};
 use super::register::Registered;
 use super::{RunArtifacts, RunConfig, RunProgress, RunSummary, UNDISTORTED_DIR, report};
 use crate::error::{Error, Result};
@@ -25,6 +25,8 @@ pub(super) struct Staged {
     pub undistorted_rasters: usize,
     /// The largest shift those cameras' distortion makes at a frame corner, pixels.
     pub worst_corner_shift_px: f64,
+    /// With a texture: its figures (its files are in `texture/`).
+    pub texture: Option<crate::texture::output::TextureFigures>,
 }
 
 /// Writes the coloured PLY, `project.mlp`, the cameras and `transform.json` into a fresh
@@ -40,8 +42,8 @@ pub(super) fn stage_outputs(
     let _ = std::fs::remove_dir_all(&staging);
     std::fs::create_dir_all(&staging).map_err(|e| Error::io(&staging, e))?;
     match write_staged(config, registered, coloured, &staging) {
-        Ok((names, undistorted_rasters, worst_corner_shift_px)) => {
-            Ok(Staged { staging, names, undistorted_rasters, worst_corner_shift_px })
+        Ok((names, undistorted_rasters, worst_corner_shift_px, texture)) => {
+            Ok(Staged { staging, names, undistorted_rasters, worst_corner_shift_px, texture })
         }
         Err(e) => {
             let _ = std::fs::remove_dir_all(&staging);
@@ -55,7 +57,7 @@ fn write_staged(
     registered: &Registered,
     coloured: &Coloured,
     staging: &Path,
-) -> Result<(Vec<PathBuf>, usize, f64)> {
+) -> Result<(Vec<PathBuf>, usize, f64, Option<crate::texture::output::TextureFigures>)> {
     let aligned = &registered.aligned;
     let paths = &coloured.photo_paths;
     let mut names = vec![PathBuf::from("coloured.ply")];
@@ -114,7 +116,15 @@ fn write_staged(
     };
     transform_json::write_transform(&staging.join("transform.json"), &tf)?;
     names.push("transform.json".into());
-    Ok((names, undistorted.files.len(), undistorted.worst_corner_shift_px))
+    let texture = match (&coloured.texture, &config.texture) {
+        (Some(t), Some((_, glb))) => {
+            let files = crate::texture::output::write_texture_dir(&staging.join("texture"), t, glb)?;
+            names.push("texture".into());
+            Some(files.figures)
+        }
+        _ => None,
+    };
+    Ok((names, undistorted.files.len(), undistorted.worst_corner_shift_px, texture))
 }
 
 /// Writes the report (for a scan coloured in memory) into the staging folder; on an error the

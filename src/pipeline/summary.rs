@@ -2,7 +2,7 @@
 //! that decide the result.
 
 use super::cameras::Cameras;
-use super::colouring::{Colouring, Coloured};
+use super::colouring::{Coloured, Colouring};
 use super::outputs::Staged;
 use super::register::Registered;
 use super::state::RunState;
@@ -71,6 +71,7 @@ pub(super) fn summarise(
         correction_notes,
         undistorted_rasters: staged.undistorted_rasters,
         undistortion_corner_shift_px: staged.worst_corner_shift_px,
+        texture: staged.texture.clone(),
         times: state.times.clone(),
         outputs: Vec::new(),
         settings: settings_json(config),
