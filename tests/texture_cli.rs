@@ -1,0 +1,397 @@
+//! Textured colouring, library and `colorize --texture`: the seeded vase of
+//! `synthetic::textured` (photos rendered from the textured geometry, true albedo known), its
+//! photos written as PNG with alpha masks and its cameras as a COLMAP model.
+//!
+//! Scores are PSNR against the true albedo at seeded surface points: a texture is sampled
+//! bilinearly by UV at points of its mesh's faces, per-vertex colour is interpolated over the
+//! faces (as a viewer shows it); the truth is the albedo of the solid of revolution at the
+//! point's angle and height (the nearest true-surface point).
+
+use std::path::{Path, PathBuf};
+
+use photofuse::camera::CameraSet;
+use photofuse::colorize::{ColorizeInputs, ImageSource, colorize_streaming};
+use photofuse::correction::{CorrectionMode, CorrectionParams};
+use photofuse::io::cameras::write_camera_set;
+use photofuse::io::ply::{PlyData, read_ply, write_ply};
+use photofuse::io::textured_mesh::{AtlasPixels, TexturedMesh};
+use photofuse::projection::ProjectionParams;
+use photofuse::synthetic::textured::{CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, textured_scene};
+use photofuse::texture::colour::{TexturedOptions, colorize_textured};
+use photofuse::{Colors, PointCloud};
+
+mod common;
+use common::{photofuse, s, write_masked_photos};
+
+fn spec() -> TexturedSceneSpec {
+    TexturedSceneSpec { n_theta: 256, n_z: 192, photos: 12, ..Default::default() }
+}
+
+/// Writes the scene's scan, photos (masks as alpha) and the cameras (`disturbed` or true) into
+/// `dir`; returns the scan's path.
+fn write_scene(dir: &Path, scene: &TexturedScene, disturbed: bool) -> PathBuf {
+    let truth: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let cameras = if disturbed { disturb_cameras(&truth, &CameraErrors::default()) } else { truth };
+    std::fs::create_dir_all(dir.join("model")).unwrap();
+    write_camera_set(&dir.join("model"), &CameraSet { cameras, points: None }).unwrap();
+    write_masked_photos(&dir.join("photos"), &scene.photos);
+    let mut cloud = PointCloud::from_points(scene.points.clone());
+    cloud.normals = Some(scene.normals.clone());
+    let scan = dir.join("scan.ply");
+    write_ply(&scan, &PlyData { cloud, faces: scene.faces.clone(), ..Default::default() }).unwrap();
+    scan
+}
+
+fn inputs(dir: &Path, scan: PlyData) -> ColorizeInputs {
+    let (cameras, _) = photofuse::io::cameras::read_camera_set(&dir.join("model")).unwrap();
+    ColorizeInputs {
+        scan,
+        cameras,
+        cameras_path: dir.join("model"),
+        images: ImageSource::Folder(dir.join("photos")),
+        masks: None,
+        scan_from_cameras: None,
+    }
+}
+
+/// Seeded barycentric points on `faces`, area-weighted: (face, barycentrics), `n` of them.
+fn surface_samples(positions: &[[f64; 3]], faces: &[[u32; 3]], n: usize, seed: u64) -> Vec<(usize, [f64; 3])> {
+    let area = |f: &[u32; 3]| {
+        let [a, b, c] = f.map(|v| positions[v as usize]);
+        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let w = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
+        let x = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
+        (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt() / 2.0
+    };
+    let mut cumulative = Vec::with_capacity(faces.len());
+    let mut total = 0.0;
+    for f in faces {
+        total += area(f);
+        cumulative.push(total);
+    }
+    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    let mut next = || {
+        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    (0..n)
+        .map(|_| {
+            let t = next() * total;
+            let f = cumulative.partition_point(|&c| c < t).min(faces.len() - 1);
+            let (mut a, mut b) = (next(), next());
+            if a + b > 1.0 {
+                (a, b) = (1.0 - a, 1.0 - b);
+            }
+            (f, [1.0 - a - b, a, b])
+        })
+        .collect()
+}
+
+fn point_at(positions: &[[f64; 3]], face: [u32; 3], w: [f64; 3]) -> [f64; 3] {
+    let mut p = [0.0; 3];
+    for k in 0..3 {
+        for d in 0..3 {
+            p[d] += w[k] * positions[face[k] as usize][d];
+        }
+    }
+    p
+}
+
+/// Bilinear lookup of atlas `a` at `uv` (v down, texel centres at +0.5), 0..1.
+fn atlas_at(mesh: &TexturedMesh, a: usize, uv: [f64; 2]) -> [f64; 3] {
+    let atlas = &mesh.atlases[a];
+    let (w, h) = (atlas.width as i64, atlas.height as i64);
+    let x = uv[0] * w as f64 - 0.5;
+    let y = uv[1] * h as f64 - 0.5;
+    let (x0, y0) = (x.floor(), y.floor());
+    let (fx, fy) = (x - x0, y - y0);
+    let get = |xi: i64, yi: i64| -> [f64; 3] {
+        let i = (yi.clamp(0, h - 1) * w + xi.clamp(0, w - 1)) as usize * 3;
+        match &atlas.pixels {
+            AtlasPixels::Rgb8(p) => [0, 1, 2].map(|k| p[i + k] as f64 / 255.0),
+            AtlasPixels::Rgb16(p) => [0, 1, 2].map(|k| p[i + k] as f64 / 65535.0),
+        }
+    };
+    let (x0, y0) = (x0 as i64, y0 as i64);
+    let (c00, c10, c01, c11) = (get(x0, y0), get(x0 + 1, y0), get(x0, y0 + 1), get(x0 + 1, y0 + 1));
+    [0, 1, 2].map(|k| (c00[k] * (1.0 - fx) + c10[k] * fx) * (1.0 - fy) + (c01[k] * (1.0 - fx) + c11[k] * fx) * fy)
+}
+
+fn psnr(pairs: impl Iterator<Item = ([f64; 3], [f32; 3])>) -> f64 {
+    let (mut sum, mut n) = (0.0, 0usize);
+    for (c, t) in pairs {
+        sum += (0..3).map(|k| (c[k] - t[k] as f64).powi(2)).sum::<f64>();
+        n += 3;
+    }
+    10.0 * (n as f64 / sum).log10()
+}
+
+/// PSNR of a texture at `n` seeded points of its mesh.
+fn texture_psnr(scene: &TexturedScene, mesh: &TexturedMesh, n: usize) -> f64 {
+    let samples = surface_samples(&mesh.positions, &mesh.faces, n, 7);
+    psnr(samples.into_iter().map(|(f, w)| {
+        let uv = mesh.face_uvs[f];
+        let at = [0, 1].map(|d| (0..3).map(|k| w[k] * uv[k][d] as f64).sum::<f64>());
+        let p = point_at(&mesh.positions, mesh.faces[f], w);
+        (atlas_at(mesh, mesh.face_atlas[f] as usize, at), scene.texture.albedo(p))
+    }))
+}
+
+/// PSNR of per-vertex colours interpolated over the faces at `n` seeded points.
+fn vertex_psnr(scene: &TexturedScene, ply: &PlyData, n: usize) -> f64 {
+    let Some(Colors::Rgb8(colors)) = &ply.cloud.colors else { panic!("no 8-bit colours") };
+    let points = &ply.cloud.points;
+    let samples = surface_samples(points, &ply.faces, n, 7);
+    psnr(samples.into_iter().map(|(f, w)| {
+        let face = ply.faces[f];
+        let c = [0, 1, 2].map(|d| (0..3).map(|k| w[k] * colors[face[k] as usize][d] as f64 / 255.0).sum::<f64>());
+        (c, scene.texture.albedo(point_at(points, face, w)))
+    }))
+}
+
+fn consensus() -> ProjectionParams {
+    ProjectionParams {
+        correction: CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() },
+        ..Default::default()
+    }
+}
+
+fn no_correction() -> ProjectionParams {
+    ProjectionParams {
+        correction: CorrectionParams { mode: CorrectionMode::Off, ..Default::default() },
+        ..Default::default()
+    }
+}
+
+const SAMPLES: usize = 150_000;
+
+/// A texture on the full scan, looked up at the scan's vertices, gives the vertex colours: a
+/// texel is coloured as a vertex at that point is. Away from the albedo's edges (where the
+/// bilinear lookup mixes neighbours across an edge) within 1/255 on average.
+#[test]
+fn a_texture_on_the_full_mesh_at_the_vertices_is_the_vertex_colour() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 128, n_z: 96, photos: 8, ..Default::default() });
+    let scan = write_scene(dir.path(), &scene, false);
+    let inputs = inputs(dir.path(), read_ply(&scan).unwrap());
+    let params = no_correction();
+    let t = colorize_textured(&inputs, &params, false, &TexturedOptions::default(), &|_, _| ()).unwrap();
+    let Some(Colors::Rgb8(colors)) = &t.scan.cloud.colors else { panic!() };
+    // The same mesh, the same vertices.
+    assert_eq!(t.mesh.positions, inputs.scan.cloud.points);
+    let texel = t.stats.texel_size;
+    let mut diffs = Vec::new();
+    for (f, face) in t.mesh.faces.iter().enumerate() {
+        for k in 0..3 {
+            let v = face[k] as usize;
+            if t.field.n_photos[v] == 0 || scene.edge_distance[v] < 3.0 * texel {
+                continue;
+            }
+            let uv = t.mesh.face_uvs[f][k].map(|c| c as f64);
+            let c = atlas_at(&t.mesh, t.mesh.face_atlas[f] as usize, uv);
+            diffs.push((0..3).map(|d| (c[d] - colors[v][d] as f64 / 255.0).abs()).fold(0.0, f64::max));
+        }
+    }
+    diffs.sort_by(f64::total_cmp);
+    let mean = diffs.iter().sum::<f64>() / diffs.len() as f64;
+    let p95 = diffs[diffs.len() * 95 / 100];
+    println!("{} corners: mean {:.3}/255, p95 {:.3}/255, texel {texel:.4}", diffs.len(), mean * 255.0, p95 * 255.0);
+    assert!(diffs.len() > 10_000, "{}", diffs.len());
+    assert!(mean * 255.0 <= 1.0, "mean {:.3}/255", mean * 255.0);
+    // Photos decoded once for the texture, depth buffers drawn once.
+    assert_eq!(t.texture_photo_decodes, 8, "decodes");
+    assert_eq!(t.depth_renders, 8, "renders");
+}
+
+/// A 40x coarser mesh with a texture scores within 1 dB of per-vertex colour on the full scan
+/// and clearly above per-vertex colour on the coarse mesh (exact cameras); with misregistered
+/// cameras and the consensus correction the texture keeps the correction's gain.
+#[test]
+fn a_coarse_textured_mesh_scores_as_the_full_scan() {
+    let scene = textured_scene(&spec());
+    let target = scene.faces.len() / 40;
+    for disturbed in [false, true] {
+        let dir = tempfile::tempdir().unwrap();
+        let scan = write_scene(dir.path(), &scene, disturbed);
+        let full = inputs(dir.path(), read_ply(&scan).unwrap());
+        let params = if disturbed { consensus() } else { no_correction() };
+        let options = TexturedOptions { simplify_faces: Some(target), ..Default::default() };
+        let t = colorize_textured(&full, &params, false, &options, &|_, _| ()).unwrap();
+        let full_vertex = vertex_psnr(&scene, &t.scan, SAMPLES);
+        let textured = texture_psnr(&scene, &t.mesh, SAMPLES);
+        // Per-vertex colour of the coarse mesh itself.
+        let coarse_scan = PlyData {
+            cloud: PointCloud::from_points(t.mesh.positions.clone()),
+            faces: t.mesh.faces.clone(),
+            ..Default::default()
+        };
+        let coarse = inputs(dir.path(), coarse_scan);
+        let (coarse_ply, _) = colorize_streaming(&coarse, &params, false, &|_, _| ()).unwrap();
+        let coarse_vertex = vertex_psnr(&scene, &coarse_ply, SAMPLES);
+        println!(
+            "disturbed {disturbed}: {} -> {} faces, texel {:.4}, {} charts, {} atlases; full per-vertex {full_vertex:.2} dB, \
+             coarse textured {textured:.2} dB, coarse per-vertex {coarse_vertex:.2} dB; texture {:.2} s, vertices {:.2} s, {} decodes",
+            scene.faces.len(),
+            t.mesh.faces.len(),
+            t.stats.texel_size,
+            t.stats.chart_count,
+            t.stats.atlas_count(),
+            t.texture_seconds,
+            t.vertex_seconds,
+            t.texture_photo_decodes
+        );
+        assert!(t.mesh.faces.len() * 20 <= scene.faces.len(), "{} faces", t.mesh.faces.len());
+        assert!(textured > full_vertex - 1.0, "disturbed {disturbed}: textured {textured:.2}, full {full_vertex:.2}");
+        assert!(
+            textured > coarse_vertex + 3.0,
+            "disturbed {disturbed}: textured {textured:.2}, coarse {coarse_vertex:.2}"
+        );
+    }
+}
+
+fn base_args(dir: &Path) -> Vec<String> {
+    [
+        "colorize",
+        "--quiet",
+        "--scan",
+        s(&dir.join("scan.ply")),
+        "--cameras",
+        s(&dir.join("model")),
+        "--images",
+        s(&dir.join("photos")),
+        "--no-correction",
+        "--out",
+        s(&dir.join("out.ply")),
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+fn run(args: &[String]) -> (bool, String, String) {
+    let refs: Vec<&str> = args.iter().map(|a| a.as_str()).collect();
+    photofuse(&refs)
+}
+
+/// `colorize --texture` writes the OBJ set, the GLB and texture.json beside the PLY, prints the
+/// figures, and the GLB passes the Khronos validator.
+#[test]
+fn colorize_texture_writes_obj_glb_and_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 96, n_z: 72, photos: 6, ..Default::default() });
+    write_scene(dir.path(), &scene, false);
+    let tex = dir.path().join("tex");
+    let mut args = base_args(dir.path());
+    args.extend(["--texture", s(&tex), "--simplify", "2000", "--scan-units", "mm"].map(String::from));
+    let (ok, stdout, stderr) = run(&args);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("texture: ") && stdout.contains("charts") && stdout.contains("worst stretch"), "{stdout}");
+    for f in ["model.obj", "model.mtl", "model_0.png", "model.glb", "texture.json"] {
+        assert!(tex.join(f).is_file(), "{f} missing");
+    }
+    assert!(dir.path().join("out.ply").is_file());
+    let figures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tex.join("texture.json")).unwrap()).unwrap();
+    assert!(figures["faces"].as_u64().unwrap() <= 2100, "{figures}");
+    assert!(figures["atlas_count"].as_u64().unwrap() >= 1);
+    assert!(figures["fill_ratio"].as_f64().unwrap() > 0.1);
+    assert!(figures["worst_stretch"].as_f64().unwrap() >= 1.0);
+    let png = image::open(tex.join("model_0.png")).unwrap();
+    let size =
+        figures["atlas_sizes"][0].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect::<Vec<_>>();
+    assert_eq!([png.width(), png.height()], [size[0], size[1]]);
+    // A texel size given in mm: 0.1 mm on a scan in cm is 0.01 units.
+    let tex2 = dir.path().join("tex2");
+    let mut args = base_args(dir.path());
+    args.extend(["--texture", s(&tex2), "--texel-size", "0.1", "--scan-units", "cm"].map(String::from));
+    let (ok, _, stderr) = run(&args);
+    assert!(ok, "{stderr}");
+    let figures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tex2.join("texture.json")).unwrap()).unwrap();
+    assert!((figures["texel_size"].as_f64().unwrap() - 0.01).abs() < 1e-12, "{figures}");
+    if let Some(reports) = gltf_validator::validate(&[tex.join("model.glb")]) {
+        for r in reports {
+            assert_eq!(r["issues"]["numErrors"], 0, "{r}");
+            assert_eq!(r["issues"]["numWarnings"], 0, "{r}");
+        }
+    }
+}
+
+#[path = "support/gltf_validator.rs"]
+mod gltf_validator;
+
+/// Bad input is refused with the file or option named, before any output.
+#[test]
+fn bad_texture_input_is_refused_with_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 48, n_z: 36, photos: 4, ..Default::default() });
+    write_scene(dir.path(), &scene, false);
+    let tex = dir.path().join("tex");
+    let with = |extra: &[&str]| {
+        let mut args = base_args(dir.path());
+        args.extend(["--texture", s(&tex)].map(String::from));
+        args.extend(extra.iter().map(|a| a.to_string()));
+        run(&args)
+    };
+    let (ok, _, err) = with(&["--max-texture-size", "1000"]);
+    assert!(!ok && err.contains("max-texture-size") && err.contains("power of two"), "{err}");
+    let (ok, _, err) = with(&["--max-texels", "10"]);
+    assert!(!ok && err.contains("max_texels") && err.contains("less than one texel"), "{err}");
+    let (ok, _, err) = with(&["--tile-points", "1000"]);
+    assert!(!ok && err.contains("--texture") && err.contains("tile by tile"), "{err}");
+    let (ok, _, err) = with(&["--scan-units", "furlong"]);
+    assert!(!ok && err.contains("scan-units"), "{err}");
+    // A cloud: no faces.
+    let cloud = dir.path().join("cloud.ply");
+    write_ply(&cloud, &PlyData { cloud: PointCloud::from_points(scene.points.clone()), ..Default::default() }).unwrap();
+    let mut args = base_args(dir.path());
+    args[3] = s(&cloud).to_string();
+    args.extend(["--texture", s(&tex)].map(String::from));
+    let (ok, _, err) = run(&args);
+    assert!(!ok && err.contains("cloud.ply") && err.contains("no faces"), "{err}");
+    // Texture options without --texture.
+    let mut args = base_args(dir.path());
+    args.extend(["--simplify", "100"].map(String::from));
+    let (ok, _, err) = run(&args);
+    assert!(!ok && err.contains("--simplify") && err.contains("--texture"), "{err}");
+    assert!(!tex.exists(), "a refused run wrote the texture folder");
+    assert!(!dir.path().join("out.ply").exists(), "a refused run wrote the PLY");
+}
+
+/// `run --texture` writes `result/texture/` and records the figures in `run.json`.
+#[test]
+fn run_texture_writes_the_texture_folder_and_its_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 96, n_z: 72, photos: 6, ..Default::default() });
+    write_scene(dir.path(), &scene, false);
+    let out = dir.path().join("result");
+    let (photos, scan, model) = (dir.path().join("photos"), dir.path().join("scan.ply"), dir.path().join("model"));
+    let args = [
+        "run",
+        "--quiet",
+        "--images",
+        s(&photos),
+        "--scan",
+        s(&scan),
+        "--cameras",
+        s(&model),
+        "--cameras-in-scan-frame",
+        "--correction",
+        "off",
+        "--texture",
+        "--simplify",
+        "2000",
+        "--out",
+        s(&out),
+    ];
+    let (ok, stdout, stderr) = photofuse(&args);
+    assert!(ok, "{stderr}");
+    assert!(stdout.contains("texture: "), "{stdout}");
+    for f in ["model.obj", "model.mtl", "model_0.png", "model.glb", "texture.json"] {
+        assert!(out.join("texture").join(f).is_file(), "{f} missing");
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("run.json")).unwrap()).unwrap();
+    let t = &summary["texture"];
+    assert!(t["atlas_count"].as_u64().unwrap() >= 1 && t["chart_count"].as_u64().unwrap() >= 1, "{t}");
+    assert!(t["faces"].as_u64().unwrap() <= 2100, "{t}");
+}
