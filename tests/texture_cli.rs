@@ -182,8 +182,8 @@ fn a_texture_on_the_full_mesh_at_the_vertices_is_the_vertex_colour() {
     let texel = t.stats.texel_size;
     let mut diffs = Vec::new();
     for (f, face) in t.mesh.faces.iter().enumerate() {
-        for k in 0..3 {
-            let v = face[k] as usize;
+        for (k, &v) in face.iter().enumerate() {
+            let v = v as usize;
             if t.field.n_photos[v] == 0 || scene.edge_distance[v] < 3.0 * texel {
                 continue;
             }
