@@ -265,7 +265,7 @@ impl Job<'_, '_> {
             .as_ref()
             .map(|c| {
                 let wrong = c.photos.iter().enumerate().filter(|(_, p)| p.wrong_pose);
-                wrong.map(|(k, p)| (k, p.disagreement, p.weak_support, p.pose.clone())).collect()
+                wrong.map(|(k, p)| (k, p.disagreement, p.weak_support, p.pose)).collect()
             })
             .unwrap_or_default();
         if wrong.is_empty() {
@@ -285,7 +285,7 @@ impl Job<'_, '_> {
         let (second, t2) = self.pass(normals, n_photos, get, params, &excluded)?;
         field = second;
         field.warnings.retain(|w| !matches!(w, ProjectionWarning::PhotoSeesNoPoint { photo, .. } if excluded[*photo]));
-        for (k, d, weak, pose) in wrong {
+        for &(k, d, weak, pose) in &wrong {
             field.warnings.push(ProjectionWarning::WrongPose {
                 photo: k,
                 name: names[k].clone(),
