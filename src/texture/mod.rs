@@ -141,6 +141,23 @@ impl TextureStats {
     }
 }
 
+/// Checks `faces` index `positions` and that every vertex a face uses is finite (unused
+/// vertices may be anything); the error names the face or the vertex.
+pub(crate) fn check_face_vertices(positions: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<()> {
+    crate::projection::mesh::check_faces(faces, positions.len())?;
+    let mut used = vec![false; positions.len()];
+    for &v in faces.iter().flatten() {
+        used[v as usize] = true;
+    }
+    match (0..positions.len()).find(|&i| used[i] && positions[i].iter().any(|c| !c.is_finite())) {
+        None => Ok(()),
+        Some(index) => {
+            let [x, y, z] = positions[index];
+            Err(Error::NonFinitePoint { what: "mesh vertex (in a face)".into(), index, x, y, z })
+        }
+    }
+}
+
 /// Builds the textured mesh of `positions` / `faces`: charts, flattening, packing, texel
 /// samples coloured by `colour` (at most `params.batch_texels` per call, chart by chart), and
 /// the fills. `cameras` set the default texel size. Errors: no faces, a face index out of range,
@@ -156,23 +173,7 @@ pub fn build(
     if faces.is_empty() {
         return Err(Error::invalid_param("faces", "the mesh has no faces: a texture atlas needs triangles"));
     }
-    crate::projection::mesh::check_faces(faces, positions.len())?;
-    let mut used = vec![false; positions.len()];
-    for f in faces {
-        for &v in f {
-            used[v as usize] = true;
-        }
-    }
-    if let Some(i) = (0..positions.len()).find(|&i| used[i] && positions[i].iter().any(|c| !c.is_finite())) {
-        let p = positions[i];
-        return Err(Error::NonFinitePoint {
-            what: "mesh vertex (in a face)".into(),
-            index: i,
-            x: p[0],
-            y: p[1],
-            z: p[2],
-        });
-    }
+    check_face_vertices(positions, faces)?;
     params.validate(faces.len())?;
 
     let face_normals = charts::face_normals(positions, faces);

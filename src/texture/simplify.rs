@@ -24,18 +24,7 @@ pub fn simplify(positions: &[[f64; 3]], faces: &[[u32; 3]], target_faces: usize)
     if target_faces == 0 {
         return Err(Error::invalid_param("target_faces", "must be at least 1"));
     }
-    crate::projection::mesh::check_faces(faces, positions.len())?;
-    if let Some(i) = faces.iter().flatten().map(|&v| v as usize).find(|&v| positions[v].iter().any(|c| !c.is_finite()))
-    {
-        let p = positions[i];
-        return Err(Error::NonFinitePoint {
-            what: "mesh vertex (in a face)".into(),
-            index: i,
-            x: p[0],
-            y: p[1],
-            z: p[2],
-        });
-    }
+    super::check_face_vertices(positions, faces)?;
     let indices: Vec<u32> = faces.iter().flatten().copied().collect();
     let (kept, relative_error) = if target_faces >= faces.len() {
         (indices, 0.0)

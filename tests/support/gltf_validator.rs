@@ -1,7 +1,7 @@
 //! The Khronos glTF-Validator for the tests that write GLB files (the npm package
 //! `gltf-validator`, installed by `.ci/run` into `target/gltf-validator`; `PF_GLTF_VALIDATOR`
 //! names another install folder; `PF_SKIP_GLTF_VALIDATOR=1` skips it on a local run, never
-//! under `CI`). The same checks as `tests/texture_formats.rs` makes.
+//! under `CI`). Shared by `tests/texture_formats.rs` and `tests/texture_cli.rs`.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
