@@ -549,6 +549,76 @@ typedef struct pf_icp_result {
   bool scale_at_bound;
 } pf_icp_result;
 
+/**
+ * How `pf_colorize_texture_write` builds the texture (`pf_texture_params_default()` gives the
+ * defaults `photofuse colorize --texture` uses). Sizes are in scan units.
+ */
+typedef struct pf_texture_params {
+  /**
+   * Scan units per texel; 0: the finest photo pixel footprint on the surface.
+   */
+  double texel_size;
+  /**
+   * At most this many texels inside charts (the texel size is raised to fit); 0: no limit.
+   */
+  uint64_t max_texels;
+  /**
+   * Largest atlas edge, a power of two from 64 to 32768.
+   */
+  uint32_t max_texture_size;
+  /**
+   * Half-angle in degrees (0, 80] of the normal cone a chart's faces keep round its axis.
+   */
+  double max_cone_deg;
+  /**
+   * Simplify the scan's mesh to about this many faces first; 0: the mesh as it is.
+   */
+  size_t simplify_faces;
+  /**
+   * Metres per scan unit, for the GLB (> 0; 1 for metres).
+   */
+  double metres_per_unit;
+  /**
+   * 16-bit colours (the coloured scan and the atlases) instead of 8-bit.
+   */
+  bool depth16;
+} pf_texture_params;
+
+/**
+ * The figures of a texture build (as the folder's texture.json records them).
+ */
+typedef struct pf_texture_result {
+  /**
+   * Scan units per texel.
+   */
+  double texel_size;
+  size_t atlas_count;
+  /**
+   * Fraction of the atlases' texels inside charts.
+   */
+  double fill_ratio;
+  size_t chart_count;
+  uint64_t chart_texels;
+  /**
+   * Worst ratio of a chart's texel spacing on the surface to the texel size.
+   */
+  double worst_stretch;
+  /**
+   * Chart texels no photo saw (filled from their neighbours).
+   */
+  uint64_t unseen_texels;
+  /**
+   * Faces and vertices of the textured mesh.
+   */
+  size_t faces;
+  size_t vertices;
+  /**
+   * Points of the scan some photo coloured, of `vertex_count`.
+   */
+  size_t coloured_points;
+  size_t vertex_count;
+} pf_texture_result;
+
 #ifdef __cplusplus
 extern "C" {
 #endif // __cplusplus
@@ -1154,6 +1224,56 @@ pf_status pf_register(const struct pf_points *source,
  * A static, NUL-terminated description of any status code (unknown codes included).
  */
 const char *pf_status_str(uint32_t status);
+
+/**
+ * The defaults `photofuse colorize --texture` uses (scan units: metres).
+ */
+struct pf_texture_params pf_texture_params_default(void);
+
+/**
+ * Colours `scan` (a mesh with faces; a cloud is PF_STATUS_INVALID_ARGUMENT) from the photos of
+ * `cameras` as `photofuse colorize --texture out_dir` does, and writes the texture folder
+ * `out_dir` (created if missing): `model.obj` + `model.mtl` + `model_<k>.png`, `model.glb` and
+ * `texture.json`, each through a temporary file and a rename. The photo files are those the
+ * camera file names, resolved against its folder, or found by name in `images_dir_or_null`;
+ * masks (white = object) by the photo's file stem in `masks_dir_or_null` (NULL: none).
+ * `params_or_null`: the projection (NULL: `pf_projection_params_default()`, whose correction is
+ * off; `photofuse colorize` uses PF_CORRECTION_MODE_CONSENSUS); `texture_or_null`: NULL for
+ * `pf_texture_params_default()`. `out_ply_or_null`: also writes the coloured scan there (as
+ * `photofuse colorize --out` does). `out_result_or_null`: the build's figures, written on
+ * success only. Errors name the argument or file: PF_STATUS_IO (a missing photo or mask, an
+ * unwritable folder), PF_STATUS_INVALID_ARGUMENT (bad parameter values, a scan without
+ * faces), PF_STATUS_INVALID_ENUM (`params->correction_mode`). The bytes written do not depend
+ * on the number of threads.
+ *
+ * # Safety
+ * `scan` and `cameras` are NULL or live handles; each path is NULL or a NUL-terminated string;
+ * the params are NULL or valid for a read; `out_result_or_null` NULL or valid for a write.
+ */
+pf_status pf_colorize_texture_write(const struct pf_mesh *scan,
+                                    const struct pf_camera_set *cameras,
+                                    const char *images_dir_or_null,
+                                    const char *masks_dir_or_null,
+                                    const struct pf_projection_params *params_or_null,
+                                    const struct pf_texture_params *texture_or_null,
+                                    const char *out_dir,
+                                    const char *out_ply_or_null,
+                                    struct pf_texture_result *out_result_or_null);
+
+/**
+ * The `[width, height]` of each atlas the last build wrote is in texture.json; this reads the
+ * sizes of `out_dir`'s atlases `model_<k>.png` into `out_sizes` (pairs, `capacity_pairs` of
+ * them): on success `*written` = the atlas count; too small is PF_STATUS_BUFFER_TOO_SMALL with
+ * `*written` the count needed.
+ *
+ * # Safety
+ * `out_dir` is NULL or a NUL-terminated string; `out_sizes` NULL or valid for
+ * 2 * capacity_pairs writes; `written` NULL or valid for a write.
+ */
+pf_status pf_texture_dir_atlas_sizes(const char *out_dir,
+                                     uint32_t *out_sizes,
+                                     size_t capacity_pairs,
+                                     size_t *written);
 
 /**
  * The library's release version, e.g. "0.1.0" (static, NUL-terminated).

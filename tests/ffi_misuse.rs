@@ -29,6 +29,7 @@ use photofuse::ffi::points::pf_points;
 use photofuse::ffi::projection::*;
 use photofuse::ffi::registration::*;
 use photofuse::ffi::status::{pf_status, pf_status_str};
+use photofuse::ffi::texture::*;
 use photofuse::ffi::version::{pf_abi_version, pf_version_string};
 use photofuse::io::colmap::{ColmapFormat, write_colmap};
 use photofuse::io::ply::{PlyData, ScalarField};
@@ -1257,6 +1258,177 @@ fn abi_version(c: &mut Checks) {
     c.check(pf_abi_version() == photofuse::ffi::version::ABI_VERSION, "ABI version");
 }
 
+// ---------------------------------------------------------------------------------------------
+// Texture
+// ---------------------------------------------------------------------------------------------
+
+fn texture_params_default(c: &mut Checks) {
+    let t = pf_texture_params_default();
+    c.check(t.max_texture_size == 8192 && t.texel_size == 0.0 && t.metres_per_unit == 1.0, "defaults");
+}
+
+/// The plane (10 x 10 points, 162 triangles) as a mesh handle, and the model with photos for
+/// both cameras.
+fn textured_fixture() -> (Model, *mut pf_camera_set, *mut pf_mesh) {
+    let m = Model::new();
+    // Photos as the camera file names them: beside it.
+    for k in 0..2 {
+        std::fs::copy(m.dir.path().join("img_0.png"), m.dir.path().join(format!("sparse/img_{k}.png"))).unwrap();
+    }
+    let cams = m.cameras();
+    let pts = plane();
+    let mut faces = Vec::new();
+    for y in 0..9u32 {
+        for x in 0..9u32 {
+            let i = y * 10 + x;
+            faces.extend([i, i + 10, i + 1, i + 1, i + 10, i + 11]);
+        }
+    }
+    let mut mesh = null_mut();
+    let status = unsafe { pf_mesh_new(&view(&pts), null(), faces.as_ptr(), faces.len() / 3, &mut mesh) };
+    assert_eq!(status, pf_status::Ok, "{}", message());
+    (m, cams, mesh)
+}
+
+fn sentinel_texture_result() -> pf_texture_result {
+    pf_texture_result { atlas_count: SENTINEL_LEN, texel_size: -7.0, ..Default::default() }
+}
+
+fn colorize_texture_write(c: &mut Checks) {
+    let (m, cams, mesh) = textured_fixture();
+    let out = m.path("tex");
+    let mut result = sentinel_texture_result();
+    let call = |scan: *const pf_mesh,
+                cams: *const pf_camera_set,
+                images: *const c_char,
+                prm: *const pf_projection_params,
+                tex: *const pf_texture_params,
+                out: *const c_char,
+                result: *mut pf_texture_result| unsafe {
+        pf_colorize_texture_write(scan, cams, images, null(), prm, tex, out, null(), result)
+    };
+    c.null("scan", call(null(), cams, null(), null(), null(), out.as_ptr(), &mut result));
+    c.null("cameras", call(mesh, null(), null(), null(), null(), out.as_ptr(), &mut result));
+    c.null("out_dir", call(mesh, cams, null(), null(), null(), null(), &mut result));
+    let bad_utf8 = invalid_utf8();
+    let empty = CString::new("").unwrap();
+    c.fails(
+        "invalid UTF-8 out_dir",
+        call(mesh, cams, null(), null(), null(), bad_utf8.as_ptr(), &mut result),
+        pf_status::InvalidArgument,
+        "UTF-8",
+    );
+    c.fails(
+        "empty out_dir",
+        call(mesh, cams, null(), null(), null(), empty.as_ptr(), &mut result),
+        pf_status::InvalidArgument,
+        "empty",
+    );
+    c.fails(
+        "empty images dir",
+        call(mesh, cams, empty.as_ptr(), null(), null(), out.as_ptr(), &mut result),
+        pf_status::InvalidArgument,
+        "images_dir_or_null",
+    );
+    let d = pf_texture_params_default();
+    for (case, t, names) in [
+        ("max_texture_size not a power of two", pf_texture_params { max_texture_size: 100, ..d }, "max_texture_size"),
+        ("max_texture_size 0", pf_texture_params { max_texture_size: 0, ..d }, "max_texture_size"),
+        ("NaN texel size", pf_texture_params { texel_size: f64::NAN, ..d }, "texel_size"),
+        ("infinite texel size", pf_texture_params { texel_size: f64::INFINITY, ..d }, "texel_size"),
+        ("negative metres per unit", pf_texture_params { metres_per_unit: -1.0, ..d }, "metres_per_unit"),
+        ("cone 0", pf_texture_params { max_cone_deg: 0.0, ..d }, "max_cone_deg"),
+    ] {
+        c.fails(
+            case,
+            call(mesh, cams, null(), null(), &t, out.as_ptr(), &mut result),
+            pf_status::InvalidArgument,
+            names,
+        );
+    }
+    let bad_mode = pf_projection_params { correction_mode: 3, ..pf_projection_params_default() };
+    c.fails(
+        "correction_mode 3",
+        call(mesh, cams, null(), &bad_mode, null(), out.as_ptr(), &mut result),
+        pf_status::InvalidEnum,
+        "correction_mode",
+    );
+    let missing = m.path("no_photos_here");
+    c.fails(
+        "missing photo folder",
+        call(mesh, cams, missing.as_ptr(), null(), null(), out.as_ptr(), &mut result),
+        pf_status::Io,
+        "no_photos_here",
+    );
+    let pts = plane();
+    let mut cloud = null_mut();
+    assert_eq!(unsafe { pf_mesh_new(&view(&pts), null(), null(), 0, &mut cloud) }, pf_status::Ok);
+    c.fails(
+        "a cloud",
+        call(cloud, cams, null(), null(), null(), out.as_ptr(), &mut result),
+        pf_status::InvalidArgument,
+        "no faces",
+    );
+    unsafe { pf_mesh_free(cloud) };
+    c.check(result == sentinel_texture_result(), "a failure wrote the result");
+    c.check(!m.dir.path().join("tex").exists(), "a failure wrote the folder");
+    // Every nullable input NULL: photos as the camera file names them, defaults, no PLY, no result.
+    c.nullable(
+        &[
+            "images_dir_or_null",
+            "masks_dir_or_null",
+            "params_or_null",
+            "texture_or_null",
+            "out_ply_or_null",
+            "out_result_or_null",
+        ],
+        unsafe {
+            pf_colorize_texture_write(mesh, cams, null(), null(), null(), null(), out.as_ptr(), null(), null_mut())
+        },
+    );
+    c.check(m.dir.path().join("tex/model.obj").is_file(), "model.obj written");
+    c.ok("with a result", call(mesh, cams, null(), null(), null(), out.as_ptr(), &mut result));
+    c.check(result.atlas_count >= 1 && result.faces == 162 && result.vertex_count == 100, "the result's figures");
+    unsafe { pf_mesh_free(mesh) };
+    unsafe { pf_camera_set_free(cams) };
+}
+
+fn texture_dir_atlas_sizes(c: &mut Checks) {
+    let (m, cams, mesh) = textured_fixture();
+    let out = m.path("tex");
+    let status = unsafe {
+        pf_colorize_texture_write(mesh, cams, null(), null(), null(), null(), out.as_ptr(), null(), null_mut())
+    };
+    assert_eq!(status, pf_status::Ok, "{}", message());
+    let mut sizes = [0xabcd_u32; 8];
+    let mut written = SENTINEL_LEN;
+    c.null("out_dir", unsafe { pf_texture_dir_atlas_sizes(null(), sizes.as_mut_ptr(), 4, &mut written) });
+    c.null("written", unsafe { pf_texture_dir_atlas_sizes(out.as_ptr(), sizes.as_mut_ptr(), 4, null_mut()) });
+    c.null("out_sizes", unsafe { pf_texture_dir_atlas_sizes(out.as_ptr(), null_mut(), 4, &mut written) });
+    c.check(written == SENTINEL_LEN && sizes == [0xabcd; 8], "a failure wrote an output");
+    let no_atlas = m.path("sparse");
+    c.fails(
+        "a folder without atlases",
+        unsafe { pf_texture_dir_atlas_sizes(no_atlas.as_ptr(), sizes.as_mut_ptr(), 4, &mut written) },
+        pf_status::Io,
+        "model_0.png",
+    );
+    c.fails(
+        "capacity 0",
+        unsafe { pf_texture_dir_atlas_sizes(out.as_ptr(), sizes.as_mut_ptr(), 0, &mut written) },
+        pf_status::BufferTooSmall,
+        "out_sizes",
+    );
+    c.check(written == 1 && sizes == [0xabcd; 8], "too small: *written is the count, sizes untouched");
+    c.ok("sizes", unsafe { pf_texture_dir_atlas_sizes(out.as_ptr(), sizes.as_mut_ptr(), 4, &mut written) });
+    c.check(
+        written == 1 && sizes[0].is_power_of_two() && sizes[1].is_power_of_two() && sizes[2] == 0xabcd,
+        "one atlas's size",
+    );
+    unsafe { pf_mesh_free(mesh) };
+    unsafe { pf_camera_set_free(cams) };
+}
+
 type Row = (&'static str, fn(&mut Checks));
 
 const TABLE: &[Row] = &[
@@ -1303,6 +1475,9 @@ const TABLE: &[Row] = &[
     ("pf_mesh_set_rgb16", mesh_set_rgb16),
     ("pf_mesh_add_scalar_field", mesh_add_scalar_field),
     ("pf_mesh_write_ply", mesh_write_ply),
+    ("pf_texture_params_default", texture_params_default),
+    ("pf_colorize_texture_write", colorize_texture_write),
+    ("pf_texture_dir_atlas_sizes", texture_dir_atlas_sizes),
     ("pf_icp_params_default", icp_params_default),
     ("pf_register", register),
     ("pf_status_str", status_str),

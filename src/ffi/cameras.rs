@@ -126,6 +126,11 @@ impl pf_camera_set {
         &self.set
     }
 
+    /// The file or folder the set was read from (relative photo names resolve against it).
+    pub(crate) fn source(&self) -> &Path {
+        &self.source
+    }
+
     /// The SfM support of camera `index` (the observations of triangulated points it has);
     /// `None` when the set has no SfM points or `index` is out of range.
     pub(crate) fn sfm_support(&self, index: usize) -> Option<usize> {

@@ -41,6 +41,11 @@ impl pf_mesh {
         Ok(pf_mesh { data, names })
     }
 
+    /// The scan, for other parts of the ABI that take a mesh.
+    pub(crate) fn data(&self) -> &PlyData {
+        &self.data
+    }
+
     fn n(&self) -> usize {
         self.data.cloud.points.len()
     }

@@ -15,6 +15,7 @@ pub mod registration;
 pub mod status;
 #[cfg(feature = "test-hooks")]
 pub mod test_hooks;
+pub mod texture;
 pub mod version;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
