@@ -29,7 +29,7 @@ from ._errors import (
 )
 from ._registration import Registration, Similarity, icp_defaults, register
 from ._cameras import Camera, CameraSet
-from ._colorize import Colorization, CorrectionSummary, colorize, projection_defaults, quantize
+from ._colorize import Colorization, CorrectionSummary, Texture, colorize, projection_defaults, quantize
 from ._mesh import Mesh, read_ply, write_ply
 
 #: The library's release version (``pf_version_string()``).
@@ -42,6 +42,7 @@ __all__ = [
     "Camera",
     "CameraSet",
     "Colorization",
+    "Texture",
     "CorrectionSummary",
     "DataError",
     "Error",

@@ -13,7 +13,7 @@ import numpy as np
 from ._arrays import as_path, as_points
 from ._cameras import CameraSet
 from ._errors import InvalidArgumentError, PhotofuseIOError, ParseError, check
-from ._mesh import Mesh, _faces_array, read_ply
+from ._mesh import Mesh, _faces_array, _handle_of, read_ply
 from ._lib import (
     CORRECTION_MODES,
     PIXEL_BGR8,
@@ -25,6 +25,7 @@ from ._lib import (
     pf_image_view,
     pf_progress_fn,
     pf_projection_params,
+    pf_texture_result,
 )
 
 log = logging.getLogger("photofuse")
@@ -65,11 +66,100 @@ class Colorization:
     n_photos: np.ndarray
     displacement_px: np.ndarray
     correction: CorrectionSummary
+    #: The texture's figures when ``texture=DIR`` was given, else None.
+    texture: "Optional[Texture]" = None
 
     @property
     def seen(self) -> np.ndarray:
         """(N,) bool: points at least one photo sees."""
         return self.n_photos > 0
+
+
+@dataclass
+class Texture:
+    """What ``colorize(..., texture=DIR)`` wrote (``pf_colorize_texture_write``): the folder's
+    files and the build's figures (texture.json has them too).
+
+    Attributes:
+        folder: the texture folder; ``obj``, ``glb``: its ``model.obj`` and ``model.glb``.
+        texel_size: scan units per texel.
+        atlas_sizes: ``(width, height)`` of each atlas ``model_<k>.png``.
+        fill_ratio: fraction of the atlases' texels inside charts.
+        chart_count, chart_texels: the charts and the texels inside them.
+        worst_stretch: the worst ratio of a chart's texel spacing on the surface to the texel size.
+        unseen_texels: chart texels no photo saw (filled from their neighbours).
+        faces, vertices: the textured mesh's (the scan's, or its simplification's).
+    """
+
+    folder: str
+    obj: str
+    glb: str
+    texel_size: float
+    atlas_sizes: List["tuple[int, int]"]
+    fill_ratio: float
+    chart_count: int
+    chart_texels: int
+    worst_stretch: float
+    unseen_texels: int
+    faces: int
+    vertices: int
+
+    @property
+    def atlas_count(self) -> int:
+        return len(self.atlas_sizes)
+
+
+def _write_texture(
+    mesh: Mesh, cams: CameraSet, photos: Any, masks: Any, p: pf_projection_params, folder: Any, depth: int,
+    simplify: Optional[int], texel_size: Optional[float], max_texture_size: int, metres_per_unit: float,
+) -> Texture:
+    """Colours ``mesh`` again through ``pf_colorize_texture_write`` and writes its texture folder."""
+    if mesh.faces is None or len(mesh.faces) == 0:
+        raise InvalidArgumentError("`texture`: the scan has no faces; a texture atlas needs a triangle mesh")
+    if photos is not None and not isinstance(photos, (str, os.PathLike)):
+        raise InvalidArgumentError("`texture` needs the photos as files: `photos` None (as the cameras name them) or a folder")
+    if masks is not None and not isinstance(masks, (str, os.PathLike)):
+        raise InvalidArgumentError("`texture` takes `masks` as a folder (or None)")
+    t = lib.pf_texture_params_default()
+    t.simplify_faces = int(simplify or 0)
+    t.texel_size = float(texel_size or 0.0)
+    t.max_texture_size = int(max_texture_size)
+    t.metres_per_unit = float(metres_per_unit)
+    t.depth16 = depth == 16
+    result = pf_texture_result()
+    h = _handle_of(mesh)
+    folder = os.fsdecode(folder)
+    check(
+        lib.pf_colorize_texture_write(
+            h._handle,
+            cams._handle,
+            as_path(photos, "photos") if photos is not None else None,
+            as_path(masks, "masks") if masks is not None else None,
+            ctypes.byref(p),
+            ctypes.byref(t),
+            as_path(folder, "texture"),
+            None,
+            ctypes.byref(result),
+        )
+    )
+    n = result.atlas_count
+    sizes = np.zeros(2 * n, dtype=np.uint32)
+    written = ctypes.c_size_t()
+    check(lib.pf_texture_dir_atlas_sizes(as_path(folder, "texture"), sizes.ctypes.data, n, ctypes.byref(written)))
+    return Texture(
+        folder=folder,
+        obj=os.path.join(folder, "model.obj"),
+        glb=os.path.join(folder, "model.glb"),
+        texel_size=result.texel_size,
+        atlas_sizes=[(int(sizes[2 * k]), int(sizes[2 * k + 1])) for k in range(n)],
+        fill_ratio=result.fill_ratio,
+        chart_count=int(result.chart_count),
+        chart_texels=int(result.chart_texels),
+        worst_stretch=result.worst_stretch,
+        unseen_texels=int(result.unseen_texels),
+        faces=int(result.faces),
+        vertices=int(result.vertices),
+    )
 
 
 def projection_defaults() -> pf_projection_params:
@@ -193,6 +283,11 @@ def colorize(
     correction_photos: int = 0,
     depth: int = 8,
     progress: Optional[Progress] = None,
+    texture: Union[None, str, "os.PathLike[str]"] = None,
+    simplify: Optional[int] = None,
+    texel_size: Optional[float] = None,
+    max_texture_size: int = 8192,
+    metres_per_unit: float = 1.0,
     **params: Any,
 ) -> Colorization:
     """Colours a mesh or cloud from photos (``pf_project_colors``): per-photo depth buffers,
@@ -377,7 +472,16 @@ def colorize(
         max_displacement_px=float(disp[seen].max()) if seen.any() else 0.0,
     )
     log.info("coloured %d of %d points", int(seen.sum()), n)
+    tex = None
+    if texture is None and (simplify is not None or texel_size is not None or max_texture_size != 8192):
+        raise InvalidArgumentError("`simplify`, `texel_size` and `max_texture_size` need `texture=DIR`")
+    if texture is not None:
+        scan = Mesh(vertices=np.asarray(vertices, dtype=np.float64), faces=face_arr, normals=normals)
+        tex = _write_texture(scan, cams, photos, masks, p, texture, depth, simplify, texel_size, max_texture_size,
+                             metres_per_unit)
+        log.info("texture: %d atlas(es), %d charts, in %s", tex.atlas_count, tex.chart_count, tex.folder)
     return Colorization(
+        texture=tex,
         colors=quantize(rgb, n_photos, depth),
         colors_float=rgb,
         weight_sum=weight,

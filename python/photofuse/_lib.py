@@ -10,7 +10,7 @@ from __future__ import annotations
 import ctypes
 import glob
 import os
-from ctypes import CFUNCTYPE, POINTER, c_bool, c_char_p, c_double, c_int32, c_size_t, c_uint32, c_void_p
+from ctypes import CFUNCTYPE, POINTER, c_bool, c_char_p, c_double, c_int32, c_size_t, c_uint32, c_uint64, c_void_p
 from typing import Optional
 
 #: The ABI version this package was written against (``PF_ABI_VERSION`` of ``include/photofuse.h``).
@@ -125,6 +125,34 @@ class pf_icp_params(ctypes.Structure):
     ]
 
 
+class pf_texture_params(ctypes.Structure):
+    _fields_ = [
+        ("texel_size", c_double),
+        ("max_texels", c_uint64),
+        ("max_texture_size", c_uint32),
+        ("max_cone_deg", c_double),
+        ("simplify_faces", c_size_t),
+        ("metres_per_unit", c_double),
+        ("depth16", c_bool),
+    ]
+
+
+class pf_texture_result(ctypes.Structure):
+    _fields_ = [
+        ("texel_size", c_double),
+        ("atlas_count", c_size_t),
+        ("fill_ratio", c_double),
+        ("chart_count", c_size_t),
+        ("chart_texels", c_uint64),
+        ("worst_stretch", c_double),
+        ("unseen_texels", c_uint64),
+        ("faces", c_size_t),
+        ("vertices", c_size_t),
+        ("coloured_points", c_size_t),
+        ("vertex_count", c_size_t),
+    ]
+
+
 class pf_icp_result(ctypes.Structure):
     _fields_ = [
         ("target_from_source", pf_similarity),
@@ -209,6 +237,13 @@ SIGNATURES = {
     "pf_photo_set_set_mask": (_status, [_handle, c_size_t, c_void_p, c_uint32, c_uint32, c_size_t]),
     "pf_project_colors": (_status, _PROJECT_COLORS_ARGS),
     "pf_project_colors_with_progress": (_status, _PROJECT_COLORS_ARGS + [pf_progress_fn, c_void_p]),
+    "pf_texture_params_default": (pf_texture_params, []),
+    "pf_colorize_texture_write": (
+        _status,
+        [_handle, _handle, c_char_p, c_char_p, POINTER(pf_projection_params), POINTER(pf_texture_params), c_char_p,
+         c_char_p, POINTER(pf_texture_result)],
+    ),
+    "pf_texture_dir_atlas_sizes": (_status, [c_char_p, c_void_p, c_size_t, POINTER(c_size_t)]),
     "pf_icp_params_default": (pf_icp_params, []),
     "pf_register": (
         _status,

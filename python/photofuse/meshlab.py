@@ -30,7 +30,7 @@ import pymeshlab
 
 from . import _colorize, _registration
 from ._cameras import CameraSet
-from ._errors import InvalidArgumentError
+from ._errors import InvalidArgumentError, PhotofuseIOError
 
 #: Custom per-vertex scalar attributes of the coloured mesh.
 WEIGHT_SUM = "photofuse_weight_sum"
@@ -76,10 +76,13 @@ def colorize(
         photos: as :func:`photofuse.colorize`; None: the images the camera file names.
         mesh_id: the mesh to colour (None: the current one).
         name: the new mesh's name (default: the input's label + ``"_photofuse"``).
-        **kwargs: anything else :func:`photofuse.colorize` takes (``correction``, ``masks``, ...).
+        **kwargs: anything else :func:`photofuse.colorize` takes (``correction``, ``masks``,
+            ``texture=DIR``, ...). With ``texture`` the textured mesh written there is loaded as
+            one more mesh (:func:`load_texture`, made current) after the coloured one.
 
     Returns:
-        ``(new_mesh_id, colorization)``.
+        ``(new_mesh_id, colorization)``: the coloured mesh's id (with ``texture``, the textured
+        mesh is ``ms.current_mesh_id()``).
     """
     if "depth" in kwargs and kwargs["depth"] != 8:
         raise InvalidArgumentError("MeshLab keeps 8-bit vertex colours: `depth` must be 8")
@@ -114,7 +117,22 @@ def colorize(
     matrix = np.asarray(ms.mesh(source_id).transform_matrix())
     if not np.array_equal(matrix, np.eye(4)):
         ms.set_matrix(transformmatrix=matrix, compose=False, freeze=False)
+    if result.texture is not None:
+        load_texture(ms, result.texture)
     return new_id, result
+
+
+def load_texture(ms: "pymeshlab.MeshSet", texture: Any) -> int:
+    """Loads the textured mesh of a texture folder (a :class:`~photofuse.Texture` or the folder)
+    into ``ms`` (made current) with its wedge texture coordinates and atlases, as MeshLab opens
+    ``model.obj``; returns its mesh id. The files stay where they are (MeshLab's filters that
+    read a texture again by its path find them)."""
+    folder = texture.folder if hasattr(texture, "folder") else os.fsdecode(texture)
+    obj = os.path.join(folder, "model.obj")
+    if not os.path.isfile(obj):
+        raise PhotofuseIOError(f"`texture`: {obj} is missing")
+    ms.load_new_mesh(obj)
+    return ms.current_mesh_id()
 
 
 def register(

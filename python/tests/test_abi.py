@@ -21,7 +21,7 @@ HEADER = (REPO / "include" / "photofuse.h").read_text()
 _C_TO_CTYPES = {
     "uint32_t": "c_uint", "double": "c_double", "bool": "c_bool", "size_t": "c_ulong",
     "const void *": "c_void_p", "const uint8_t *": "c_void_p", "pf_distortion_model": "c_uint",
-    "struct pf_similarity": "pf_similarity",
+    "struct pf_similarity": "pf_similarity", "uint64_t": "c_ulong",
 }
 
 
@@ -43,7 +43,7 @@ def header_struct(name):
 @pytest.mark.parametrize(
     "cls",
     [_lib.pf_camera, _lib.pf_points, _lib.pf_similarity, _lib.pf_projection_params, _lib.pf_image_view,
-     _lib.pf_icp_params, _lib.pf_icp_result],
+     _lib.pf_icp_params, _lib.pf_icp_result, _lib.pf_texture_params, _lib.pf_texture_result],
 )
 def test_structs_match_the_header(cls):
     want = header_struct(cls.__name__)
