@@ -394,4 +394,27 @@ fn run_texture_writes_the_texture_folder_and_its_figures() {
     let t = &summary["texture"];
     assert!(t["atlas_count"].as_u64().unwrap() >= 1 && t["chart_count"].as_u64().unwrap() >= 1, "{t}");
     assert!(t["faces"].as_u64().unwrap() <= 2100, "{t}");
+    // The report shows each atlas (a copy at most 1024 px a side, the atlas's aspect) and the
+    // textured mesh rendered from two views.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(html.contains("<h2>Texture</h2>"), "no texture section");
+    for k in 0..t["atlas_count"].as_u64().unwrap() as usize {
+        let file = format!("texture_atlas_{k}.png");
+        assert!(html.contains(&format!("src=\"report/{file}\"")), "{file} not referenced");
+        let preview = image::open(out.join("report").join(&file)).unwrap();
+        let size = &t["atlas_sizes"][k];
+        let (w, h) = (size[0].as_u64().unwrap() as f64, size[1].as_u64().unwrap() as f64);
+        let scale = (1024.0 / w.max(h)).min(1.0);
+        assert_eq!([preview.width(), preview.height()], [(w * scale).round() as u32, (h * scale).round() as u32]);
+    }
+    assert!(html.contains("src=\"report/render_texture.png\""), "render_texture.png not referenced");
+    let render = image::open(out.join("report/render_texture.png")).unwrap().to_rgb8();
+    let drawn = render.pixels().filter(|p| p.0 != [255, 255, 255]).count();
+    assert!(drawn as f64 > 0.05 * (render.width() * render.height()) as f64, "{drawn} pixels drawn");
+    // Colour, not grey: the vase's albedo has hue.
+    let coloured = render.pixels().filter(|p| {
+        let [r, g, b] = p.0.map(|c| c as i32);
+        r.max(g).max(b) - r.min(g).min(b) > 30
+    });
+    assert!(coloured.count() > drawn / 10, "the rendering is grey");
 }

@@ -23,6 +23,7 @@ pub mod plot;
 mod register;
 pub mod registration_check;
 pub mod report;
+mod report_texture;
 mod report_views;
 mod scan;
 mod state;
@@ -186,6 +187,8 @@ pub(crate) struct RunArtifacts<'a> {
     /// Every photo in the folder, registered or not (sorted).
     pub all_photos: &'a [PathBuf],
     pub config: &'a RunConfig,
+    /// With `--texture`: the textured mesh (its atlases and renderings go in the report).
+    pub texture: Option<&'a crate::io::textured_mesh::TexturedMesh>,
 }
 
 /// The folder in OUT with the undistorted copies of the photos that `project.mlp` shows.

@@ -71,6 +71,9 @@ pub(crate) fn write_report(
     );
     // The coloured model first: it is what a reader came to judge.
     html.push_str(&super::report_views::write_rendering_section(&figures, a)?);
+    if let Some(mesh) = a.texture {
+        html.push_str(&super::report_texture::write_texture_section(&figures, mesh, &a.cameras.cameras)?);
+    }
 
     registration_section(&mut html, &figures, summary, a)?;
     photo_section(&mut html, &figures, summary, a)?;

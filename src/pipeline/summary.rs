@@ -98,6 +98,7 @@ pub(super) fn artifacts<'a>(
             check: registered.check.as_ref(),
             all_photos: photos,
             config,
+            texture: coloured.texture.as_ref().map(|t| &t.mesh),
         }),
         Colouring::Tiled { .. } => None,
     }
