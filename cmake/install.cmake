@@ -47,10 +47,11 @@ if(NOT PF_DEV_LINK MATCHES "^(script|symlink)$")
   message(FATAL_ERROR "install.cmake: PF_DEV_LINK must be `script` or `symlink`, not `${PF_DEV_LINK}`")
 endif()
 # What `cargo rustc --release --lib --crate-type staticlib -- --print native-static-libs`
-# printed for x86_64-unknown-linux-gnu (Debian 12, Rust 1.89). Re-check after adding a
+# printed for x86_64-unknown-linux-gnu (Debian 12, Rust 1.95; -lstdc++ since meshopt, whose
+# meshoptimizer is C++, is linked in for the texture's simplification). Re-check after adding a
 # dependency that links a system library.
 if(NOT DEFINED PF_NATIVE_STATIC_LIBS)
-  set(PF_NATIVE_STATIC_LIBS "-lgcc_s -lutil -lrt -lpthread -lm -ldl -lc")
+  set(PF_NATIVE_STATIC_LIBS "-lstdc++ -lgcc_s -lutil -lrt -lpthread -lm -ldl -lc")
 endif()
 
 get_filename_component(PREFIX "${PREFIX}" ABSOLUTE)
