@@ -1,0 +1,329 @@
+//! Matching passes: every anchor's reference block searched in its other photos at one
+//! pyramid level around the current fields; what each search gave, counted per photo, and the
+//! coarse pass that widens a saturating photo's search once.
+
+use rayon::prelude::*;
+
+use super::super::matching::{BlockSpec, MatchScratch};
+use super::super::photo_field::{FieldEquation, PhotoField};
+use super::super::{CorrectionInput, ResolvedSizes};
+use super::*;
+
+/// A match is kept only when its cost is below this fraction of the runner-up minimum's.
+pub(super) const DISTINCT_RATIO: f32 = 0.5;
+
+/// A kept match: photo `photo` sees the reference's block around `ref_pixel` (both as the
+/// cameras project the anchor) at `pixel` + `target`, relative to the reference's own field
+/// mapped by `map` (the reference's pixel offsets into the photo's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(super) struct MatchRecord {
+    pub(super) photo: u32,
+    pub(super) reference: u32,
+    pub(super) pixel: [f64; 2],
+    pub(super) ref_pixel: [f64; 2],
+    pub(super) map: [[f64; 2]; 2],
+    pub(super) target: [f64; 2],
+    pub(super) weight: f32,
+    pub(super) ref_weight: f32,
+}
+
+impl MatchRecord {
+    /// The fit's two rows: e_photo(pixel) − map e_ref(ref_pixel) = target.
+    pub(super) fn equations(&self, zero: &[PhotoField]) -> [FieldEquation; 2] {
+        let (k, r) = (self.photo as usize, self.reference as usize);
+        FieldEquation::pair(
+            self.photo,
+            &zero[k].basis(self.pixel),
+            self.reference,
+            &zero[r].basis(self.ref_pixel),
+            self.map,
+            self.target,
+        )
+    }
+
+    /// What the match says is left after the displacements `shift(photo, pixel)`: the photo's displacement relative to the
+    /// reference's, in the photo's pixels.
+    pub(super) fn left(&self, shift: &dyn Fn(usize, [f64; 2]) -> [f64; 2]) -> [f64; 2] {
+        let e_k = shift(self.photo as usize, self.pixel);
+        let e_r = shift(self.reference as usize, self.ref_pixel);
+        let a = self.map;
+        [
+            self.target[0] - e_k[0] + a[0][0] * e_r[0] + a[0][1] * e_r[1],
+            self.target[1] - e_k[1] + a[1][0] * e_r[0] + a[1][1] * e_r[1],
+        ]
+    }
+}
+
+/// One pass of matches: per anchor and other photo, the match when it was kept; per photo, the
+/// matches tried, those that hit the search limit, and those kept.
+#[derive(Debug, Clone, Default)]
+pub(super) struct AnchorMatches {
+    pub(super) others: usize,
+    pub(super) slots: Vec<Option<MatchRecord>>,
+    pub(super) attempted: Vec<usize>,
+    pub(super) saturated: Vec<usize>,
+    pub(super) per_photo: Vec<usize>,
+}
+
+impl AnchorMatches {
+    pub(super) fn anchors(&self) -> std::slice::Chunks<'_, Option<MatchRecord>> {
+        self.slots.chunks(self.others.max(1))
+    }
+
+    pub(super) fn equations(&self, held_out: &[bool], want_held: bool, zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.anchors()
+            .zip(held_out)
+            .filter(|(_, h)| **h == want_held)
+            .flat_map(|(c, _)| c.iter().flatten().flat_map(|m| m.equations(zero)))
+            .collect()
+    }
+
+    /// The equations of the anchors the fit uses, in anchor order.
+    pub(super) fn fit_equations(&self, held_out: &[bool], zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.equations(held_out, false, zero)
+    }
+
+    /// The equations of the held-out anchors.
+    pub(super) fn held_out_equations(&self, held_out: &[bool], zero: &[PhotoField]) -> Vec<FieldEquation> {
+        self.equations(held_out, true, zero)
+    }
+
+    pub(super) fn kept(&self) -> usize {
+        self.slots.iter().filter(|s| s.is_some()).count()
+    }
+}
+
+/// What one anchor's search in one other photo gave.
+#[derive(Clone, Copy)]
+pub(super) enum Outcome {
+    /// Not tried (no window, flat block, grazing view).
+    Skipped,
+    /// Not asked for (a search restricted to some photos).
+    Unasked,
+    /// Tried; not distinct enough.
+    Ambiguous,
+    /// Tried; a confident minimum (distinct from the runner-up) at or beyond the search limit:
+    /// the error may exceed what was searched.
+    Saturated,
+    Kept(MatchRecord),
+}
+
+/// Matches every anchor's reference block in its other photos at pyramid `level`, around the
+/// current fields: per anchor and other photo, (photo, outcome). A match whose displacement
+/// exceeds the pair's limit (the larger of `limits[photo]` and `limits[reference]`, level-0
+/// pixels) or whose minimum lies on the window's border is saturated when it is confident,
+/// ambiguous otherwise. With `only`, just the pairs with a photo marked there are searched (the
+/// others are [`Outcome::Unasked`]).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn match_outcomes(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    level: usize,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &[f64],
+    only: Option<&[bool]>,
+) -> Vec<(u16, Outcome)> {
+    let scale = (1u32 << level) as f64;
+    // One slot per anchor and other photo, filled in parallel, read in order: nothing is
+    // allocated per anchor and the order does not depend on the threads.
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    let initial = if only.is_some() { Outcome::Unasked } else { Outcome::Skipped };
+    let asked = |k: usize, r: usize| only.is_none_or(|o| o[k] || o[r]);
+    let mut outcomes: Vec<(u16, Outcome)> = vec![(0, initial); anchors.len() * others];
+    outcomes.par_chunks_mut(others).zip(anchors.par_iter()).with_min_len(64).for_each_init(
+        || MatchScratch::new(spec),
+        |scratch, (out, &i)| {
+            let i = i as usize;
+            let obs = input.observations.of(i);
+            let r = obs[0];
+            let rp = r.photo as usize;
+            for (slot, o) in out.iter_mut().zip(&obs[1..]) {
+                slot.0 = o.photo;
+            }
+            if !obs[1..].iter().any(|o| asked(o.photo as usize, rp)) {
+                return;
+            }
+            let Some(ref_img) = input.photos[rp].level(level) else { return };
+            let Some(frame) = anchor_frame(input, i) else { return };
+            let p = input.points[i];
+            let u_r = [r.pixel[0] as f64, r.pixel[1] as f64];
+            let e_r = shift(rp, u_r);
+            let centre_r = [(u_r[0] + e_r[0]) / scale, (u_r[1] + e_r[1]) / scale];
+            match scratch.load_reference(ref_img, centre_r) {
+                Some(tex) if tex >= flat_std => {}
+                _ => return,
+            }
+            for (slot, o) in out.iter_mut().zip(&obs[1..]) {
+                let k = o.photo as usize;
+                if !asked(k, rp) {
+                    continue;
+                }
+                slot.1 = Outcome::Skipped;
+                let Some(img) = input.photos[k].level(level) else { continue };
+                let Some(j_k) = jacobian(&input.cameras[k], p, frame.tangent, frame.eps) else { continue };
+                let Some(a) = local_map(frame.j_ref, j_k) else { continue };
+                let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
+                let e_k = shift(k, u_k);
+                if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
+                    continue;
+                }
+                let m = scratch.search(true, false);
+                // Photo k sees the reference's block at u_k + e_k + A m (level 0 pixels).
+                let am = [
+                    (a[0][0] * m.offset[0] + a[0][1] * m.offset[1]) * scale,
+                    (a[1][0] * m.offset[0] + a[1][1] * m.offset[1]) * scale,
+                ];
+                let target = [
+                    e_k[0] + am[0] - (a[0][0] * e_r[0] + a[0][1] * e_r[1]),
+                    e_k[1] + am[1] - (a[1][0] * e_r[0] + a[1][1] * e_r[1]),
+                ];
+                let confident = m.cost < DISTINCT_RATIO * m.second;
+                let at_limit = m.on_border || !(target[0].hypot(target[1]) <= limits[k].max(limits[rp]));
+                slot.1 = match (confident, at_limit) {
+                    (true, true) => Outcome::Saturated,
+                    (false, _) => Outcome::Ambiguous,
+                    (true, false) => Outcome::Kept(MatchRecord {
+                        photo: k as u32,
+                        reference: rp as u32,
+                        pixel: u_k,
+                        ref_pixel: u_r,
+                        map: a,
+                        target,
+                        weight: o.weight,
+                        ref_weight: r.weight,
+                    }),
+                };
+            }
+        },
+    );
+    outcomes
+}
+
+impl AnchorMatches {
+    /// The pass's slots and per-photo counts from its outcomes (in anchor order).
+    pub(super) fn from_outcomes(others: usize, n_photos: usize, outcomes: Vec<(u16, Outcome)>) -> Self {
+        let mut result = AnchorMatches {
+            others,
+            slots: Vec::with_capacity(outcomes.len()),
+            attempted: vec![0; n_photos],
+            saturated: vec![0; n_photos],
+            per_photo: vec![0; n_photos],
+        };
+        for (k, outcome) in outcomes {
+            let k = k as usize;
+            match outcome {
+                Outcome::Skipped | Outcome::Unasked => {}
+                Outcome::Ambiguous => result.attempted[k] += 1,
+                Outcome::Saturated => {
+                    result.attempted[k] += 1;
+                    result.saturated[k] += 1;
+                }
+                Outcome::Kept(_) => {
+                    result.attempted[k] += 1;
+                    result.per_photo[k] += 1;
+                }
+            }
+            result.slots.push(match outcome {
+                Outcome::Kept(m) => Some(m),
+                _ => None,
+            });
+        }
+        result
+    }
+}
+
+/// [`match_outcomes`] for every pair, counted.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn match_anchors(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    level: usize,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &[f64],
+) -> AnchorMatches {
+    let outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    AnchorMatches::from_outcomes(others, input.photos.len(), outcomes)
+}
+
+/// The coarse pass, and once more, with the search widened to `sizes.widened_px`, for the pairs
+/// of photos whose searches saturated ([`saturates`]): (the merged pass, each photo's limit).
+#[allow(clippy::too_many_arguments)]
+pub(super) fn coarse_pass(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    sizes: ResolvedSizes,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &mut [f64],
+) -> AnchorMatches {
+    let level = sizes.top_level;
+    let others = input.observations.per_point().saturating_sub(1).max(1);
+    let n_photos = input.photos.len();
+    let mut outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
+    let first = AnchorMatches::from_outcomes(others, n_photos, outcomes.clone());
+    let widen: Vec<bool> = (0..n_photos).map(|k| saturates(first.attempted[k], first.saturated[k])).collect();
+    if !(sizes.widened_px > sizes.search_px) || !widen.iter().any(|&w| w) {
+        return first;
+    }
+    for (l, &w) in limits.iter_mut().zip(&widen) {
+        if w {
+            *l = sizes.widened_px;
+        }
+    }
+    let radius = ((sizes.widened_px / (1u32 << level) as f64).ceil() as usize).max(spec.radius);
+    let wide = BlockSpec { radius, ..spec };
+    let again = match_outcomes(input, anchors, shift, level, wide, flat_std, limits, Some(&widen));
+    for (slot, new) in outcomes.iter_mut().zip(again) {
+        if !matches!(new.1, Outcome::Unasked) {
+            *slot = new;
+        }
+    }
+    AnchorMatches::from_outcomes(others, n_photos, outcomes)
+}
+
+/// A photo's searches saturate: at least 20 made and more than a fifth of them confident at the
+/// limit ([`PhotoCorrection::is_saturated`]).
+pub(super) fn saturates(attempted: usize, saturated: usize) -> bool {
+    attempted >= 20 && saturated * 5 > attempted
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn saturation_counts_confident_minima_at_the_limit_and_needs_a_fifth_of_the_searches() {
+        assert!(!saturates(19, 19), "fewer than 20 searches say nothing");
+        assert!(!saturates(100, 20) && saturates(100, 21));
+        let m = MatchRecord {
+            photo: 1,
+            reference: 0,
+            pixel: [10.0, 10.0],
+            ref_pixel: [12.0, 10.0],
+            map: [[1.0, 0.0], [0.0, 1.0]],
+            target: [1.0, 0.0],
+            weight: 1.0,
+            ref_weight: 1.0,
+        };
+        let outcomes = vec![
+            (1, Outcome::Kept(m)),
+            (1, Outcome::Saturated),
+            (1, Outcome::Ambiguous),
+            (2, Outcome::Skipped),
+            (2, Outcome::Unasked),
+            (2, Outcome::Kept(m)),
+        ];
+        let a = AnchorMatches::from_outcomes(3, 3, outcomes);
+        assert_eq!(a.attempted, vec![0, 3, 1]);
+        assert_eq!(a.saturated, vec![0, 1, 0]);
+        assert_eq!(a.per_photo, vec![0, 1, 1]);
+        assert_eq!(a.kept(), 2);
+        assert_eq!(a.anchors().count(), 2);
+    }
+}
