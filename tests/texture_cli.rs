@@ -14,7 +14,6 @@ use photofuse::colorize::{ColorizeInputs, ImageSource, colorize_streaming};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::io::cameras::write_camera_set;
 use photofuse::io::ply::{PlyData, read_ply, write_ply};
-use photofuse::io::textured_mesh::{AtlasPixels, TexturedMesh};
 use photofuse::projection::ProjectionParams;
 use photofuse::synthetic::textured::{CameraErrors, TexturedScene, TexturedSceneSpec, disturb_cameras, textured_scene};
 use photofuse::texture::colour::{TexturedOptions, colorize_textured};
@@ -54,100 +53,9 @@ fn inputs(dir: &Path, scan: PlyData) -> ColorizeInputs {
     }
 }
 
-/// Seeded barycentric points on `faces`, area-weighted: (face, barycentrics), `n` of them.
-fn surface_samples(positions: &[[f64; 3]], faces: &[[u32; 3]], n: usize, seed: u64) -> Vec<(usize, [f64; 3])> {
-    let area = |f: &[u32; 3]| {
-        let [a, b, c] = f.map(|v| positions[v as usize]);
-        let u = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-        let w = [c[0] - a[0], c[1] - a[1], c[2] - a[2]];
-        let x = [u[1] * w[2] - u[2] * w[1], u[2] * w[0] - u[0] * w[2], u[0] * w[1] - u[1] * w[0]];
-        (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt() / 2.0
-    };
-    let mut cumulative = Vec::with_capacity(faces.len());
-    let mut total = 0.0;
-    for f in faces {
-        total += area(f);
-        cumulative.push(total);
-    }
-    let mut state = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-    let mut next = || {
-        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (state >> 11) as f64 / (1u64 << 53) as f64
-    };
-    (0..n)
-        .map(|_| {
-            let t = next() * total;
-            let f = cumulative.partition_point(|&c| c < t).min(faces.len() - 1);
-            let (mut a, mut b) = (next(), next());
-            if a + b > 1.0 {
-                (a, b) = (1.0 - a, 1.0 - b);
-            }
-            (f, [1.0 - a - b, a, b])
-        })
-        .collect()
-}
-
-fn point_at(positions: &[[f64; 3]], face: [u32; 3], w: [f64; 3]) -> [f64; 3] {
-    let mut p = [0.0; 3];
-    for k in 0..3 {
-        for d in 0..3 {
-            p[d] += w[k] * positions[face[k] as usize][d];
-        }
-    }
-    p
-}
-
-/// Bilinear lookup of atlas `a` at `uv` (v down, texel centres at +0.5), 0..1.
-fn atlas_at(mesh: &TexturedMesh, a: usize, uv: [f64; 2]) -> [f64; 3] {
-    let atlas = &mesh.atlases[a];
-    let (w, h) = (atlas.width as i64, atlas.height as i64);
-    let x = uv[0] * w as f64 - 0.5;
-    let y = uv[1] * h as f64 - 0.5;
-    let (x0, y0) = (x.floor(), y.floor());
-    let (fx, fy) = (x - x0, y - y0);
-    let get = |xi: i64, yi: i64| -> [f64; 3] {
-        let i = (yi.clamp(0, h - 1) * w + xi.clamp(0, w - 1)) as usize * 3;
-        match &atlas.pixels {
-            AtlasPixels::Rgb8(p) => [0, 1, 2].map(|k| p[i + k] as f64 / 255.0),
-            AtlasPixels::Rgb16(p) => [0, 1, 2].map(|k| p[i + k] as f64 / 65535.0),
-        }
-    };
-    let (x0, y0) = (x0 as i64, y0 as i64);
-    let (c00, c10, c01, c11) = (get(x0, y0), get(x0 + 1, y0), get(x0, y0 + 1), get(x0 + 1, y0 + 1));
-    [0, 1, 2].map(|k| (c00[k] * (1.0 - fx) + c10[k] * fx) * (1.0 - fy) + (c01[k] * (1.0 - fx) + c11[k] * fx) * fy)
-}
-
-fn psnr(pairs: impl Iterator<Item = ([f64; 3], [f32; 3])>) -> f64 {
-    let (mut sum, mut n) = (0.0, 0usize);
-    for (c, t) in pairs {
-        sum += (0..3).map(|k| (c[k] - t[k] as f64).powi(2)).sum::<f64>();
-        n += 3;
-    }
-    10.0 * (n as f64 / sum).log10()
-}
-
-/// PSNR of a texture at `n` seeded points of its mesh.
-fn texture_psnr(scene: &TexturedScene, mesh: &TexturedMesh, n: usize) -> f64 {
-    let samples = surface_samples(&mesh.positions, &mesh.faces, n, 7);
-    psnr(samples.into_iter().map(|(f, w)| {
-        let uv = mesh.face_uvs[f];
-        let at = [0, 1].map(|d| (0..3).map(|k| w[k] * uv[k][d] as f64).sum::<f64>());
-        let p = point_at(&mesh.positions, mesh.faces[f], w);
-        (atlas_at(mesh, mesh.face_atlas[f] as usize, at), scene.texture.albedo(p))
-    }))
-}
-
-/// PSNR of per-vertex colours interpolated over the faces at `n` seeded points.
-fn vertex_psnr(scene: &TexturedScene, ply: &PlyData, n: usize) -> f64 {
-    let Some(Colors::Rgb8(colors)) = &ply.cloud.colors else { panic!("no 8-bit colours") };
-    let points = &ply.cloud.points;
-    let samples = surface_samples(points, &ply.faces, n, 7);
-    psnr(samples.into_iter().map(|(f, w)| {
-        let face = ply.faces[f];
-        let c = [0, 1, 2].map(|d| (0..3).map(|k| w[k] * colors[face[k] as usize][d] as f64 / 255.0).sum::<f64>());
-        (c, scene.texture.albedo(point_at(points, face, w)))
-    }))
-}
+#[path = "support/texture_score.rs"]
+mod texture_score;
+use texture_score::{atlas_at, texture_psnr, vertex_psnr};
 
 fn consensus() -> ProjectionParams {
     ProjectionParams {
@@ -217,8 +125,8 @@ fn a_coarse_textured_mesh_scores_as_the_full_scan() {
         let params = if disturbed { consensus() } else { no_correction() };
         let options = TexturedOptions { simplify_faces: Some(target), ..Default::default() };
         let t = colorize_textured(&full, &params, false, &options, &|_, _| ()).unwrap();
-        let full_vertex = vertex_psnr(&scene, &t.scan, SAMPLES);
-        let textured = texture_psnr(&scene, &t.mesh, SAMPLES);
+        let full_vertex = vertex_psnr(&scene.texture, &t.scan, SAMPLES);
+        let textured = texture_psnr(&scene.texture, &t.mesh, SAMPLES);
         // Per-vertex colour of the coarse mesh itself.
         let coarse_scan = PlyData {
             cloud: PointCloud::from_points(t.mesh.positions.clone()),
@@ -227,7 +135,7 @@ fn a_coarse_textured_mesh_scores_as_the_full_scan() {
         };
         let coarse = inputs(dir.path(), coarse_scan);
         let (coarse_ply, _) = colorize_streaming(&coarse, &params, false, &|_, _| ()).unwrap();
-        let coarse_vertex = vertex_psnr(&scene, &coarse_ply, SAMPLES);
+        let coarse_vertex = vertex_psnr(&scene.texture, &coarse_ply, SAMPLES);
         println!(
             "disturbed {disturbed}: {} -> {} faces, texel {:.4}, {} charts, {} atlases; full per-vertex {full_vertex:.2} dB, \
              coarse textured {textured:.2} dB, coarse per-vertex {coarse_vertex:.2} dB; texture {:.2} s, vertices {:.2} s, {} decodes",
@@ -314,6 +222,57 @@ fn colorize_texture_writes_obj_glb_and_figures() {
             assert_eq!(r["issues"]["numWarnings"], 0, "{r}");
         }
     }
+}
+
+/// `colorize --texture --depth16` writes 16-bit PNG atlases for the OBJ (and a 16-bit PLY) whose
+/// colours are the 8-bit run's within 1/255 at every texel: the same build, quantised finer.
+#[test]
+fn colorize_texture_depth16_writes_16_bit_atlases_matching_the_8_bit_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 96, n_z: 72, photos: 6, ..Default::default() });
+    write_scene(dir.path(), &scene, false);
+    let (tex8, tex16) = (dir.path().join("tex8"), dir.path().join("tex16"));
+    let mut args = base_args(dir.path());
+    args.extend(["--texture", s(&tex8), "--simplify", "2000"].map(String::from));
+    let (ok, _, stderr) = run(&args);
+    assert!(ok, "{stderr}");
+    let mut args = base_args(dir.path());
+    let out16 = dir.path().join("out16.ply");
+    let last = args.len() - 1;
+    args[last] = s(&out16).to_string();
+    args.extend(["--texture", s(&tex16), "--simplify", "2000", "--depth16"].map(String::from));
+    let (ok, _, stderr) = run(&args);
+    assert!(ok, "{stderr}");
+    assert!(matches!(read_ply(&out16).unwrap().cloud.colors, Some(Colors::Rgb16(_))), "the PLY is not 16-bit");
+    let figures = |d: &Path| -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(d.join("texture.json")).unwrap()).unwrap()
+    };
+    let (f8, f16) = (figures(&tex8), figures(&tex16));
+    assert_eq!(f8["atlas_sizes"], f16["atlas_sizes"]);
+    assert_eq!(f8["chart_texels"], f16["chart_texels"]);
+    let atlases = f16["atlas_count"].as_u64().unwrap() as usize;
+    assert!(atlases >= 1);
+    let mtl = std::fs::read_to_string(tex16.join("model.mtl")).unwrap();
+    let (mut worst, mut texels) = (0.0f64, 0usize);
+    for k in 0..atlases {
+        let name = format!("model_{k}.png");
+        assert!(mtl.contains(&format!("map_Kd {name}")), "model.mtl does not name {name}:\n{mtl}");
+        let a16 = image::open(tex16.join(&name)).unwrap();
+        let a8 = image::open(tex8.join(&name)).unwrap();
+        assert_eq!(a16.color(), image::ColorType::Rgb16, "{name}");
+        assert_eq!(a8.color(), image::ColorType::Rgb8, "{name}");
+        let (a16, a8) = (a16.to_rgb16(), a8.to_rgb8());
+        assert_eq!(a16.dimensions(), a8.dimensions());
+        // The 16-bit atlas carries more than 8 bits: some texel is not a multiple of 257.
+        assert!(a16.as_raw().iter().any(|&v| v % 257 != 0), "{name} holds only 8-bit values");
+        for (p16, p8) in a16.pixels().zip(a8.pixels()) {
+            for c in 0..3 {
+                worst = worst.max((p16[c] as f64 / 65535.0 - p8[c] as f64 / 255.0).abs());
+            }
+            texels += 1;
+        }
+    }
+    assert!(texels > 0 && worst <= 1.0 / 255.0, "worst difference {:.3}/255 over {texels} texels", worst * 255.0);
 }
 
 #[path = "support/gltf_validator.rs"]
