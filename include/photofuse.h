@@ -1261,6 +1261,38 @@ pf_status pf_colorize_texture_write(const struct pf_mesh *scan,
                                     struct pf_texture_result *out_result_or_null);
 
 /**
+ * [`pf_colorize_texture_write`] that also hands back the scan's vertex colours of the same
+ * colouring (the one the texels are coloured with), as [`pf_project_colors`] gives them: one
+ * engine call for the vertex colours and the texture. Outputs (caller buffers, vertex i at
+ * 3i..3i+2): `out_rgb` the colour in 0..1 (black where no photo sees the vertex),
+ * `capacity_floats` floats; 3 * the scan's vertex count are needed: with less, nothing is
+ * computed or written, `*written` is set to the number needed and the status is
+ * PF_STATUS_BUFFER_TOO_SMALL. `out_weight_sum`, `out_n_photos`, `out_displacement_px` (each
+ * NULL to skip): one value per vertex, as for `pf_project_colors`. On success `*written` = 3 *
+ * the vertex count; the outputs are written only on success.
+ *
+ * # Safety
+ * As for `pf_colorize_texture_write`; `out_rgb` is valid for `capacity_floats` writes, the
+ * nullable outputs for one write per vertex, `written` for one write.
+ *
+ * [`pf_project_colors`]: super::projection::pf_project_colors
+ */
+pf_status pf_colorize_texture_write_colors(const struct pf_mesh *scan,
+                                           const struct pf_camera_set *cameras,
+                                           const char *images_dir_or_null,
+                                           const char *masks_dir_or_null,
+                                           const struct pf_projection_params *params_or_null,
+                                           const struct pf_texture_params *texture_or_null,
+                                           const char *out_dir,
+                                           struct pf_texture_result *out_result_or_null,
+                                           float *out_rgb,
+                                           size_t capacity_floats,
+                                           float *out_weight_sum,
+                                           uint16_t *out_n_photos,
+                                           float *out_displacement_px,
+                                           size_t *written);
+
+/**
  * The `[width, height]` of each atlas the last build wrote is in texture.json; this reads the
  * sizes of `out_dir`'s atlases `model_<k>.png` into `out_sizes` (pairs, `capacity_pairs` of
  * them): on success `*written` = the atlas count; too small is PF_STATUS_BUFFER_TOO_SMALL with

@@ -1393,6 +1393,97 @@ fn colorize_texture_write(c: &mut Checks) {
     unsafe { pf_camera_set_free(cams) };
 }
 
+fn colorize_texture_write_colors(c: &mut Checks) {
+    let (m, cams, mesh) = textured_fixture();
+    let out = m.path("tex");
+    let mut result = sentinel_texture_result();
+    let (mut rgb, mut weight, mut count, mut disp) =
+        (vec![-1.0f32; 300], vec![-1.0f32; 100], vec![7u16; 100], vec![-1.0f32; 100]);
+    let mut written = SENTINEL_LEN;
+    let mut call = |scan: *const pf_mesh,
+                    cams: *const pf_camera_set,
+                    out: *const c_char,
+                    rgb: *mut f32,
+                    capacity: usize,
+                    written: *mut usize| unsafe {
+        pf_colorize_texture_write_colors(
+            scan,
+            cams,
+            null(),
+            null(),
+            null(),
+            null(),
+            out,
+            &mut result,
+            rgb,
+            capacity,
+            weight.as_mut_ptr(),
+            count.as_mut_ptr(),
+            disp.as_mut_ptr(),
+            written,
+        )
+    };
+    c.null("scan", call(null(), cams, out.as_ptr(), rgb.as_mut_ptr(), 300, &mut written));
+    c.null("cameras", call(mesh, null(), out.as_ptr(), rgb.as_mut_ptr(), 300, &mut written));
+    c.null("out_dir", call(mesh, cams, null(), rgb.as_mut_ptr(), 300, &mut written));
+    c.null("written", call(mesh, cams, out.as_ptr(), rgb.as_mut_ptr(), 300, null_mut()));
+    c.null("out_rgb", call(mesh, cams, out.as_ptr(), null_mut(), 300, &mut written));
+    c.check(written == SENTINEL_LEN, "a NULL argument wrote `written`");
+    c.fails(
+        "capacity 299 floats for 100 vertices",
+        call(mesh, cams, out.as_ptr(), rgb.as_mut_ptr(), 299, &mut written),
+        pf_status::BufferTooSmall,
+        "out_rgb",
+    );
+    c.check(written == 300, "a small buffer did not report the size needed");
+    let misaligned = unsafe { (rgb.as_mut_ptr() as *mut u8).add(1) } as *mut f32;
+    c.fails(
+        "misaligned out_rgb",
+        call(mesh, cams, out.as_ptr(), misaligned, 300, &mut written),
+        pf_status::InvalidArgument,
+        "aligned",
+    );
+    c.check(result == sentinel_texture_result(), "a failure wrote the result");
+    c.check(rgb.iter().all(|&v| v == -1.0) && count.iter().all(|&v| v == 7), "a failure wrote the colours");
+    c.check(!m.dir.path().join("tex").exists(), "a failure wrote the folder");
+    // The nullable inputs and outputs NULL.
+    let mut written = SENTINEL_LEN;
+    c.nullable(
+        &[
+            "images_dir_or_null",
+            "masks_dir_or_null",
+            "params_or_null",
+            "texture_or_null",
+            "out_result_or_null",
+            "out_weight_sum",
+            "out_n_photos",
+            "out_displacement_px",
+        ],
+        unsafe {
+            pf_colorize_texture_write_colors(
+                mesh,
+                cams,
+                null(),
+                null(),
+                null(),
+                null(),
+                out.as_ptr(),
+                null_mut(),
+                rgb.as_mut_ptr(),
+                300,
+                null_mut(),
+                null_mut(),
+                null_mut(),
+                &mut written,
+            )
+        },
+    );
+    c.check(written == 300 && m.dir.path().join("tex/model.obj").is_file(), "colours and folder written");
+    c.check(rgb.iter().all(|v| (0.0..=1.0).contains(v)), "colours in 0..1");
+    unsafe { pf_mesh_free(mesh) };
+    unsafe { pf_camera_set_free(cams) };
+}
+
 fn texture_dir_atlas_sizes(c: &mut Checks) {
     let (m, cams, mesh) = textured_fixture();
     let out = m.path("tex");
@@ -1477,6 +1568,7 @@ const TABLE: &[Row] = &[
     ("pf_mesh_write_ply", mesh_write_ply),
     ("pf_texture_params_default", texture_params_default),
     ("pf_colorize_texture_write", colorize_texture_write),
+    ("pf_colorize_texture_write_colors", colorize_texture_write_colors),
     ("pf_texture_dir_atlas_sizes", texture_dir_atlas_sizes),
     ("pf_icp_params_default", icp_params_default),
     ("pf_register", register),

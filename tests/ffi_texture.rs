@@ -213,3 +213,77 @@ fn bad_arguments_are_refused_naming_them_and_nothing_is_written() {
     );
     assert_eq!(unsafe { pf_texture_dir_atlas_sizes(images.as_ptr(), null_mut(), 0, &mut written) }, pf_status::Io);
 }
+
+/// `pf_colorize_texture_write_colors` writes the folder `pf_colorize_texture_write` writes, byte
+/// for byte, and hands back the vertex colours of that same colouring: rounded to 8 bits they
+/// are the coloured PLY's, and the photo counts say which vertices were seen.
+#[test]
+fn the_colours_variant_writes_the_same_folder_and_the_plys_colours() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let h = scene(d);
+    let images = c(&d.join("photos"));
+    let texture = pf_texture_params { simplify_faces: 2000, ..pf_texture_params_default() };
+    let (tex_a, tex_b, ply) = (d.join("a"), d.join("b"), d.join("a.ply"));
+    let status = unsafe {
+        pf_colorize_texture_write(
+            h.0,
+            h.1,
+            images.as_ptr(),
+            null(),
+            null(),
+            &texture,
+            c(&tex_a).as_ptr(),
+            c(&ply).as_ptr(),
+            null_mut(),
+        )
+    };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    let PlyData { cloud, .. } = photofuse::io::ply::read_ply(&ply).unwrap();
+    let n = cloud.points.len();
+    let Some(photofuse::Colors::Rgb8(want)) = cloud.colors else { panic!("no 8-bit colours") };
+    let (mut rgb, mut weight, mut count, mut disp) =
+        (vec![-1.0f32; 3 * n], vec![-1.0f32; n], vec![0u16; n], vec![-1.0f32; n]);
+    let mut written = 0usize;
+    let mut result = pf_texture_result::default();
+    let status = unsafe {
+        pf_colorize_texture_write_colors(
+            h.0,
+            h.1,
+            images.as_ptr(),
+            null(),
+            null(),
+            &texture,
+            c(&tex_b).as_ptr(),
+            &mut result,
+            rgb.as_mut_ptr(),
+            rgb.len(),
+            weight.as_mut_ptr(),
+            count.as_mut_ptr(),
+            disp.as_mut_ptr(),
+            &mut written,
+        )
+    };
+    assert_eq!(status, pf_status::Ok, "{}", last_message());
+    assert_eq!(written, 3 * n);
+    assert_eq!(result.vertex_count, n);
+    let names = std::fs::read_dir(&tex_a).unwrap().map(|e| e.unwrap().file_name()).collect::<Vec<_>>();
+    assert!(names.len() >= 5, "{names:?}");
+    for f in names {
+        let f = Path::new(&f);
+        if f == Path::new("texture.json") {
+            continue; // timings
+        }
+        assert!(std::fs::read(tex_a.join(f)).unwrap() == std::fs::read(tex_b.join(f)).unwrap(), "{f:?} differs");
+    }
+    let seen = count.iter().filter(|&&k| k > 0).count();
+    assert_eq!(seen, result.coloured_points);
+    assert!(seen > n / 2, "{seen} of {n} seen");
+    for i in 0..n {
+        assert!(weight[i] >= 0.0 && disp[i] == 0.0, "vertex {i}: weight {} displacement {}", weight[i], disp[i]);
+        if count[i] > 0 {
+            let got = [0, 1, 2].map(|k| (rgb[3 * i + k].clamp(0.0, 1.0) * 255.0).round() as u8);
+            assert_eq!(got, want[i], "vertex {i}");
+        }
+    }
+}

@@ -112,8 +112,10 @@ class Texture:
 def _write_texture(
     mesh: Mesh, cams: CameraSet, photos: Any, masks: Any, p: pf_projection_params, folder: Any, depth: int,
     simplify: Optional[int], texel_size: Optional[float], max_texture_size: int, metres_per_unit: float,
-) -> Texture:
-    """Colours ``mesh`` again through ``pf_colorize_texture_write`` and writes its texture folder."""
+) -> "tuple[Texture, np.ndarray, np.ndarray, np.ndarray, np.ndarray]":
+    """Colours ``mesh`` and writes its texture folder in one engine call
+    (``pf_colorize_texture_write_colors``): the texture and the vertex colours (rgb, weight sum,
+    photo count, displacement per vertex) come from the same colouring."""
     if mesh.faces is None or len(mesh.faces) == 0:
         raise InvalidArgumentError("`texture`: the scan has no faces; a texture atlas needs a triangle mesh")
     if photos is not None and not isinstance(photos, (str, os.PathLike)):
@@ -129,8 +131,14 @@ def _write_texture(
     result = pf_texture_result()
     h = _handle_of(mesh)
     folder = os.fsdecode(folder)
+    n = len(mesh.vertices)
+    rgb = np.empty((n, 3), dtype=np.float32)
+    weight = np.empty(n, dtype=np.float32)
+    n_photos = np.empty(n, dtype=np.uint16)
+    disp = np.empty(n, dtype=np.float32)
+    written = ctypes.c_size_t()
     check(
-        lib.pf_colorize_texture_write(
+        lib.pf_colorize_texture_write_colors(
             h._handle,
             cams._handle,
             as_path(photos, "photos") if photos is not None else None,
@@ -138,8 +146,13 @@ def _write_texture(
             ctypes.byref(p),
             ctypes.byref(t),
             as_path(folder, "texture"),
-            None,
             ctypes.byref(result),
+            rgb.ctypes.data,
+            rgb.size,
+            weight.ctypes.data,
+            n_photos.ctypes.data,
+            disp.ctypes.data,
+            ctypes.byref(written),
         )
     )
     n = result.atlas_count
@@ -159,7 +172,7 @@ def _write_texture(
         unseen_texels=int(result.unseen_texels),
         faces=int(result.faces),
         vertices=int(result.vertices),
-    )
+    ), rgb, weight, n_photos, disp
 
 
 def projection_defaults() -> pf_projection_params:
@@ -291,7 +304,9 @@ def colorize(
     **params: Any,
 ) -> Colorization:
     """Colours a mesh or cloud from photos (``pf_project_colors``): per-photo depth buffers,
-    masked weighted blending, then the local error correction.
+    masked weighted blending, then the local error correction. With ``texture=DIR`` the
+    vertices and the texture atlas are coloured by one engine call
+    (``pf_colorize_texture_write_colors``, as ``photofuse colorize --texture``).
 
     Args:
         vertices: the scan: (N, 3) float32/float64 points in the cameras' world frame (after
@@ -379,6 +394,20 @@ def colorize(
             raise InvalidArgumentError(f"colorize() got an unknown parameter `{name}`")
         setattr(p, name, value)
 
+    if texture is None and (simplify is not None or texel_size is not None or max_texture_size != 8192):
+        raise InvalidArgumentError("`simplify`, `texel_size` and `max_texture_size` need `texture=DIR`")
+    if texture is not None:
+        # One engine call colours the vertices and the texels (the texels with the vertices' fit).
+        if progress is not None:
+            progress("project", 0, 1)
+        scan = Mesh(vertices=np.asarray(vertices, dtype=np.float64), faces=face_arr, normals=normals)
+        tex, rgb, weight, n_photos, disp = _write_texture(
+            scan, cams, photos, masks, p, texture, depth, simplify, texel_size, max_texture_size, metres_per_unit)
+        if progress is not None:
+            progress("project", 1, 1)
+        log.info("texture: %d atlas(es), %d charts, in %s", tex.atlas_count, tex.chart_count, tex.folder)
+        return _colorization(correction, rgb, weight, n_photos, disp, depth, tex)
+
     # Photos, in camera order.
     if photos is None:
         photo_list: List[Any] = cams.resolved_image_paths()
@@ -464,6 +493,13 @@ def colorize(
     del point_keep, normal_keep, callback
     if progress is not None:
         progress("project", 1, 1)
+    return _colorization(correction, rgb, weight, n_photos, disp, depth, None)
+
+
+def _colorization(
+    correction: str, rgb: np.ndarray, weight: np.ndarray, n_photos: np.ndarray, disp: np.ndarray, depth: int,
+    tex: "Optional[Texture]",
+) -> Colorization:
     seen = n_photos > 0
     mean = float(disp[seen].astype(np.float64).sum() / seen.sum()) if seen.any() and correction != "off" else 0.0
     summary = CorrectionSummary(
@@ -471,15 +507,7 @@ def colorize(
         mean_displacement_px=mean,
         max_displacement_px=float(disp[seen].max()) if seen.any() else 0.0,
     )
-    log.info("coloured %d of %d points", int(seen.sum()), n)
-    tex = None
-    if texture is None and (simplify is not None or texel_size is not None or max_texture_size != 8192):
-        raise InvalidArgumentError("`simplify`, `texel_size` and `max_texture_size` need `texture=DIR`")
-    if texture is not None:
-        scan = Mesh(vertices=np.asarray(vertices, dtype=np.float64), faces=face_arr, normals=normals)
-        tex = _write_texture(scan, cams, photos, masks, p, texture, depth, simplify, texel_size, max_texture_size,
-                             metres_per_unit)
-        log.info("texture: %d atlas(es), %d charts, in %s", tex.atlas_count, tex.chart_count, tex.folder)
+    log.info("coloured %d of %d points", int(seen.sum()), len(n_photos))
     return Colorization(
         texture=tex,
         colors=quantize(rgb, n_photos, depth),

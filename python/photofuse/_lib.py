@@ -243,6 +243,11 @@ SIGNATURES = {
         [_handle, _handle, c_char_p, c_char_p, POINTER(pf_projection_params), POINTER(pf_texture_params), c_char_p,
          c_char_p, POINTER(pf_texture_result)],
     ),
+    "pf_colorize_texture_write_colors": (
+        _status,
+        [_handle, _handle, c_char_p, c_char_p, POINTER(pf_projection_params), POINTER(pf_texture_params), c_char_p,
+         POINTER(pf_texture_result), c_void_p, c_size_t, c_void_p, c_void_p, c_void_p, POINTER(c_size_t)],
+    ),
     "pf_texture_dir_atlas_sizes": (_status, [c_char_p, c_void_p, c_size_t, POINTER(c_size_t)]),
     "pf_icp_params_default": (pf_icp_params, []),
     "pf_register": (

@@ -59,6 +59,20 @@ def test_texture_folder_is_the_clis_and_the_figures_are_texture_json(cli, scene,
     plain = pf.colorize(scene["vertices"], scene["faces"], cameras=scene["model"], photos=scene["photos"],
                         correction="off")
     assert plain.texture is None and np.array_equal(plain.colors, got.colors)
+    assert np.array_equal(plain.n_photos, got.n_photos) and np.array_equal(plain.colors_float, got.colors_float)
+    assert np.array_equal(plain.weight_sum, got.weight_sum)
+
+
+def test_texture_colours_the_scan_once(scene, tmp_path):
+    """With ``texture`` the vertices and the texels come from one engine call
+    (``pf_colorize_texture_write_colors``): no separate projection runs, so the projection's
+    per-photo progress never fires, only the "project" bracket."""
+    stages = []
+    got = pf.colorize(scene["vertices"], scene["faces"], cameras=scene["model"], photos=scene["photos"],
+                      correction="off", texture=tmp_path / "tex", progress=lambda *a: stages.append(a))
+    assert stages == [("project", 0, 1), ("project", 1, 1)]
+    assert got.texture is not None and (tmp_path / "tex" / "model.obj").is_file()
+    assert (got.n_photos > 0).sum() > len(scene["vertices"]) // 2
 
 
 def test_bad_texture_input(scene, tmp_path):

@@ -156,68 +156,210 @@ pub unsafe extern "C" fn pf_colorize_texture_write(
     out_result_or_null: *mut pf_texture_result,
 ) -> pf_status {
     boundary(|| {
-        // SAFETY: the caller's contract for each pointer.
-        let scan = unsafe { borrow_handle(scan, "scan")? };
-        let cameras = unsafe { borrow_handle(cameras, "cameras")? };
-        let out_dir = unsafe { path_arg(out_dir, "out_dir")? }.to_path_buf();
-        let images = unsafe { optional_path(images_dir_or_null, "images_dir_or_null")? };
-        let masks = unsafe { optional_path(masks_dir_or_null, "masks_dir_or_null")? };
-        let out_ply = unsafe { optional_path(out_ply_or_null, "out_ply_or_null")? };
-        let params = match unsafe { params_or_null.as_ref() } {
-            Some(p) => ProjectionParams::try_from(p)?,
-            None => ProjectionParams::default(),
+        let args = TextureWriteArgs {
+            scan,
+            cameras,
+            images_dir_or_null,
+            masks_dir_or_null,
+            params_or_null,
+            texture_or_null,
+            out_dir,
+            out_ply_or_null,
+            out_result_or_null,
         };
-        let texture = match unsafe { texture_or_null.as_ref() } {
-            Some(t) => *t,
-            None => pf_texture_params_default(),
-        };
-        let (options, glb) = <(TexturedOptions, GlbOptions)>::try_from(&texture)?;
-        if !out_result_or_null.is_null() && !out_result_or_null.is_aligned() {
-            return Err(FfiError::Invalid("`out_result_or_null` is not aligned".into()));
-        }
-        let data = scan.data();
-        if data.faces.is_empty() {
-            return Err(FfiError::Invalid(format!(
-                "`scan` has {} points and no faces: a texture atlas needs a triangle mesh",
-                data.cloud.points.len()
-            )));
-        }
-        if let Some(p) = &out_ply {
-            crate::io::atomic::check_writable(p)?;
-        }
-        let inputs = ColorizeInputs {
-            scan: data.clone(),
-            cameras: cameras.camera_set().clone(),
-            cameras_path: cameras.source().to_path_buf(),
-            images: images.map_or(ImageSource::FromCameras, ImageSource::Folder),
-            masks,
-            scan_from_cameras: None,
-        };
-        let out = colorize_textured(&inputs, &params, texture.depth16, &options, &|_, _| {})?;
-        if let Some(p) = &out_ply {
-            crate::io::ply::write_ply(p, &out.scan)?;
-        }
-        let files = write_texture_dir(&out_dir, &out, &glb)?;
-        let f = &files.figures;
-        let result = pf_texture_result {
-            texel_size: f.texel_size,
-            atlas_count: f.atlas_count,
-            fill_ratio: f.fill_ratio,
-            chart_count: f.chart_count,
-            chart_texels: f.chart_texels,
-            worst_stretch: f.worst_stretch,
-            unseen_texels: f.unseen_texels,
-            faces: f.faces,
-            vertices: f.vertices,
-            coloured_points: out.field.coloured(),
-            vertex_count: out.field.len(),
-        };
-        if !out_result_or_null.is_null() {
-            // SAFETY: non-NULL and aligned (checked above), valid for a write by the contract.
-            unsafe { out_result_or_null.write(result) };
-        }
-        Ok(())
+        // SAFETY: the caller's contract, passed on unchanged.
+        unsafe { texture_write(&args, |_| Ok(()), |_| Ok(())) }
     })
+}
+
+/// [`pf_colorize_texture_write`] that also hands back the scan's vertex colours of the same
+/// colouring (the one the texels are coloured with), as [`pf_project_colors`] gives them: one
+/// engine call for the vertex colours and the texture. Outputs (caller buffers, vertex i at
+/// 3i..3i+2): `out_rgb` the colour in 0..1 (black where no photo sees the vertex),
+/// `capacity_floats` floats; 3 * the scan's vertex count are needed: with less, nothing is
+/// computed or written, `*written` is set to the number needed and the status is
+/// PF_STATUS_BUFFER_TOO_SMALL. `out_weight_sum`, `out_n_photos`, `out_displacement_px` (each
+/// NULL to skip): one value per vertex, as for `pf_project_colors`. On success `*written` = 3 *
+/// the vertex count; the outputs are written only on success.
+///
+/// # Safety
+/// As for `pf_colorize_texture_write`; `out_rgb` is valid for `capacity_floats` writes, the
+/// nullable outputs for one write per vertex, `written` for one write.
+///
+/// [`pf_project_colors`]: super::projection::pf_project_colors
+#[unsafe(no_mangle)]
+#[allow(clippy::too_many_arguments)]
+pub unsafe extern "C" fn pf_colorize_texture_write_colors(
+    scan: *const pf_mesh,
+    cameras: *const pf_camera_set,
+    images_dir_or_null: *const c_char,
+    masks_dir_or_null: *const c_char,
+    params_or_null: *const pf_projection_params,
+    texture_or_null: *const pf_texture_params,
+    out_dir: *const c_char,
+    out_result_or_null: *mut pf_texture_result,
+    out_rgb: *mut f32,
+    capacity_floats: usize,
+    out_weight_sum: *mut f32,
+    out_n_photos: *mut u16,
+    out_displacement_px: *mut f32,
+    written: *mut usize,
+) -> pf_status {
+    boundary(|| {
+        let args = TextureWriteArgs {
+            scan,
+            cameras,
+            images_dir_or_null,
+            masks_dir_or_null,
+            params_or_null,
+            texture_or_null,
+            out_dir,
+            out_ply_or_null: std::ptr::null(),
+            out_result_or_null,
+        };
+        if written.is_null() {
+            return Err(FfiError::Null("written"));
+        }
+        let check = |n: usize| -> Result<(), FfiError> {
+            let needed = n
+                .checked_mul(3)
+                .ok_or_else(|| FfiError::Invalid(format!("`scan`: {n} vertices overflow the colour count")))?;
+            if capacity_floats < needed {
+                // SAFETY: checked non-NULL above.
+                unsafe { written.write(needed) };
+                return Err(FfiError::BufferTooSmall(format!(
+                    "`out_rgb`: capacity {capacity_floats} floats, {needed} needed (3 per vertex, {n} vertices)"
+                )));
+            }
+            if out_rgb.is_null() {
+                return Err(FfiError::Null("out_rgb"));
+            }
+            let aligned = out_rgb.is_aligned()
+                && (out_weight_sum.is_null() || out_weight_sum.is_aligned())
+                && (out_n_photos.is_null() || out_n_photos.is_aligned())
+                && (out_displacement_px.is_null() || out_displacement_px.is_aligned());
+            if !aligned {
+                return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
+            }
+            Ok(())
+        };
+        let deliver = |field: &crate::fusion::ColorField| -> Result<(), FfiError> {
+            let n = field.colors.len();
+            // SAFETY: non-NULL and aligned (checked before the colouring), valid for
+            // capacity_floats >= 3n writes, and each nullable output for n, by the contract.
+            unsafe {
+                std::slice::from_raw_parts_mut(out_rgb, 3 * n).copy_from_slice(field.colors.as_flattened());
+                if !out_weight_sum.is_null() {
+                    std::slice::from_raw_parts_mut(out_weight_sum, n).copy_from_slice(&field.weight_sum);
+                }
+                if !out_n_photos.is_null() {
+                    std::slice::from_raw_parts_mut(out_n_photos, n).copy_from_slice(&field.n_photos);
+                }
+                if !out_displacement_px.is_null() {
+                    let d = std::slice::from_raw_parts_mut(out_displacement_px, n);
+                    if field.displacement_px.len() == n {
+                        d.copy_from_slice(&field.displacement_px);
+                    } else {
+                        d.fill(0.0);
+                    }
+                }
+                written.write(3 * n);
+            }
+            Ok(())
+        };
+        // SAFETY: the caller's contract, passed on unchanged.
+        unsafe { texture_write(&args, check, deliver) }
+    })
+}
+
+/// The arguments of [`pf_colorize_texture_write`], as given.
+struct TextureWriteArgs {
+    scan: *const pf_mesh,
+    cameras: *const pf_camera_set,
+    images_dir_or_null: *const c_char,
+    masks_dir_or_null: *const c_char,
+    params_or_null: *const pf_projection_params,
+    texture_or_null: *const pf_texture_params,
+    out_dir: *const c_char,
+    out_ply_or_null: *const c_char,
+    out_result_or_null: *mut pf_texture_result,
+}
+
+/// The work of [`pf_colorize_texture_write`]: `check(vertex count)` runs once the arguments are
+/// read and before any colouring, `deliver(field)` after the folder is written and before the
+/// result is.
+///
+/// # Safety
+/// The pointers of `a` as `pf_colorize_texture_write` states.
+unsafe fn texture_write(
+    a: &TextureWriteArgs,
+    check: impl FnOnce(usize) -> Result<(), FfiError>,
+    deliver: impl FnOnce(&crate::fusion::ColorField) -> Result<(), FfiError>,
+) -> Result<(), FfiError> {
+    // SAFETY: the caller's contract for each pointer.
+    let scan = unsafe { borrow_handle(a.scan, "scan")? };
+    let cameras = unsafe { borrow_handle(a.cameras, "cameras")? };
+    let out_dir = unsafe { path_arg(a.out_dir, "out_dir")? }.to_path_buf();
+    let images = unsafe { optional_path(a.images_dir_or_null, "images_dir_or_null")? };
+    let masks = unsafe { optional_path(a.masks_dir_or_null, "masks_dir_or_null")? };
+    let out_ply = unsafe { optional_path(a.out_ply_or_null, "out_ply_or_null")? };
+    let params = match unsafe { a.params_or_null.as_ref() } {
+        Some(p) => ProjectionParams::try_from(p)?,
+        None => ProjectionParams::default(),
+    };
+    let texture = match unsafe { a.texture_or_null.as_ref() } {
+        Some(t) => *t,
+        None => pf_texture_params_default(),
+    };
+    let (options, glb) = <(TexturedOptions, GlbOptions)>::try_from(&texture)?;
+    let out_result_or_null = a.out_result_or_null;
+    if !out_result_or_null.is_null() && !out_result_or_null.is_aligned() {
+        return Err(FfiError::Invalid("`out_result_or_null` is not aligned".into()));
+    }
+    let data = scan.data();
+    if data.faces.is_empty() {
+        return Err(FfiError::Invalid(format!(
+            "`scan` has {} points and no faces: a texture atlas needs a triangle mesh",
+            data.cloud.points.len()
+        )));
+    }
+    check(data.cloud.points.len())?;
+    if let Some(p) = &out_ply {
+        crate::io::atomic::check_writable(p)?;
+    }
+    let inputs = ColorizeInputs {
+        scan: data.clone(),
+        cameras: cameras.camera_set().clone(),
+        cameras_path: cameras.source().to_path_buf(),
+        images: images.map_or(ImageSource::FromCameras, ImageSource::Folder),
+        masks,
+        scan_from_cameras: None,
+    };
+    let out = colorize_textured(&inputs, &params, texture.depth16, &options, &|_, _| {})?;
+    if let Some(p) = &out_ply {
+        crate::io::ply::write_ply(p, &out.scan)?;
+    }
+    let files = write_texture_dir(&out_dir, &out, &glb)?;
+    let f = &files.figures;
+    let result = pf_texture_result {
+        texel_size: f.texel_size,
+        atlas_count: f.atlas_count,
+        fill_ratio: f.fill_ratio,
+        chart_count: f.chart_count,
+        chart_texels: f.chart_texels,
+        worst_stretch: f.worst_stretch,
+        unseen_texels: f.unseen_texels,
+        faces: f.faces,
+        vertices: f.vertices,
+        coloured_points: out.field.coloured(),
+        vertex_count: out.field.len(),
+    };
+    deliver(&out.field)?;
+    if !out_result_or_null.is_null() {
+        // SAFETY: non-NULL and aligned (checked above), valid for a write by the contract.
+        unsafe { out_result_or_null.write(result) };
+    }
+    Ok(())
 }
 
 /// The `[width, height]` of each atlas the last build wrote is in texture.json; this reads the
