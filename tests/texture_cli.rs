@@ -293,6 +293,9 @@ fn bad_texture_input_is_refused_with_the_reason() {
     };
     let (ok, _, err) = with(&["--max-texture-size", "1000"]);
     assert!(!ok && err.contains("max-texture-size") && err.contains("power of two"), "{err}");
+    // A power of two below the smallest atlas edge (64).
+    let (ok, _, err) = with(&["--max-texture-size", "32"]);
+    assert!(!ok && err.contains("max-texture-size") && err.contains("32"), "{err}");
     let (ok, _, err) = with(&["--max-texels", "10"]);
     assert!(!ok && err.contains("max_texels") && err.contains("less than one texel"), "{err}");
     let (ok, _, err) = with(&["--tile-points", "1000"]);
@@ -314,6 +317,76 @@ fn bad_texture_input_is_refused_with_the_reason() {
     assert!(!ok && err.contains("--simplify") && err.contains("--texture"), "{err}");
     assert!(!tex.exists(), "a refused run wrote the texture folder");
     assert!(!dir.path().join("out.ply").exists(), "a refused run wrote the PLY");
+}
+
+/// A scan whose file has NaN normals, faces without area (a repeated index; three collinear
+/// vertices), a patch of duplicated vertices (same positions, new indices) and a non-manifold fin
+/// (a third face on an edge) is textured, not refused or blackened: with faces the normals come
+/// from the faces (the file's are not used), faces without area are counted and join a
+/// neighbour's chart, non-manifold edges are counted and cut; the texture scores as the clean
+/// mesh's does.
+#[test]
+fn a_damaged_mesh_is_textured_as_well_as_the_clean_one() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 96, n_z: 72, photos: 6, ..Default::default() });
+    let clean_path = write_scene(dir.path(), &scene, false);
+    let (mut points, mut faces, mut normals) = (scene.points.clone(), scene.faces.clone(), scene.normals.clone());
+    for t in faces.iter_mut().skip(2000).take(60) {
+        for v in t.iter_mut() {
+            points.push(points[*v as usize]);
+            normals.push(normals[*v as usize]);
+            *v = points.len() as u32 - 1;
+        }
+    }
+    let [a, b, _] = faces[3000];
+    let (pa, pb) = (points[a as usize], points[b as usize]);
+    let mid = [0, 1, 2].map(|d| (pa[d] + pb[d]) / 2.0);
+    let out = [mid[0] * 1.02, mid[1] * 1.02, mid[2]];
+    points.extend([out, mid]);
+    normals.extend([[1.0, 0.0, 0.0]; 2]);
+    let (tip, on_edge) = (points.len() as u32 - 2, points.len() as u32 - 1);
+    faces.extend([[a, b, tip], [a, a, b], [a, b, on_edge]]);
+    for n in normals.iter_mut().step_by(97) {
+        *n = [f32::NAN; 3];
+    }
+    let mut cloud = PointCloud::from_points(points);
+    cloud.normals = Some(normals);
+    let damaged_path = dir.path().join("damaged.ply");
+    write_ply(&damaged_path, &PlyData { cloud, faces, ..Default::default() }).unwrap();
+
+    let tex = dir.path().join("tex");
+    let mut args = base_args(dir.path());
+    args[3] = s(&damaged_path).to_string();
+    args.extend(["--texture", s(&tex)].map(String::from));
+    let (ok, _, stderr) = run(&args);
+    assert!(ok, "{stderr}");
+    let figures: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(tex.join("texture.json")).unwrap()).unwrap();
+    // The repeated index at least (the collinear face's area is a rounding error, not zero).
+    assert!(figures["degenerate_faces"].as_u64().unwrap() >= 1, "{figures}");
+    assert!(figures["non_manifold_edges"].as_u64().unwrap() >= 1, "{figures}");
+
+    let score = |path: &Path| {
+        let t = colorize_textured(
+            &inputs(dir.path(), read_ply(path).unwrap()),
+            &no_correction(),
+            false,
+            &TexturedOptions::default(),
+            &|_, _| (),
+        )
+        .unwrap();
+        assert!(t.mesh.normals.iter().flatten().all(|v| v.is_finite()), "a non-finite normal in the textured mesh");
+        println!("worst stretch {:.2}, {} degenerate faces", t.stats.worst_stretch, t.stats.degenerate_faces);
+        (texture_psnr(&scene.texture, &t.mesh, 50_000), t.stats.unseen_texels as f64 / t.stats.chart_texels as f64)
+    };
+    let (clean, clean_unseen) = score(&clean_path);
+    let (damaged, damaged_unseen) = score(&damaged_path);
+    println!("clean {clean:.2} dB ({clean_unseen:.4} unseen), damaged {damaged:.2} dB ({damaged_unseen:.4} unseen)");
+    assert!(clean > 20.0 && damaged > clean - 0.3, "clean {clean:.2} dB, damaged {damaged:.2} dB");
+    assert!(
+        damaged_unseen < clean_unseen + 0.01,
+        "unseen texels: clean {clean_unseen:.4}, damaged {damaged_unseen:.4}"
+    );
 }
 
 /// `run --texture` writes `result/texture/` and records the figures in `run.json`.
