@@ -3,21 +3,23 @@
 //! (`tests/support/texture_score.rs`: PSNR against the true albedo at 150,000 seeded points of
 //! each tool's mesh, texture looked up bilinearly by UV), for BENCHMARKS.md.
 //!
-//! Run: `cargo run --release --example texture_vs_meshlab [OUT_DIR] [SEEDS...]`. Needs python3
+//! Run: `cargo run --release --example texture_vs_meshlab [OUT_DIR] [SEEDS...] [fine|open|holes...]`
+//! (default seeds 1 2 3, all scenes). Needs python3
 //! with pymeshlab, xvfb-run and Debian's Qt platform plugins (see docs on the environment).
 //!
 //! Scenes (seeded vases of `synthetic::textured`, 256 x 192 grid: 49,152 vertices, 97,792 faces;
 //! 12 photos of 800 x 600 with masks as alpha), each simplified by photofuse (meshoptimizer) to
 //! 60 times fewer vertices than the scan uses (the face target lowered until the vertex count is
-//! at most 1/60; locked open borders keep more vertices per face), and that coarse mesh is the
-//! one both tools texture:
+//! at most 1/60; locked open borders keep more vertices per face; where they keep more than
+//! 1/60 at any target, 60 times fewer faces), and that coarse mesh is the one both tools
+//! texture:
 //! - `fine`: a finely textured object (Voronoi cells of 0.06 units, half the default);
 //! - `open`: an open scan (the photos show the vase closed by caps, the scan has no underside
 //!   and an open mouth);
 //! - `holes`: a scan with holes (faces cut in 6 seeded discs of radius 0.08).
 //!
-//! Cameras exact (photofuse without correction) or disturbed by `CameraErrors::default()`
-//! (photofuse with the consensus correction; MeshLab has none). MeshLab's texture is square,
+//! Cameras exact (photofuse without correction) or disturbed by `CameraErrors::default()` with
+//! its seed offset by the scene's (photofuse with the consensus correction; MeshLab has none). MeshLab's texture is square,
 //! its side the square root of photofuse's atlas texels rounded (the same texel count).
 
 use std::path::{Path, PathBuf};
@@ -50,7 +52,7 @@ const COARSER: usize = 60;
 
 /// The face target at which meshoptimizer leaves at most 1/`COARSER` of the vertices `faces`
 /// uses, and that count: from 1/`COARSER` of the faces, lowered in proportion to the excess
-/// until it fits.
+/// until it fits; where locked borders keep more at any target, 1/`COARSER` of the faces.
 fn face_target(points: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<(usize, usize)> {
     let mut used = vec![false; points.len()];
     for f in faces {
@@ -61,14 +63,25 @@ fn face_target(points: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<(usize, usize)
     let used = used.iter().filter(|&&u| u).count();
     let want = used / COARSER;
     let mut target = faces.len() / COARSER;
-    for _ in 0..8 {
+    let mut tried = Vec::new();
+    for _ in 0..16 {
         let got = photofuse::texture::simplify::simplify(points, faces, target)?.positions.len();
+        tried.push((target, got));
         if got <= want {
             return Ok((target, used));
         }
-        target = (target as f64 * want as f64 / got as f64 * 0.98).floor().max(1.0) as usize;
+        let next = (target as f64 * want as f64 / got as f64 * 0.98).floor().max(1.0) as usize;
+        target = if next < target { next } else { target - 1 };
+        if target == 0 {
+            break;
+        }
     }
-    Err(format!("no face target leaves {want} vertices").into())
+    // Locked borders (rims, holes) can keep more than 1/COARSER of the vertices at any target;
+    // at the plateau the interior is gone (rim-to-rim slivers off the surface, which neither
+    // tool can colour). Then 1/COARSER of the faces, and the table shows the vertex count.
+    let target = faces.len() / COARSER;
+    eprintln!("  {want} vertices unreachable (locked borders; (target, vertices) {tried:?}): {target} faces instead");
+    Ok((target, used))
 }
 
 #[derive(Clone, Copy)]
@@ -188,6 +201,8 @@ struct Row {
     disturbed: bool,
     misregistration: (f64, f64),
     coarse_faces: usize,
+    /// meshoptimizer's error of the coarse mesh, relative to the scan's extent.
+    simplify_error: f32,
     coarse_vertices: usize,
     scan_vertices: usize,
     atlas_texels: u64,
@@ -209,7 +224,9 @@ fn one(out: &Path, kind: Kind, seed: u64, disturbed: bool) -> Result<Row> {
         _ => scene.faces.clone(),
     };
     let truth: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let cameras = if disturbed { disturb_cameras(&truth, &CameraErrors::default()) } else { truth.clone() };
+    // The default errors, drawn with a seed of the scene's (so seeds differ in their errors too).
+    let errors = CameraErrors { seed: CameraErrors::default().seed + seed, ..CameraErrors::default() };
+    let cameras = if disturbed { disturb_cameras(&truth, &errors) } else { truth.clone() };
     let misregistration = misregistration_px(&truth, &cameras, &scene.points);
     let photos = dir.join("photos");
     write_masked_photos(&photos, &scene)?;
@@ -305,6 +322,7 @@ fn one(out: &Path, kind: Kind, seed: u64, disturbed: bool) -> Result<Row> {
         disturbed,
         misregistration,
         coarse_faces: t.mesh.faces.len(),
+        simplify_error: t.simplify_error.unwrap_or(0.0),
         coarse_vertices: t.mesh.positions.len(),
         scan_vertices,
         atlas_texels,
@@ -321,19 +339,29 @@ fn one(out: &Path, kind: Kind, seed: u64, disturbed: bool) -> Result<Row> {
 fn main() -> Result<()> {
     let mut args = std::env::args().skip(1);
     let out = PathBuf::from(args.next().unwrap_or_else(|| "/tmp/pf_vs_meshlab".into()));
-    let seeds: Vec<u64> = args.filter_map(|a| a.parse().ok()).collect();
+    let rest: Vec<String> = args.collect();
+    let seeds: Vec<u64> = rest.iter().filter_map(|a| a.parse().ok()).collect();
+    let named: Vec<&str> = rest.iter().filter(|a| a.parse::<u64>().is_err()).map(|a| a.as_str()).collect();
+    for n in &named {
+        if !["fine", "open", "holes"].contains(n) {
+            return Err(format!("unknown scene `{n}` (fine, open, holes)").into());
+        }
+    }
     let seeds = if seeds.is_empty() { vec![1, 2, 3] } else { seeds };
     println!(
-        "| scene | seed | cameras (error mean / max px) | scan -> coarse vertices | photofuse atlas (texels) | MeshLab side | \
+        "| scene | seed | cameras (error mean / max px) | scan -> coarse vertices | simplification error | photofuse atlas (texels) | MeshLab side | \
          per-vertex full scan | photofuse texture | MeshLab texture | photofuse s (vertex + texture) | MeshLab filter s |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for kind in [Kind::Fine, Kind::Open, Kind::Holes] {
+        if !named.is_empty() && !named.contains(&kind.name()) {
+            continue;
+        }
         for &seed in &seeds {
             for disturbed in [false, true] {
                 let r = one(&out, kind, seed, disturbed)?;
                 println!(
-                    "| {} | {} | {} ({:.1} / {:.1}) | {} -> {} ({} faces) | {} ({:.2}M) | {} | {:.2} dB | {:.2} dB | {:.2} dB | {:.2} + {:.2} | {:.2} |",
+                    "| {} | {} | {} ({:.1} / {:.1}) | {} -> {} ({} faces) | {:.2} % | {} ({:.2}M) | {} | {:.2} dB | {:.2} dB | {:.2} dB | {:.2} + {:.2} | {:.2} |",
                     r.scene,
                     r.seed,
                     if r.disturbed { "disturbed, consensus" } else { "exact" },
@@ -342,6 +370,7 @@ fn main() -> Result<()> {
                     r.scan_vertices,
                     r.coarse_vertices,
                     r.coarse_faces,
+                    r.simplify_error * 100.0,
                     r.atlases,
                     r.atlas_texels as f64 / 1e6,
                     r.meshlab_side,
