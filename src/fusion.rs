@@ -24,43 +24,38 @@ use crate::projection::{
 };
 
 /// Per-point colours of the whole job: the blend's, corrected when the correction ran.
+///
+/// It holds the [`Blend`] (colours, weights, photo counts, per-photo figures, warnings) and adds
+/// what the correction did; the blend's fields read through it (`field.colors`, `field.n_photos`).
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ColorField {
-    /// Weighted mean colour, 0..1 (the photos' code values: no gamma change). (0, 0, 0) where no
-    /// photo contributed: check `n_photos` / `weight_sum`, there is no sentinel colour.
-    pub colors: Vec<[f32; 3]>,
-    /// Sum of the contributing weights (0 where no photo contributed).
-    pub weight_sum: Vec<f32>,
-    /// Number of photos that contributed with a positive weight.
-    pub n_photos: Vec<u16>,
-    /// Per photo (in input order), the number of points it contributed to.
-    pub photo_points: Vec<usize>,
-    /// Per photo, the exposure gain its colours were multiplied by (1 without compensation).
-    pub photo_gains: Vec<f32>,
-    /// Warnings, e.g. a photo that sees no point.
-    pub warnings: Vec<ProjectionWarning>,
+    /// The blend, its colours replaced by the corrected ones where the correction ran and some
+    /// photo saw the point.
+    pub blend: Blend,
     /// With local correction: per point, the weighted mean displacement applied (pixels);
     /// empty without.
     pub displacement_px: Vec<f32>,
     /// With local correction: what it did (fields per photo, matches); `None` without.
     pub correction: Option<CorrectionSummary>,
-    /// The photos' names (their cameras'), in input order.
-    pub photo_names: Vec<String>,
 }
 
 impl From<Blend> for ColorField {
-    fn from(b: Blend) -> Self {
-        ColorField {
-            colors: b.colors,
-            weight_sum: b.weight_sum,
-            n_photos: b.n_photos,
-            photo_points: b.photo_points,
-            photo_gains: b.photo_gains,
-            warnings: b.warnings,
-            displacement_px: Vec::new(),
-            correction: None,
-            photo_names: b.photo_names,
-        }
+    fn from(blend: Blend) -> Self {
+        ColorField { blend, displacement_px: Vec::new(), correction: None }
+    }
+}
+
+impl std::ops::Deref for ColorField {
+    type Target = Blend;
+
+    fn deref(&self) -> &Blend {
+        &self.blend
+    }
+}
+
+impl std::ops::DerefMut for ColorField {
+    fn deref_mut(&mut self) -> &mut Blend {
+        &mut self.blend
     }
 }
 

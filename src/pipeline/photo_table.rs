@@ -148,6 +148,7 @@ pub fn write_thumbnails(dir: &Path, rows: &[PhotoRow]) -> Result<Vec<String>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::projection::Blend;
 
     #[test]
     fn a_field_rms_is_its_constant_shift_and_grows_with_a_linear_term() {
@@ -167,17 +168,15 @@ mod tests {
         let all: Vec<PathBuf> = ["a.png", "b.png", "c.png"].iter().map(|n| dir.join(n)).collect();
         // Cameras for c and a (in that order).
         let paths = vec![dir.join("c.png"), dir.join("a.png")];
-        let field = ColorField {
+        let field = ColorField::from(Blend {
             colors: vec![[0.0; 3]; 10],
             weight_sum: vec![1.0; 10],
             n_photos: vec![1; 10],
             photo_points: vec![4, 0],
             photo_gains: vec![1.0; 2],
             warnings: Vec::new(),
-            displacement_px: Vec::new(),
-            correction: None,
             photo_names: vec!["c.png".into(), "a.png".into()],
-        };
+        });
         let rows = photo_rows(&all, &cameras, &paths, &[120, 80], &field);
         assert_eq!(rows.iter().map(|r| r.name.as_str()).collect::<Vec<_>>(), ["a.png", "b.png", "c.png"]);
         assert_eq!(rows.iter().map(|r| r.camera).collect::<Vec<_>>(), [Some(1), None, Some(0)]);

@@ -130,7 +130,7 @@ pub fn colorize_textured(
     let mut colour = |p: &[[f64; 3]], n: &[[f32; 3]]| -> Result<(Vec<[f32; 3]>, Vec<bool>)> {
         let f = colour_points_with_fit(SurfaceSamples { points: p, normals: n }, &source, &fit, &params)?;
         let seen = f.n_photos.iter().map(|&k| k > 0).collect();
-        Ok((f.colors, seen))
+        Ok((f.blend.colors, seen))
     };
     let (mesh, stats) = build(&positions, &faces, &files.cameras, &texture_params, &mut colour)?;
     Ok(TexturedColouring {

@@ -117,10 +117,10 @@ pub fn colour_tile(
             faces: Vec::new(),
             scalars: vec![
                 ScalarField { name: "quality".into(), values: field.weight_sum.clone() },
-                ScalarField { name: "scalar_weight_sum".into(), values: field.weight_sum },
+                ScalarField { name: "scalar_weight_sum".into(), values: field.blend.weight_sum },
                 ScalarField {
                     name: "scalar_n_photos".into(),
-                    values: field.n_photos.iter().map(|&k| k as f32).collect(),
+                    values: field.blend.n_photos.iter().map(|&k| k as f32).collect(),
                 },
             ],
         };
