@@ -211,3 +211,7 @@ pub(super) fn local_map(j_ref: [[f64; 2]; 2], j_k: [[f64; 2]; 2]) -> Option<[[f6
     let area = (det_k / det).abs();
     (0.25..=4.0).contains(&area).then_some(a)
 }
+
+#[cfg(test)]
+#[path = "anchors_tests.rs"]
+mod tests;

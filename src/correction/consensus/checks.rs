@@ -75,55 +75,5 @@ pub(super) fn check_fields(n_photos: usize, fitted: &[PhotoField], checks: &[Fie
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::synthetic::Rng;
-
-    /// Held-out pair equations between photos whose true fields are `truth`, at seeded pixels.
-    fn held_out_pairs(truth: &[PhotoField], rng: &mut Rng, count: usize) -> Vec<FieldEquation> {
-        let n = truth.len();
-        let mut eqs = Vec::new();
-        for i in 0..count {
-            let (a, b) = (i % n, (i + 1 + i / n) % n);
-            if a == b {
-                continue;
-            }
-            let ua = [rng.range(40.0, 600.0), rng.range(40.0, 440.0)];
-            let ub = [rng.range(40.0, 600.0), rng.range(40.0, 440.0)];
-            let map = [[1.0 + rng.range(-0.2, 0.2), rng.range(-0.1, 0.1)], [rng.range(-0.1, 0.1), 1.0]];
-            let (ea, eb) = (truth[a].eval(ua), truth[b].eval(ub));
-            let t = [ea[0] - map[0][0] * eb[0] - map[0][1] * eb[1], ea[1] - map[1][0] * eb[0] - map[1][1] * eb[1]];
-            eqs.extend(FieldEquation::pair(a as u32, &truth[a].basis(ua), b as u32, &truth[b].basis(ub), map, t));
-        }
-        eqs
-    }
-
-    #[test]
-    fn the_check_keeps_true_fields_and_rejects_a_wrong_one_and_zero_ones() {
-        let mut rng = Rng::new(7);
-        let truth: Vec<PhotoField> = (0..4)
-            .map(|_| {
-                let mut f = PhotoField::zero(640, 480);
-                let sign = if rng.uniform() < 0.5 { -1.0 } else { 1.0 };
-                f.params[0] = sign * rng.range(3.0, 8.0);
-                f.params[3] = rng.range(-8.0, 8.0);
-                f.params[1] = rng.range(-2.0, 2.0);
-                f
-            })
-            .collect();
-        let checks = held_out_pairs(&truth, &mut rng, 400);
-        // Photo 2's fitted field has the wrong sign: the held-out matches say so.
-        let mut fitted = truth.clone();
-        fitted[2].params = truth[2].params.map(|v| -v);
-        let v = check_fields(4, &fitted, &checks);
-        assert!(v[0].accepted && v[1].accepted && v[3].accepted, "{v:?}");
-        assert!(!v[2].accepted, "{:?}", v[2]);
-        assert!(v[2].cost[0] > v[2].cost[1], "{:?}", v[2]);
-        // Exact cameras: every true field is zero, and a zero field helps nothing.
-        let zero = vec![PhotoField::zero(640, 480); 4];
-        let checks = held_out_pairs(&zero, &mut rng, 400);
-        assert!(check_fields(4, &zero, &checks).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
-        // Too few held-out equations cannot vouch for a field.
-        assert!(check_fields(4, &truth, &checks[..6]).iter().all(|v| !v.accepted));
-    }
-}
+#[path = "checks_tests.rs"]
+mod tests;

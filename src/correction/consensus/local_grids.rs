@@ -272,3 +272,7 @@ pub(super) fn check_locals(
     }
     (applied, verdicts_local)
 }
+
+#[cfg(test)]
+#[path = "local_grids_tests.rs"]
+mod tests;

@@ -261,25 +261,6 @@ pub fn apply_fitted(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_top_radius_covers_the_search_and_the_widened_limit_doubles_it() {
-        let params = CorrectionParams { mode: super::super::CorrectionMode::Consensus, ..Default::default() };
-        for diag in [800.0, 1000.0, 2500.0, 6576.0] {
-            let s = params.sizes(diag);
-            assert!(s.search_px >= 0.02 * diag - 1e-9 && s.search_px >= 12.0, "{s:?}");
-            let reach = (top_radius(s) << s.top_level) as f64;
-            assert!(reach >= s.search_px, "diag {diag}: reach {reach} for {s:?}");
-            assert!(top_radius(s) <= CorrectionParams::TOP_RADIUS || s.top_level == MAX_LEVEL, "{s:?}");
-            assert_eq!(s.widened_px, 2.0 * s.search_px);
-        }
-        // An explicit search is kept as given.
-        let explicit = CorrectionParams { search_px: 9.0, ..params }.sizes(800.0);
-        assert_eq!((explicit.search_px, explicit.widened_px), (9.0, 0.0));
-    }
-}
-
+mod test_scene;
 #[cfg(test)]
-mod function_tests;
+mod tests;

@@ -294,36 +294,5 @@ pub(super) fn saturates(attempted: usize, saturated: usize) -> bool {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn saturation_counts_confident_minima_at_the_limit_and_needs_a_fifth_of_the_searches() {
-        assert!(!saturates(19, 19), "fewer than 20 searches say nothing");
-        assert!(!saturates(100, 20) && saturates(100, 21));
-        let m = MatchRecord {
-            photo: 1,
-            reference: 0,
-            pixel: [10.0, 10.0],
-            ref_pixel: [12.0, 10.0],
-            map: [[1.0, 0.0], [0.0, 1.0]],
-            target: [1.0, 0.0],
-            weight: 1.0,
-            ref_weight: 1.0,
-        };
-        let outcomes = vec![
-            (1, Outcome::Kept(m)),
-            (1, Outcome::Saturated),
-            (1, Outcome::Ambiguous),
-            (2, Outcome::Skipped),
-            (2, Outcome::Unasked),
-            (2, Outcome::Kept(m)),
-        ];
-        let a = AnchorMatches::from_outcomes(3, 3, outcomes);
-        assert_eq!(a.attempted, vec![0, 3, 1]);
-        assert_eq!(a.saturated, vec![0, 1, 0]);
-        assert_eq!(a.per_photo, vec![0, 1, 1]);
-        assert_eq!(a.kept(), 2);
-        assert_eq!(a.anchors().count(), 2);
-    }
-}
+#[path = "passes_tests.rs"]
+mod tests;
