@@ -236,8 +236,12 @@ fn copies_holding_only_the_anchor_footprints_give_the_fit_the_whole_photos_give_
         assert_eq!(f.len(), 2 * anchors.len());
         assert_eq!(f.iter().filter(|f| f.level == sizes.top_level).count(), anchors.len());
     }
-    let blocks: Vec<StoredPhoto> =
-        scene.images.iter().zip(&footprints).map(|(img, f)| StoredPhoto::new_blocks(img, [0, 0, 640, 480], sizes.top_level, f)).collect();
+    let blocks: Vec<StoredPhoto> = scene
+        .images
+        .iter()
+        .zip(&footprints)
+        .map(|(img, f)| StoredPhoto::new_blocks(img, [0, 0, 640, 480], sizes.top_level, f))
+        .collect();
     let whole_bytes: usize = scene.photos.iter().map(|p| p.bytes()).sum();
     let block_bytes: usize = blocks.iter().map(|p| p.bytes()).sum();
     assert!(block_bytes < whole_bytes, "{block_bytes} of {whole_bytes} bytes");

@@ -124,7 +124,7 @@ fn the_local_gauge_is_weakened_only_where_the_held_out_matches_confirm_it() {
     let obs = Observations::new(0, 1);
     let input = no_input(&obs);
     let (chosen, weight) = weaker_local_gauge(&input, &pass, &held_out, &held, &fields, strong.clone(), BLOCK);
-    assert!(weight < LOCAL_GAUGE_WEIGHT && weight >= WEAKEST_LOCAL_GAUGE * 0.999, "weight {weight}");
+    assert!((WEAKEST_LOCAL_GAUGE * 0.999..LOCAL_GAUGE_WEIGHT).contains(&weight), "weight {weight}");
     let (cost_strong, cost_chosen) = (held_cost(&held, &fields, &strong), held_cost(&held, &fields, &chosen));
     assert!(cost_chosen < (1.0 - GAUGE_STEP_GAIN) * cost_strong, "{cost_strong:.4} -> {cost_chosen:.4} px");
     // The grids at that weight are the ones a fit at that weight gives (from the strong ones).
@@ -145,7 +145,9 @@ fn the_local_gauge_is_weakened_only_where_the_held_out_matches_confirm_it() {
 #[test]
 fn a_grid_is_kept_only_where_it_explains_the_held_out_matches() {
     // Photos 0 and 1 are off by a and −a (a smooth field), photo 2 is where the cameras put it.
-    let a = |u: [f64; 2]| [1.2 * (std::f64::consts::PI * u[0] / 640.0).sin(), 0.8 * (std::f64::consts::PI * u[1] / 480.0).cos()];
+    let a = |u: [f64; 2]| {
+        [1.2 * (std::f64::consts::PI * u[0] / 640.0).sin(), 0.8 * (std::f64::consts::PI * u[1] / 480.0).cos()]
+    };
     let truth = |k: usize, u: [f64; 2]| match k {
         0 => a(u),
         1 => a(u).map(|v| -v),
@@ -158,12 +160,15 @@ fn a_grid_is_kept_only_where_it_explains_the_held_out_matches() {
     // it does not have.
     let grid = |f: &dyn Fn([f64; 2]) -> [f64; 2]| {
         let (nx, ny, spacing) = (12, 9, 60.0);
-        let values = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| f([i as f64 * spacing, j as f64 * spacing])).collect();
+        let values = (0..ny)
+            .flat_map(|j| (0..nx).map(move |i| (i, j)))
+            .map(|(i, j)| f([i as f64 * spacing, j as f64 * spacing]))
+            .collect();
         LocalField { origin: [0.0, 0.0], spacing, nx, ny, values }
     };
     let bump = |u: [f64; 2]| {
         let r2 = ((u[0] - 320.0).powi(2) + (u[1] - 240.0).powi(2)) / 150.0f64.powi(2);
-        [1.5 * (-r2).exp(), -1.0 * (-r2).exp()]
+        [1.5 * (-r2).exp(), -(-r2).exp()]
     };
     let locals = vec![grid(&|u| truth(0, u)), grid(&|u| truth(1, u)), grid(&bump)];
     let (applied, verdicts) = check_locals(&no_input(&Observations::new(0, 1)), &held, &fields, locals.clone());

@@ -261,6 +261,8 @@ pub fn apply_fitted(
 }
 
 #[cfg(test)]
+#[path = "scene_tests.rs"]
 mod test_scene;
 #[cfg(test)]
+#[path = "mod_tests.rs"]
 mod tests;

@@ -1,4 +1,5 @@
-//! Small seeded inputs for the consensus's unit tests: identical cameras looking straight at a
+//! Small seeded inputs for the consensus's unit tests (named `_tests` as the layer check expects
+//! of test-only files): identical cameras looking straight at a
 //! plane, so the local maps between photos are the identity and what a photo's copy of the
 //! texture is shifted by is exactly what its field must say.
 
@@ -103,7 +104,8 @@ impl Scene {
         let mut observations = Observations::new(points.len(), n);
         for (slots, u) in observations.slots_mut().zip(&pixels) {
             for (k, slot) in slots.iter_mut().enumerate() {
-                *slot = Observation { photo: k as u16, weight: 1.0 - 0.1 * k as f32, pixel: [u[0] as f32, u[1] as f32] };
+                *slot =
+                    Observation { photo: k as u16, weight: 1.0 - 0.1 * k as f32, pixel: [u[0] as f32, u[1] as f32] };
             }
         }
         observations.finish();
