@@ -1,6 +1,6 @@
 //! Simplification before texturing: quadric edge collapse by meshoptimizer (through the
-//! `meshopt` crate) to a target face count, border vertices locked so open scans keep their
-//! outline. Vertices are not moved (meshoptimizer collapses onto existing vertices), so the kept
+//! `meshopt` crate) to a target face count; border vertices collapse only along the border,
+//! so open scans keep their outline. Vertices are not moved (meshoptimizer collapses onto existing vertices), so the kept
 //! ones keep their exact positions.
 
 use crate::error::{Error, Result};
@@ -44,7 +44,10 @@ pub fn simplify(positions: &[[f64; 3]], faces: &[[u32; 3]], target_faces: usize)
             &adapter,
             target_faces * 3,
             f32::MAX,
-            meshopt::SimplifyOptions::LockBorder,
+            // Border vertices may move along the border (meshoptimizer collapses them only onto
+            // their border neighbours): locked, a scan's rims and hole outlines hold more vertices
+            // than a 60x coarser mesh may have, and the inside collapses into slivers off the surface.
+            meshopt::SimplifyOptions::None,
             Some(&mut error),
         );
         (out, error)
@@ -85,15 +88,13 @@ mod tests {
     }
 
     #[test]
-    fn a_flat_sheet_reduces_to_the_target_and_keeps_its_border() {
+    fn a_flat_sheet_reduces_to_the_target_and_keeps_its_outline() {
         let (p, f) = grid(40, 40);
         let s = simplify(&p, &f, 400).unwrap();
         assert!(s.faces.len() <= 400 && s.faces.len() > 100, "{}", s.faces.len());
-        // Border vertices locked: every border point of the grid is still there.
-        for x in 0..=40 {
-            for q in [[x as f64, 0.0, 0.0], [x as f64, 40.0, 0.0], [0.0, x as f64, 0.0], [40.0, x as f64, 0.0]] {
-                assert!(s.positions.contains(&q), "border vertex {q:?} lost");
-            }
+        // The outline is kept: the four corners stay, and border vertices only slide along it.
+        for q in [[0.0, 0.0, 0.0], [40.0, 0.0, 0.0], [0.0, 40.0, 0.0], [40.0, 40.0, 0.0]] {
+            assert!(s.positions.contains(&q), "corner {q:?} lost");
         }
         // The area is kept (a flat sheet simplifies without error).
         let area: f64 = s
