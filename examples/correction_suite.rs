@@ -8,7 +8,8 @@
 //!
 //! `cargo run --release --example correction_suite [seed ...] [--photos]`: no seed runs the
 //! suite's 24 (drawn once, from /dev/urandom, and written down here and in BENCHMARKS.md);
-//! `--photos` prints every photo's field error and verdicts.
+//! `--photos` prints every photo's field error and verdicts; `--no-masks` runs only the scenes
+//! without masks and `--masks` only those with them (the other columns then read NaN).
 use photofuse::camera::Camera;
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
@@ -106,6 +107,7 @@ struct Row {
     exact_nm: f64,
     blend_nm: f64,
     corr_nm: f64,
+    exact_corr_nm: f64,
 }
 
 fn quantile(v: &[f64], q: f64) -> f64 {
@@ -117,34 +119,47 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let print = args.iter().any(|a| a == "--photos");
+    let only_nm = args.iter().any(|a| a == "--no-masks");
+    let only_m = args.iter().any(|a| a == "--masks");
+    let (run_m, run_nm) = (!only_nm || only_m, !only_m || only_nm);
     let chosen: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
     let seeds = if chosen.is_empty() { SEEDS.to_vec() } else { chosen };
     println!(
         "| seed | scene | error mean/max px | exact | blend | corrected | exact corrected | field med/worst/p95 px | \
-         no masks: exact | blend | corrected | field med/worst/p95 px |"
+         no masks: exact | blend | corrected | exact corrected | field med/worst/p95 px |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut rows = Vec::new();
     for seed in seeds {
         let t = std::time::Instant::now();
         let scene = suite_scene(&SuiteSpec::draw(seed));
         let given = scene.given_photos();
-        let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
-        let exact_corr = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Consensus));
-        let blend = psnr(&scene, &colour(&scene, &given, CorrectionMode::Off));
-        let c = colour(&scene, &given, CorrectionMode::Consensus);
-        let corr = psnr(&scene, &c);
-        let fm = field_summary(&fields(&scene, &c, "masks", print));
-        let (ex_nm, gv_nm) = (unmasked(&scene.photos), unmasked(&given));
-        let exact_nm = psnr(&scene, &colour(&scene, &ex_nm, CorrectionMode::Off));
-        let blend_nm = psnr(&scene, &colour(&scene, &gv_nm, CorrectionMode::Off));
-        let c_nm = colour(&scene, &gv_nm, CorrectionMode::Consensus);
-        let corr_nm = psnr(&scene, &c_nm);
-        let fn_ = field_summary(&fields(&scene, &c_nm, "no masks", print));
+        let nan = (f64::NAN, f64::NAN, f64::NAN);
+        let (mut exact, mut exact_corr, mut blend, mut corr, mut fm) = (f64::NAN, f64::NAN, f64::NAN, f64::NAN, nan);
+        if run_m {
+            exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
+            exact_corr = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Consensus));
+            blend = psnr(&scene, &colour(&scene, &given, CorrectionMode::Off));
+            let c = colour(&scene, &given, CorrectionMode::Consensus);
+            corr = psnr(&scene, &c);
+            fm = field_summary(&fields(&scene, &c, "masks", print));
+        }
+        let (mut exact_nm, mut blend_nm, mut corr_nm, mut exact_corr_nm, mut fn_) =
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN, nan);
+        if run_nm {
+            let (ex_nm, gv_nm) = (unmasked(&scene.photos), unmasked(&given));
+            exact_nm = psnr(&scene, &colour(&scene, &ex_nm, CorrectionMode::Off));
+            exact_corr_nm = psnr(&scene, &colour(&scene, &ex_nm, CorrectionMode::Consensus));
+            blend_nm = psnr(&scene, &colour(&scene, &gv_nm, CorrectionMode::Off));
+            let c_nm = colour(&scene, &gv_nm, CorrectionMode::Consensus);
+            corr_nm = psnr(&scene, &c_nm);
+            fn_ = field_summary(&fields(&scene, &c_nm, "no masks", print));
+        }
         let (mean, max) = scene.misregistration_px;
         println!(
             "| {seed} | {} | {mean:.1} / {max:.1} | {exact:.2} | {blend:.2} | {corr:.2} | {exact_corr:.2} | \
-             {:.2} / {:.2} / {:.2} | {exact_nm:.2} | {blend_nm:.2} | {corr_nm:.2} | {:.2} / {:.2} / {:.2} |",
+             {:.2} / {:.2} / {:.2} | {exact_nm:.2} | {blend_nm:.2} | {corr_nm:.2} | {exact_corr_nm:.2} | \
+             {:.2} / {:.2} / {:.2} |",
             scene.spec.describe(),
             fm.0,
             fm.1,
@@ -164,6 +179,7 @@ fn main() {
             exact_nm,
             blend_nm,
             corr_nm,
+            exact_corr_nm,
         });
     }
     // Gaps to the exact blend (positive: below it); warped scenes have no exact camera.
@@ -190,6 +206,9 @@ fn main() {
     println!("below the blend (masks or not): {below:?}");
     let exact_dev = rows.iter().filter(|r| !r.warp).map(|r| (r.exact_corr - r.exact).abs()).fold(0.0, f64::max);
     println!("exact cameras corrected vs their blend: largest |difference| {exact_dev:.2} dB");
+    let exact_dev_nm =
+        rows.iter().filter(|r| !r.warp).map(|r| (r.exact_corr_nm - r.exact_nm).abs()).fold(0.0, f64::max);
+    println!("no masks: exact cameras corrected vs their blend: largest |difference| {exact_dev_nm:.2} dB");
     let warped: Vec<f64> = rows.iter().filter(|r| r.warp).map(|r| r.corr).collect();
     if !warped.is_empty() {
         println!("warped scenes corrected (masks): {warped:.2?} dB");

@@ -406,17 +406,26 @@ impl Job<'_, '_> {
     ) -> PhotoKeep {
         let diag = (photo.image.width as f64).hypot(photo.image.height as f64);
         let sizes = params.sizes(diag);
+        let band = |b: OpenBorder<'_>| {
+            (!b.edges.is_empty())
+                .then(|| correction::silhouette::open_border_band(&photo.camera, b.points, b.edges, OPEN_BORDER_PX))
+        };
         let silhouette = match (&photo.image.mask, border) {
-            (Some(mask), Some(b)) => {
-                let band = (!b.edges.is_empty()).then(|| {
-                    correction::silhouette::open_border_band(&photo.camera, b.points, b.edges, OPEN_BORDER_PX)
-                });
-                correction::silhouette::silhouette_samples(
+            (Some(mask), Some(b)) => correction::silhouette::silhouette_samples(
+                &maps.depth,
+                mask,
+                sizes.search_px + 2.0,
+                4000,
+                band(b).as_deref(),
+            ),
+            // Without a mask, the photo's own edges across the occluding contours.
+            (None, Some(b)) if params.mode == CorrectionMode::Consensus => {
+                correction::image_contour::contour_samples(
                     &maps.depth,
-                    mask,
+                    &photo.image,
                     sizes.search_px + 2.0,
                     4000,
-                    band.as_deref(),
+                    band(b).as_deref(),
                 )
             }
             _ => Default::default(),

@@ -12,12 +12,13 @@
 //!   textured points between each point's best photo and its others, coarse to fine over an image
 //!   pyramid with sub-pixel refinement, feed one joint least-squares fit of every photo's smooth
 //!   displacement field ([`photo_field`]); silhouettes of the scan against the photos' masks
-//!   ([`silhouette`]) and a ridge pin what the photos alone cannot see (a shift common to all).
+//!   ([`silhouette`]), or against the photos' own edges without masks ([`image_contour`]), and a ridge pin what the photos alone cannot see (a shift common to all).
 //!   Colours are then re-blended at the corrected pixels. Because each photo's field is fitted
 //!   from all its matches against every other photo, a single wrong match changes nothing, and
 //!   the result is aligned to the geometry, not to one photo.
 
 pub mod consensus;
+pub mod image_contour;
 pub mod image_store;
 pub mod local_field;
 pub mod matching;

@@ -92,23 +92,8 @@ pub fn silhouette_samples(
     if mask.len() != w * h || w < 8 || h < 8 || open_border.is_some_and(|b| b.len() != w * h) {
         return Silhouette::default();
     }
-    let covered = |c: isize, r: isize| {
-        c >= 0 && r >= 0 && (c as usize) < w && (r as usize) < h && depth.depth[r as usize * w + c as usize].is_finite()
-    };
     let margin = max_px.ceil() as isize + 4;
-    let mut outline = Vec::new();
-    let mut open = 0;
-    for r in margin..h as isize - margin {
-        for c in margin..w as isize - margin {
-            if covered(c, r) && (!covered(c - 1, r) || !covered(c + 1, r) || !covered(c, r - 1) || !covered(c, r + 1)) {
-                if open_border.is_some_and(|b| b[r as usize * w + c as usize]) {
-                    open += 1;
-                } else {
-                    outline.push((c, r));
-                }
-            }
-        }
-    }
+    let (outline, open) = outline_pixels(depth, margin, open_border);
     let stride = outline.len().div_ceil(max_samples.max(1)).max(1);
     let mask_at = |x: f64, y: f64| {
         let (cx, cy) = ((x - 0.5).clamp(0.0, (w - 1) as f64), (y - 0.5).clamp(0.0, (h - 1) as f64));
@@ -120,21 +105,7 @@ pub fn silhouette_samples(
     };
     let mut out = Vec::new();
     for &(c, r) in outline.iter().step_by(stride) {
-        // Outward normal: the mean direction to the uncovered pixels of the 7 × 7 neighbourhood.
-        let (mut nx, mut ny) = (0.0f64, 0.0f64);
-        for dr in -3..=3isize {
-            for dc in -3..=3isize {
-                if !covered(c + dc, r + dr) {
-                    nx += dc as f64;
-                    ny += dr as f64;
-                }
-            }
-        }
-        let len = (nx * nx + ny * ny).sqrt();
-        if len < 1e-9 {
-            continue;
-        }
-        let (nx, ny) = (nx / len, ny / len);
+        let Some([nx, ny]) = outward_normal(depth, c, r) else { continue };
         let (x, y) = (c as f64 + 0.5, r as f64 + 0.5);
         // March both ways from the pixel for the mask's 0.5 crossing nearest to it.
         let step = 0.25;
@@ -167,6 +138,55 @@ pub fn silhouette_samples(
     let found = out.len();
     let samples = consistent_samples(out, &PhotoField::zero(depth.width, depth.height));
     Silhouette { inconsistent: found - samples.len(), samples, open_border: open }
+}
+
+/// Whether pixel (c, r) of `depth` is covered by the scan (outside the image: not covered).
+#[inline]
+pub(crate) fn covered(depth: &DepthBuffer, c: isize, r: isize) -> bool {
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    c >= 0 && r >= 0 && (c as usize) < w && (r as usize) < h && depth.depth[r as usize * w + c as usize].is_finite()
+}
+
+/// The projected outline of `depth`: covered pixels next to an uncovered one, at least `margin`
+/// pixels from the image border, in row order; those where `open_border` is set (the scan's own
+/// border) are only counted (the second value).
+pub(crate) fn outline_pixels(
+    depth: &DepthBuffer,
+    margin: isize,
+    open_border: Option<&[bool]>,
+) -> (Vec<(isize, isize)>, usize) {
+    let (w, h) = (depth.width as usize, depth.height as usize);
+    let cov = |c: isize, r: isize| covered(depth, c, r);
+    let mut outline = Vec::new();
+    let mut open = 0;
+    for r in margin..h as isize - margin {
+        for c in margin..w as isize - margin {
+            if cov(c, r) && (!cov(c - 1, r) || !cov(c + 1, r) || !cov(c, r - 1) || !cov(c, r + 1)) {
+                if open_border.is_some_and(|b| b[r as usize * w + c as usize]) {
+                    open += 1;
+                } else {
+                    outline.push((c, r));
+                }
+            }
+        }
+    }
+    (outline, open)
+}
+
+/// The outward unit normal of the outline at pixel (c, r): the mean direction to the uncovered
+/// pixels of its 7 × 7 neighbourhood (`None` where they balance out).
+pub(crate) fn outward_normal(depth: &DepthBuffer, c: isize, r: isize) -> Option<[f64; 2]> {
+    let (mut nx, mut ny) = (0.0f64, 0.0f64);
+    for dr in -3..=3isize {
+        for dc in -3..=3isize {
+            if !covered(depth, c + dc, r + dr) {
+                nx += dc as f64;
+                ny += dr as f64;
+            }
+        }
+    }
+    let len = (nx * nx + ny * ny).sqrt();
+    (len >= 1e-9).then(|| [nx / len, ny / len])
 }
 
 /// The samples that agree with their photo's consensus: a smooth field (the correction's own
