@@ -7,17 +7,18 @@
 //!
 //! At each outline pixel (the same pixels, normals and open-border exclusion as the mask path)
 //! the colour profile across the outline is read within the search radius, averaged over three
-//! lines along the outline and smoothed (Gaussian, σ = 1 pixel); its strongest colour gradient
-//! is the candidate edge. A sample is kept only where the edge is confident:
+//! lines along the outline and smoothed (Gaussian, σ = 1 pixel); its colour gradient gives the
+//! candidate edge. A sample is kept only where the edge is confident:
 //!
 //! - **above the noise**: the colour step across it is at least [`MIN_STEP_NOISE`] times the
 //!   photo's noise (estimated from the image itself);
-//! - **a single clear peak**: no other gradient along the profile (object texture inside,
-//!   clutter outside) reaches [`MAX_SECOND_PEAK`] of it;
+//! - **the outermost clear edge**: texture lies inside the contour, background beyond it, so the
+//!   contour is the first gradient peak from outside in whose step is above the noise; it must
+//!   reach [`MIN_PEAK_RATIO`] of the strongest gradient along the profile (texture inside);
 //! - **background beyond it**: the profile beyond the edge (out to the search radius) stays
-//!   within a fraction of the step of the colour just outside it, and that colour is nearer the
-//!   photo's background (the median outside colour of the candidates) than the inside colour is:
-//!   the contrast has the sign of object against background;
+//!   within a tenth of the step of the colour just outside it; that colour lies within the
+//!   robust spread of the photo's background (the median outside colour of the candidates)
+//!   and the inside colour beyond it: the contrast has the sign of object against background;
 //! - **not the object behind itself**: the search stops where the ray along the normal meets the
 //!   scan again (another part of the object behind the contour), and at the first uncovered
 //!   pixel inside (a thin part), so the edge found is this contour's.
@@ -37,10 +38,10 @@ const SMOOTH_PX: f64 = 1.0;
 const SIDE_PX: f64 = 3.0 * SMOOTH_PX;
 /// The colour step across a kept edge, in units of the photo's noise σ.
 const MIN_STEP_NOISE: f64 = 12.0;
-/// The strongest other gradient along the profile, relative to the edge's.
-const MAX_SECOND_PEAK: f64 = 0.5;
+/// The contour's gradient against the strongest along the profile (texture inside it), at least.
+const MIN_PEAK_RATIO: f64 = 1.0 / 3.0;
 /// How far the background beyond the edge may vary, relative to the step across the edge.
-const MAX_BACKGROUND_VARIATION: f64 = 0.25;
+const MAX_BACKGROUND_VARIATION: f64 = 0.1;
 
 /// The photo's noise σ (0..1 units): the robust spread of each pixel against the mean of its
 /// horizontal neighbours, over a regular sample of pixels and the three channels (flat regions
@@ -175,26 +176,26 @@ pub fn contour_samples(
         for i in lo + 1..hi {
             grad[i] = dist(smooth[i + 1], smooth[i - 1]) / (2.0 * STEP);
         }
-        // The strongest gradient, away from the ends (a ramp cut by the range is not an edge).
+        // The contour is the outermost clear edge (texture lies inside it, background beyond):
+        // the first local maximum of the gradient from outside in, away from the ends (a ramp
+        // cut by the range is not an edge), whose colour step is well above the noise.
         let (a, b) = (lo + side, hi - side);
-        let Some(peak) = (a..=b).max_by(|&i, &j| grad[i].total_cmp(&grad[j])) else { continue };
-        let g1 = grad[peak];
-        if !(g1 > 0.0) {
+        let step_at = |i: usize| dist(smooth[i - side], smooth[i + side]);
+        let Some(peak) = (a..=b)
+            .rev()
+            .find(|&i| grad[i] >= grad[i - 1] && grad[i] > grad[i + 1] && step_at(i) >= MIN_STEP_NOISE * noise)
+        else {
             continue;
-        }
-        // A single clear peak: no other gradient as strong along the profile.
-        let g2 = (lo + 1..hi)
-            .filter(|&i| (i as f64 - peak as f64).abs() * STEP > 2.0 * SIDE_PX / 3.0 + SMOOTH_PX)
-            .map(|i| grad[i])
-            .fold(0.0, f64::max);
-        if g2 > MAX_SECOND_PEAK * g1 {
+        };
+        let g1 = grad[peak];
+        // Not much weaker than the strongest texture inside (where it is, a weak contour may be
+        // lost in it).
+        let strongest = (lo + 1..hi).map(|i| grad[i]).fold(0.0, f64::max);
+        if g1 < MIN_PEAK_RATIO * strongest {
             continue;
         }
         let (inside, outside) = (smooth[peak - side], smooth[peak + side]);
-        let step = dist(inside, outside);
-        if step < MIN_STEP_NOISE * noise {
-            continue;
-        }
+        let step = step_at(peak);
         // Background beyond the edge, out to the end of the search.
         let allowed = MAX_BACKGROUND_VARIATION * step + 3.0 * noise;
         if (peak + side..=hi).any(|i| dist(smooth[i], outside) > allowed) {
@@ -209,14 +210,20 @@ pub fn contour_samples(
         // inside the true outline.
         let offset = t - 0.5 * nx.abs().max(ny.abs());
         candidates.push(Candidate {
-            sample: SilhouetteSample { pixel: [x as f32, y as f32], normal: [nx as f32, ny as f32], offset: offset as f32 },
+            sample: SilhouetteSample {
+                pixel: [x as f32, y as f32],
+                normal: [nx as f32, ny as f32],
+                offset: offset as f32,
+            },
             inside,
             outside,
         });
     }
     let found = candidates.len();
-    // Object against background: the outside colour nearer the photo's background than the
-    // inside colour is.
+    // Object against background: the photo's background is the median outside colour of the
+    // candidates; a candidate's outside colour must lie within the robust spread of the
+    // outside colours about it (3 σ, at least 3 noise σ), and its inside colour beyond that and
+    // a step away from it, as for the step itself.
     let background: [f64; 3] = std::array::from_fn(|ch| {
         let mut v: Vec<f64> = candidates.iter().map(|c| c.outside[ch]).collect();
         if v.is_empty() {
@@ -225,9 +232,20 @@ pub fn contour_samples(
         let mid = v.len() / 2;
         *v.select_nth_unstable_by(mid, f64::total_cmp).1
     });
+    let mut spread: Vec<f64> = candidates.iter().map(|c| dist(c.outside, background)).collect();
+    let spread = if spread.is_empty() {
+        0.0
+    } else {
+        let mid = spread.len() / 2;
+        1.4826 * *spread.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    let near = (3.0 * spread).max(3.0 * noise);
     let kept: Vec<SilhouetteSample> = candidates
         .into_iter()
-        .filter(|c| dist(c.outside, background) < dist(c.inside, background))
+        .filter(|c| {
+            let (o, i) = (dist(c.outside, background), dist(c.inside, background));
+            o <= near && i > near.max(MIN_STEP_NOISE * noise) && i > o
+        })
         .map(|c| c.sample)
         .collect();
     let samples = consistent_samples(kept, &PhotoField::zero(depth.width, depth.height));
