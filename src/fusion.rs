@@ -419,15 +419,13 @@ impl Job<'_, '_> {
                 band(b).as_deref(),
             ),
             // Without a mask, the photo's own edges across the occluding contours.
-            (None, Some(b)) if params.mode == CorrectionMode::Consensus => {
-                correction::image_contour::contour_samples(
-                    &maps.depth,
-                    &photo.image,
-                    sizes.search_px + 2.0,
-                    4000,
-                    band(b).as_deref(),
-                )
-            }
+            (None, Some(b)) if params.mode == CorrectionMode::Consensus => correction::image_contour::contour_samples(
+                &maps.depth,
+                &photo.image,
+                sizes.search_px + 2.0,
+                4000,
+                band(b).as_deref(),
+            ),
             _ => Default::default(),
         };
         let reach = sizes.search_px.max(((sizes.half_block + CorrectionParams::TOP_RADIUS) << sizes.top_level) as f64)
