@@ -122,7 +122,8 @@ pub(crate) fn correct_consensus(
     let mut checks = last.held_out_equations(&held_out, &zero);
     checks.extend_from_slice(&silhouette_check);
     let fitted: Vec<PhotoField> = fields.clone();
-    let verdicts = check_fields(n_photos, &fitted, &checks);
+    let metrics = field_metrics(input, &anchors, &zero);
+    let verdicts = check_fields(n_photos, &fitted, &checks, &metrics);
     let rejected: Vec<bool> = verdicts.iter().map(|v| !v.accepted).collect();
     if rejected.iter().any(|&r| r) && !rejected.iter().all(|&r| r) {
         // Refit the others with the rejected photos held where the cameras put them.
@@ -133,9 +134,12 @@ pub(crate) fn correct_consensus(
             f.params = p;
         }
     }
-    for (f, &r) in fields.iter_mut().zip(&rejected) {
-        if r {
+    for (f, v) in fields.iter_mut().zip(&verdicts) {
+        if !v.accepted {
             f.params = [0.0; FIELD_PARAMS];
+        } else if let Some(p) = &v.projection {
+            // Only what the silhouettes see: the held-out matches do not vouch for the rest.
+            f.params = (p * nalgebra::SVector::<f64, FIELD_PARAMS>::from(f.params)).into();
         }
     }
     timings.fitting += t_check.elapsed().as_secs_f64();
@@ -162,7 +166,29 @@ pub(crate) fn correct_consensus(
     locals = chosen;
     // The check: on the last pass's held-out matches (and held-out silhouettes), photo by
     // photo, with its local grid and without it.
-    let (locals, verdicts_local) = check_locals(input, &held, &fields, locals);
+    let (mut locals, mut verdicts_local) = check_locals(input, &held, &fields, locals);
+    // The last safety: each photo's displacement as applied, against none, on what no fit saw.
+    let mut verdicts = verdicts;
+    {
+        let has_field: Vec<bool> = verdicts.iter().map(|v| v.accepted).collect();
+        let has_local: Vec<bool> = verdicts_local.iter().map(|v| v.accepted).collect();
+        let none = LocalField::zero();
+        let shift = |k: usize, u: [f64; 2], with_local: bool| {
+            let local = if with_local { &locals[k] } else { &none };
+            clamped_shift(&fields[k], local, u, limits[k])
+        };
+        let keep = final_safety(input, &held, &shift, &has_field, &has_local);
+        for (k, &(f, l)) in keep.iter().enumerate() {
+            if has_field[k] && !f {
+                fields[k].params = [0.0; FIELD_PARAMS];
+                verdicts[k].accepted = false;
+            }
+            if has_local[k] && !l {
+                locals[k] = LocalField::zero();
+                verdicts_local[k].accepted = false;
+            }
+        }
+    }
     timings.matching += t_local.elapsed().as_secs_f64();
     let t_blend = Instant::now();
     // What is applied: field plus local grid, never beyond the search limit (the fit may
@@ -238,7 +264,11 @@ const MAX_LEVEL: usize = 5;
 /// The displacement applied to observation `o` of a photo with `field` and `local`: their sum,
 /// never beyond the search limit (the fit may extrapolate where no match reached).
 fn applied_shift(field: &PhotoField, local: &LocalField, o: &super::Observation, limit_px: f64) -> [f64; 2] {
-    let u = [o.pixel[0] as f64, o.pixel[1] as f64];
+    clamped_shift(field, local, [o.pixel[0] as f64, o.pixel[1] as f64], limit_px)
+}
+
+/// [`applied_shift`] at pixel `u`.
+fn clamped_shift(field: &PhotoField, local: &LocalField, u: [f64; 2], limit_px: f64) -> [f64; 2] {
     let (a, b) = (field.eval(u), local.eval(u));
     let d = [a[0] + b[0], a[1] + b[1]];
     let norm = d[0].hypot(d[1]);
