@@ -72,28 +72,42 @@ pub(super) fn field_metrics(
     sums.into_iter().map(|(m, n)| if n == 0 { FieldMatrix::identity() } else { m / n as f64 }).collect()
 }
 
-/// The projection (G-orthogonal, `metric` = G) onto the directions of a photo's field that its
-/// silhouette rows `rows` (coefficients n · B(u)) observe: the generalised eigenvectors of
-/// (Σ c cᵀ, G) whose eigenvalue is at least [`SEEN_SHARE`] × the number of rows. N samples
-/// whose normals span one direction add to one eigenvalue, not to N independent ones. `None`
-/// with fewer than [`MIN_CHECKS`] rows (the silhouettes say nothing) or when every direction
-/// is seen (nothing to take away).
-pub(super) fn seen_projection(rows: &[[f64; FIELD_PARAMS]], metric: &FieldMatrix) -> Option<FieldMatrix> {
-    if rows.len() < MIN_CHECKS {
+/// Information in one direction (unit RMS displacement) that block-match rows must give to
+/// hold it: as many rows as one photo needs to vouch for a field.
+pub(super) const MATCH_SEEN: f64 = MIN_CHECKS as f64;
+
+/// The projection (G-orthogonal, `metric` = G) onto the directions of a photo's field that
+/// its fitted equations observe: its silhouette rows `outline` (coefficients n · B(u)) and its
+/// block-match rows `matches` (its own coefficients). Each cue's information is counted in
+/// what it needs to hold a direction, W = S / ([`SEEN_SHARE`] × its rows) + M / [`MATCH_SEEN`],
+/// and a direction (generalised eigenvector of (W, G)) is seen where its eigenvalue is at least
+/// one: N silhouette samples whose normals span one direction add to one eigenvalue, not to N
+/// independent ones. `None` with fewer than [`MIN_CHECKS`] silhouette rows (silhouettes are
+/// not what holds this photo: the check's matches judge all of it) or when every direction is
+/// seen (nothing to take away).
+pub(super) fn seen_projection(
+    outline: &[[f64; FIELD_PARAMS]],
+    matches: &[[f64; FIELD_PARAMS]],
+    metric: &FieldMatrix,
+) -> Option<FieldMatrix> {
+    if outline.len() < MIN_CHECKS {
         return None;
     }
-    let mut info = FieldMatrix::zeros();
-    for c in rows {
-        let c = SVector::<f64, FIELD_PARAMS>::from(*c);
-        info += c * c.transpose();
-    }
+    let info = |rows: &[[f64; FIELD_PARAMS]]| {
+        let mut m = FieldMatrix::zeros();
+        for c in rows {
+            let c = SVector::<f64, FIELD_PARAMS>::from(*c);
+            m += c * c.transpose();
+        }
+        m
+    };
+    let weighted = info(outline) / (SEEN_SHARE * outline.len() as f64) + info(matches) / MATCH_SEEN;
     let ridge = 1e-9 * metric.trace().max(1e-12);
     let l = (metric + FieldMatrix::identity() * ridge).cholesky()?.l();
     let l_inv = l.try_inverse()?;
-    let whitened = l_inv * info * l_inv.transpose();
+    let whitened = l_inv * weighted * l_inv.transpose();
     let eig = SymmetricEigen::new(0.5 * (whitened + whitened.transpose()));
-    let threshold = SEEN_SHARE * rows.len() as f64;
-    let seen: Vec<usize> = (0..FIELD_PARAMS).filter(|&i| eig.eigenvalues[i] >= threshold).collect();
+    let seen: Vec<usize> = (0..FIELD_PARAMS).filter(|&i| eig.eigenvalues[i] >= 1.0).collect();
     if seen.len() == FIELD_PARAMS {
         return None;
     }
@@ -120,14 +134,15 @@ pub(super) const KIND_TOLERANCE_PX: f64 = 0.02;
 /// least 5 % and 0.02 px is set to zero, and so is one that makes either kind of held-out
 /// evidence (matches, silhouettes) with [`MIN_CHECKS`] or more equations worse by more than
 /// [`KIND_TOLERANCE_PX`]: both must vouch. Fewer than [`MIN_CHECKS`] equations reject it.
-/// Where the photo's silhouettes observe only some directions of its field ([`seen_projection`],
-/// under `metrics`, one per photo), the rest must be vouched for by held-out matches: with fewer
-/// than [`MIN_CHECKS`] of them, or where they are not explained better with it, the field is
-/// projected onto what the silhouettes see.
+/// Where the fit's equations (`fit`: its silhouettes and its matches) observe only some
+/// directions of a photo's field ([`seen_projection`], under `metrics`, one per photo), the rest
+/// must be vouched for by held-out matches: with fewer than [`MIN_CHECKS`] of them, or where they
+/// are not explained better with it, the field is projected onto what the fit saw.
 pub(super) fn check_fields(
     n_photos: usize,
     fitted: &[PhotoField],
     checks: &[FieldEquation],
+    fit: &[FieldEquation],
     metrics: &[FieldMatrix],
 ) -> Vec<Verdict> {
     let mut by_photo: Vec<Vec<usize>> = vec![Vec::new(); n_photos];
@@ -139,12 +154,18 @@ pub(super) fn check_fields(
         }
     }
     let is_outline = |e: usize| checks[e].photos[1] == u32::MAX;
+    let (mut outline_rows, mut match_rows) = (vec![Vec::new(); n_photos], vec![Vec::new(); n_photos]);
+    for eq in fit {
+        for (slot, &p) in eq.photos.iter().enumerate() {
+            if p == u32::MAX {
+                continue;
+            }
+            let rows = if eq.photos[1] == u32::MAX { &mut outline_rows } else { &mut match_rows };
+            rows[p as usize].push(eq.coef[slot]);
+        }
+    }
     let projections: Vec<Option<FieldMatrix>> = (0..n_photos)
-        .map(|k| {
-            let rows: Vec<[f64; FIELD_PARAMS]> =
-                by_photo[k].iter().filter(|&&e| is_outline(e)).map(|&e| checks[e].coef[0]).collect();
-            metrics.get(k).and_then(|m| seen_projection(&rows, m))
-        })
+        .map(|k| metrics.get(k).and_then(|m| seen_projection(&outline_rows[k], &match_rows[k], m)))
         .collect();
     let mut current: Vec<[f64; FIELD_PARAMS]> = fitted.iter().map(|f| f.params).collect();
     let mut verdicts = vec![Verdict { accepted: true, checks: 0, cost: [0.0; 2], projection: None }; n_photos];
@@ -290,15 +311,15 @@ mod tests {
         // Photo 2's fitted field has the wrong sign: the held-out matches say so.
         let mut fitted = truth.clone();
         fitted[2].params = truth[2].params.map(|v| -v);
-        let v = check_fields(4, &fitted, &checks, &[]);
+        let v = check_fields(4, &fitted, &checks, &[], &[]);
         assert!(v[0].accepted && v[1].accepted && v[3].accepted, "{v:?}");
         assert!(!v[2].accepted, "{:?}", v[2]);
         assert!(v[2].cost[0] > v[2].cost[1], "{:?}", v[2]);
         // Exact cameras: every true field is zero, and a zero field helps nothing.
         let zero = vec![PhotoField::zero(640, 480); 4];
         let checks = held_out_pairs(&zero, &mut rng, 400);
-        assert!(check_fields(4, &zero, &checks, &[]).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
+        assert!(check_fields(4, &zero, &checks, &[], &[]).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
         // Too few held-out equations cannot vouch for a field.
-        assert!(check_fields(4, &truth, &checks[..6], &[]).iter().all(|v| !v.accepted));
+        assert!(check_fields(4, &truth, &checks[..6], &[], &[]).iter().all(|v| !v.accepted));
     }
 }
