@@ -36,10 +36,6 @@ pub(super) struct Verdict {
     pub(super) checks: usize,
     /// Mean capped held-out residual (pixels) with its field and without it.
     pub(super) cost: [f64; 2],
-    /// Where the photo's silhouettes observe some directions of its field only and the
-    /// held-out matches do not vouch for the rest: the projection (in parameter space) onto the
-    /// part they observe, applied to whatever is fitted for the photo.
-    pub(super) projection: Option<FieldMatrix>,
 }
 
 /// An 8 × 8 matrix over one photo's field parameters.
@@ -137,7 +133,8 @@ pub(super) const KIND_TOLERANCE_PX: f64 = 0.02;
 /// Where the fit's equations (`fit`: its silhouettes and its matches) observe only some
 /// directions of a photo's field ([`seen_projection`], under `metrics`, one per photo), the rest
 /// must be vouched for by held-out matches: with fewer than [`MIN_CHECKS`] of them, or where they
-/// are not explained better with it, the field is projected onto what the fit saw.
+/// are not explained better with it than with its projection onto what the fit saw, the field
+/// is not kept (the cameras' place is the weaker claim where nothing holds the field).
 pub(super) fn check_fields(
     n_photos: usize,
     fitted: &[PhotoField],
@@ -168,7 +165,7 @@ pub(super) fn check_fields(
         .map(|k| metrics.get(k).and_then(|m| seen_projection(&outline_rows[k], &match_rows[k], m)))
         .collect();
     let mut current: Vec<[f64; FIELD_PARAMS]> = fitted.iter().map(|f| f.params).collect();
-    let mut verdicts = vec![Verdict { accepted: true, checks: 0, cost: [0.0; 2], projection: None }; n_photos];
+    let mut verdicts = vec![Verdict { accepted: true, checks: 0, cost: [0.0; 2] }; n_photos];
     let cost = |params: &[[f64; FIELD_PARAMS]], list: &[usize]| {
         list.iter().map(|&e| checks[e].residual(params).abs().min(CHECK_CAP_PX)).sum::<f64>() / list.len().max(1) as f64
     };
@@ -179,18 +176,15 @@ pub(super) fn check_fields(
             }
             let list = &by_photo[k];
             let (matches, outline): (Vec<usize>, Vec<usize>) = list.iter().partition(|&&e| !is_outline(e));
-            // The directions the silhouettes do not see: kept only where held-out matches vouch.
-            let mut projection = None;
+            // Directions the fit did not see: the field is kept only where held-out matches
+            // vouch for its part there (explained better with it than with what the fit saw).
+            let mut unseen = false;
             if let Some(p) = &projections[k] {
-                current[k] = fitted[k].params;
                 let full = cost(&current, &matches);
-                current[k] = project(p, &fitted[k].params);
+                let kept = std::mem::replace(&mut current[k], project(p, &fitted[k].params));
                 let seen = cost(&current, &matches);
-                if matches.len() >= MIN_CHECKS && full < 0.95 * seen - 0.02 {
-                    current[k] = fitted[k].params;
-                } else {
-                    projection = Some(*p);
-                }
+                current[k] = kept;
+                unseen = !(matches.len() >= MIN_CHECKS && full < 0.95 * seen - 0.02);
             }
             let with = cost(&current, list);
             let with_kind = [cost(&current, &matches), cost(&current, &outline)];
@@ -202,11 +196,11 @@ pub(super) fn check_fields(
                 .iter()
                 .zip(with_kind.iter().zip(&without_kind))
                 .all(|(&n, (w, wo))| n < MIN_CHECKS || *w <= wo + KIND_TOLERANCE_PX);
-            let helps = list.len() >= MIN_CHECKS && with < 0.95 * without - 0.02 && vouched;
+            let helps = list.len() >= MIN_CHECKS && with < 0.95 * without - 0.02 && vouched && !unseen;
             if helps {
                 current[k] = kept;
             }
-            verdicts[k] = Verdict { accepted: helps, checks: list.len(), cost: [with, without], projection };
+            verdicts[k] = Verdict { accepted: helps, checks: list.len(), cost: [with, without] };
         }
     }
     verdicts
@@ -321,5 +315,40 @@ mod tests {
         assert!(check_fields(4, &zero, &checks, &[], &[]).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
         // Too few held-out equations cannot vouch for a field.
         assert!(check_fields(4, &truth, &checks[..6], &[], &[]).iter().all(|v| !v.accepted));
+    }
+
+    #[test]
+    fn collinear_silhouette_normals_see_one_direction_and_matches_add_the_rest() {
+        let f = PhotoField::zero(640, 480);
+        let mut rng = Rng::new(11);
+        // The metric over pixels spread across the frame.
+        let mut metric = FieldMatrix::zeros();
+        for _ in 0..400 {
+            let b = f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)]);
+            let (r0, r1) = (SVector::<f64, FIELD_PARAMS>::from(b[0]), SVector::<f64, FIELD_PARAMS>::from(b[1]));
+            metric += (r0 * r0.transpose() + r1 * r1.transpose()) / 400.0;
+        }
+        // A wide ellipse's long sides: 900 samples, normals ±y.
+        let outline: Vec<[f64; FIELD_PARAMS]> = (0..900)
+            .map(|j| {
+                let (x, up) = (rng.range(60.0, 580.0), j % 2 == 0);
+                let (y, n) = if up { (120.0, [0.0, -1.0]) } else { (360.0, [0.0, 1.0]) };
+                FieldEquation::silhouette(0, &f.basis([x, y]), n, 0.0).coef[0]
+            })
+            .collect();
+        let p = seen_projection(&outline, &[], &metric).expect("some directions unseen");
+        let (mut sx, mut sy) = ([0.0; FIELD_PARAMS], [0.0; FIELD_PARAMS]);
+        sx[0] = 5.0;
+        sy[3] = 5.0;
+        let (px, py) = (project(&p, &sx), project(&p, &sy));
+        let at = |params: [f64; FIELD_PARAMS]| PhotoField { params, ..f }.eval([320.0, 240.0]);
+        assert!(at(px)[0].abs() < 0.5, "a shift along the outline is not seen: {:?}", at(px));
+        assert!((at(py)[1] - 5.0).abs() < 0.5 && at(py)[0].abs() < 0.5, "the shift across it is: {:?}", at(py));
+        // Matches spread over the frame hold every direction: nothing is taken away.
+        let matches: Vec<[f64; FIELD_PARAMS]> =
+            (0..200).flat_map(|_| f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)])).collect();
+        assert!(seen_projection(&outline, &matches, &metric).is_none());
+        // Too few samples say nothing.
+        assert!(seen_projection(&outline[..MIN_CHECKS - 1], &[], &metric).is_none());
     }
 }

@@ -134,26 +134,11 @@ pub(crate) fn correct_consensus(
             f.params = p;
         }
     }
-    for (f, v) in fields.iter_mut().zip(&verdicts) {
-        if !v.accepted {
+    for (f, &r) in fields.iter_mut().zip(&rejected) {
+        if r {
             f.params = [0.0; FIELD_PARAMS];
-        } else if let Some(p) = &v.projection {
-            // Only what the silhouettes see: the held-out matches do not vouch for the rest.
-            f.params = (p * nalgebra::SVector::<f64, FIELD_PARAMS>::from(f.params)).into();
         }
     }
-    // A field whose median displacement over what the photo sees lies beyond its search limit
-    // was fitted to measurements cut at their range (silhouette samples are looked for within
-    // the search, matches beyond it saturate): they hold only the part of the error within
-    // reach, and the field extrapolates from it. It is not kept.
-    let beyond = fields_beyond_limit(input, &anchors, &fields, &limits);
-    for (k, &b) in beyond.iter().enumerate() {
-        if b && verdicts[k].accepted {
-            fields[k].params = [0.0; FIELD_PARAMS];
-        }
-    }
-    let verdicts: Vec<Verdict> =
-        verdicts.into_iter().zip(&beyond).map(|(v, &b)| Verdict { accepted: v.accepted && !b, ..v }).collect();
     timings.fitting += t_check.elapsed().as_secs_f64();
     // The local residual: full-resolution passes around the current displacements; per photo
     // a smooth grid, all fitted jointly (matches, silhouettes, smoothness and the gauge, as for
@@ -267,31 +252,6 @@ fn top_radius(sizes: ResolvedSizes) -> usize {
         let most = if top >= MAX_LEVEL { usize::MAX } else { CorrectionParams::TOP_RADIUS };
         ((sizes.search_px / (1u32 << top) as f64).ceil() as usize).clamp(1, most)
     }
-}
-
-/// Per photo, whether its field's median displacement over the anchors it sees exceeds its
-/// search limit `limits[k]`.
-fn fields_beyond_limit(input: &CorrectionInput<'_>, anchors: &[u32], fields: &[PhotoField], limits: &[f64]) -> Vec<bool> {
-    let mut norms: Vec<Vec<f64>> = vec![Vec::new(); fields.len()];
-    for &i in anchors {
-        for o in input.observations.of(i as usize) {
-            let k = o.photo as usize;
-            let e = fields[k].eval([o.pixel[0] as f64, o.pixel[1] as f64]);
-            norms[k].push(e[0].hypot(e[1]));
-        }
-    }
-    norms
-        .into_iter()
-        .zip(limits)
-        .map(|(mut v, &limit)| {
-            if v.is_empty() {
-                return false;
-            }
-            let mid = v.len() / 2;
-            let (_, m, _) = v.select_nth_unstable_by(mid, f64::total_cmp);
-            *m > limit
-        })
-        .collect()
 }
 
 /// The full-resolution passes' search radius, pixels.
