@@ -20,8 +20,13 @@
 //! 4. Coarse to fine: the first pass searches ±3 pixels at the coarsest pyramid level (covering
 //!    the search range), the next at full resolution around the fitted fields, sub-pixel.
 //! 5. Check: on the held-out matches and silhouettes, each photo's field must explain them
-//!    better than no field does; a photo whose field does not help is left as the cameras put
-//!    it, the others are refitted with it fixed, and what was rejected is reported.
+//!    better than no field does, and neither kind may be made worse (both must vouch); where
+//!    the fit saw some directions of the field only (silhouette normals spanning few directions,
+//!    few match rows: `checks::seen_projection`) held-out matches must vouch for the rest. A
+//!    photo whose field does not pass is left as the cameras put it, the others are refitted
+//!    with it fixed, and what was rejected is reported. After the local grids, a last safety
+//!    compares each photo's displacement as applied with none on the held-out data, and a local
+//!    grid needs held-out matches to vouch for it.
 //! 6. Colours: a point whose photos all keep their place keeps the blended colour exactly; the
 //!    others are re-blended from their best photos at the corrected pixels.
 
