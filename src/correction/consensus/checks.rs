@@ -316,4 +316,41 @@ mod tests {
         // Too few held-out equations cannot vouch for a field.
         assert!(check_fields(4, &truth, &checks[..6], &[], &[]).iter().all(|v| !v.accepted));
     }
+
+    #[test]
+    fn collinear_silhouette_normals_see_one_direction_and_matches_add_the_rest() {
+        let f = PhotoField::zero(640, 480);
+        let mut rng = Rng::new(11);
+        // The metric over pixels spread across the frame.
+        let mut metric = FieldMatrix::zeros();
+        for _ in 0..400 {
+            let b = f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)]);
+            let (r0, r1) = (SVector::<f64, FIELD_PARAMS>::from(b[0]), SVector::<f64, FIELD_PARAMS>::from(b[1]));
+            metric += (r0 * r0.transpose() + r1 * r1.transpose()) / 400.0;
+        }
+        // A wide ellipse's long sides: 900 samples, normals ±y.
+        let outline: Vec<[f64; FIELD_PARAMS]> = (0..900)
+            .map(|j| {
+                let (x, up) = (rng.range(60.0, 580.0), j % 2 == 0);
+                let (y, n) = if up { (120.0, [0.0, -1.0]) } else { (360.0, [0.0, 1.0]) };
+                FieldEquation::silhouette(0, &f.basis([x, y]), n, 0.0).coef[0]
+            })
+            .collect();
+        let p = seen_projection(&outline, &[], &metric).expect("some directions unseen");
+        let (mut sx, mut sy) = ([0.0; FIELD_PARAMS], [0.0; FIELD_PARAMS]);
+        sx[0] = 5.0;
+        sy[3] = 5.0;
+        let (px, py) = (project(&p, &sx), project(&p, &sy));
+        let at = |params: [f64; FIELD_PARAMS]| PhotoField { params, ..f }.eval([320.0, 240.0]);
+        assert!(at(px)[0].abs() < 0.5, "a shift along the outline is not seen: {:?}", at(px));
+        // The shift across it is seen (in part: the G-orthogonal projection shares it with the
+        // outline's other seen patterns).
+        assert!(at(py)[1] > 1.0 && at(py)[0].abs() < 0.5, "the shift across it is: {:?}", at(py));
+        // Matches spread over the frame hold every direction: nothing is taken away.
+        let matches: Vec<[f64; FIELD_PARAMS]> =
+            (0..200).flat_map(|_| f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)])).collect();
+        assert!(seen_projection(&outline, &matches, &metric).is_none());
+        // Too few samples say nothing.
+        assert!(seen_projection(&outline[..MIN_CHECKS - 1], &[], &metric).is_none());
+    }
 }
