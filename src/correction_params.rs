@@ -38,6 +38,19 @@ impl CorrectionMode {
     }
 }
 
+/// Where the consensus places its anchors (the points whose blocks it matches) when the scan
+/// has more of them than `max_anchors`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub enum AnchorPlacement {
+    /// Where the blend's colours vary in two directions (the structure tensor's smaller
+    /// eigenvalue over the coarse block), spread one per block-sized cell of each reference
+    /// photo before any cell gets a second (default).
+    #[default]
+    Texture,
+    /// Every ⌈m / max⌉-th of the m eligible points, texture or not (before issue 23 part 6).
+    Stride,
+}
+
 /// Parameters of the correction. Sizes of 0 follow the photos' resolution.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CorrectionParams {
@@ -67,6 +80,9 @@ pub struct CorrectionParams {
     /// for a wrong pose at a lower colour disagreement ([`crate::correction::pose_check::judge`]).
     #[serde(default)]
     pub sfm_support: Vec<usize>,
+    /// Consensus: where the anchors go ([`AnchorPlacement`]).
+    #[serde(default)]
+    pub anchor_placement: AnchorPlacement,
 }
 
 impl Default for CorrectionParams {
@@ -81,6 +97,7 @@ impl Default for CorrectionParams {
             silhouettes: true,
             fit_points: 0,
             sfm_support: Vec::new(),
+            anchor_placement: AnchorPlacement::Texture,
         }
     }
 }

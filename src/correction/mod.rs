@@ -31,7 +31,7 @@ pub mod summary;
 pub mod ycbcr;
 
 use crate::camera::Camera;
-pub use crate::correction_params::{CorrectionMode, CorrectionParams, ResolvedSizes};
+pub use crate::correction_params::{AnchorPlacement, CorrectionMode, CorrectionParams, ResolvedSizes};
 use crate::error::{Error, Result};
 pub use crate::projection::best_photos::{Observation, Observations};
 pub use image_store::{Footprint, StoredImage, StoredPhoto};

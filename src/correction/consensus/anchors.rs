@@ -26,7 +26,7 @@ pub fn anchor_footprints(
     params: &CorrectionParams,
     sizes: ResolvedSizes,
 ) -> Vec<Vec<Footprint>> {
-    let anchors = pick_anchors(input, params.max_anchors);
+    let anchors = pick_anchors(input, params, sizes);
     let (top, hb, search) = (sizes.top_level, sizes.half_block as f64, sizes.search_px);
     let (coarse, fine) = ((hb + top_radius(sizes) as f64), hb + FINE_RADIUS as f64);
     let per_anchor: Vec<Vec<(u16, Footprint)>> = anchors
@@ -155,12 +155,204 @@ pub(super) fn gauge_rows(
     rows.into_iter().flatten().flatten().collect()
 }
 
-/// Every ⌈m / max⌉-th of the m points seen by two or more photos.
-pub(super) fn pick_anchors(input: &CorrectionInput<'_>, max: usize) -> Vec<u32> {
+/// The anchors: of the points seen by two or more photos, at most `params.max_anchors`, in
+/// index order. More eligible points than that are placed by `params.anchor_placement`:
+/// [`texture_anchors`] (the default) or every ⌈m / max⌉-th ([`stride_anchors`]).
+pub(super) fn pick_anchors(input: &CorrectionInput<'_>, params: &CorrectionParams, sizes: ResolvedSizes) -> Vec<u32> {
+    let max = params.max_anchors.max(1);
     let eligible: Vec<u32> =
         (0..input.points.len()).filter(|&i| input.observations.of(i).len() >= 2).map(|i| i as u32).collect();
+    if eligible.len() <= max || params.anchor_placement == crate::correction::AnchorPlacement::Stride {
+        return stride_anchors(eligible, max);
+    }
+    texture_anchors(input, eligible, max, sizes)
+}
+
+/// `take` of `items`, evenly spaced (the j-th at ⌊j m / take⌋).
+fn stride_exact(items: Vec<u32>, take: usize) -> Vec<u32> {
+    let m = items.len();
+    (0..take.min(m)).map(|j| items[j * m / take.max(1)]).collect()
+}
+
+/// Every ⌈m / max⌉-th of the m `eligible` points.
+fn stride_anchors(eligible: Vec<u32>, max: usize) -> Vec<u32> {
     let stride = eligible.len().div_ceil(max.max(1)).max(1);
     eligible.into_iter().step_by(stride).collect()
+}
+
+/// A candidate's texture score below this fraction of the 90th percentile of the scores counts
+/// as flat: a block there is placed only when the textured ones do not fill the budget.
+const TEXTURED_FRACTION: f64 = 0.1;
+
+/// Anchors where the blend's colours vary in two directions, spread over the surface.
+///
+/// Each candidate's score is the smaller eigenvalue of the structure tensor of the blend's
+/// luma, as its reference photo sees it, over the blocks the coarse and the fine passes compare
+/// (the lesser of the two): the blend's
+/// colours are averaged into a grid of that level's pixels per photo (from every observation),
+/// differentiated where the neighbours are covered, and the tensor is the mean of g gᵀ over the
+/// block. An edge in one direction scores near zero (a block there slides along it), as does a
+/// flat region. The candidates are binned by their reference photo's pixel into cells one
+/// full-resolution block wide; those scoring at least [`TEXTURED_FRACTION`] of the scores' 90th
+/// percentile come first, every cell's best before any cell's second (a round that does not fit
+/// whole is taken on a stride over its cells: on a scan textured everywhere the anchors are
+/// spread as on the uniform stride, each on its cell's best point), then the rest by stride
+/// until `max` are placed. No threshold depends on
+/// one scene: the score follows the blend's own contrast, the cells the block size.
+fn texture_anchors(input: &CorrectionInput<'_>, eligible: Vec<u32>, max: usize, sizes: ResolvedSizes) -> Vec<u32> {
+    let scores = texture_scores(input, &eligible, sizes);
+    let Some(scores) = scores else { return stride_anchors(eligible, max) };
+    let mut positive: Vec<f64> = scores.iter().copied().filter(|&s| s > 0.0).collect();
+    if positive.is_empty() {
+        return stride_anchors(eligible, max);
+    }
+    positive.sort_unstable_by(f64::total_cmp);
+    let p90 = positive[((positive.len() - 1) as f64 * 0.9).round() as usize];
+    let threshold = TEXTURED_FRACTION * p90;
+    // Cells one full-resolution block wide, per reference photo.
+    let cell = (2 * sizes.half_block + 1) as f64;
+    let mut textured: Vec<(u64, usize)> = Vec::new();
+    let mut flat: Vec<u32> = Vec::new();
+    for (j, (&i, &s)) in eligible.iter().zip(&scores).enumerate() {
+        if s >= threshold && s > 0.0 {
+            let r = input.observations.of(i as usize)[0];
+            let (cx, cy) = ((r.pixel[0] as f64 / cell).floor().max(0.0), (r.pixel[1] as f64 / cell).floor().max(0.0));
+            let key = ((r.photo as u64) << 40) | ((cy as u64 & 0xf_ffff) << 20) | (cx as u64 & 0xf_ffff);
+            textured.push((key, j));
+        } else {
+            flat.push(i);
+        }
+    }
+    // Rank within each cell by score (ties: the lower index); then round by round, every
+    // cell's best before any cell's second, each round in cell order (photo, row, column).
+    let by_score = |a: &usize, b: &usize| scores[*b].total_cmp(&scores[*a]).then(a.cmp(b));
+    textured.sort_unstable_by(|a, b| a.0.cmp(&b.0).then_with(|| by_score(&a.1, &b.1)));
+    let mut ranked: Vec<(usize, u64, usize)> = Vec::with_capacity(textured.len());
+    let mut rank = 0;
+    for (n, &(key, j)) in textured.iter().enumerate() {
+        rank = if n > 0 && textured[n - 1].0 == key { rank + 1 } else { 0 };
+        ranked.push((rank, key, j));
+    }
+    ranked.sort_unstable();
+    let mut chosen: Vec<u32> = Vec::with_capacity(max);
+    for round in ranked.chunk_by(|a, b| a.0 == b.0) {
+        let left = max - chosen.len();
+        if left == 0 {
+            break;
+        }
+        // The round that does not fit whole is taken on a stride over its cells, so that the
+        // anchors stay spread over every photo and not on its most contrasted part.
+        let picked: Vec<u32> = round.iter().map(|&(_, _, j)| eligible[j]).collect();
+        chosen.extend(if picked.len() <= left { picked } else { stride_exact(picked, left) });
+    }
+    if chosen.len() < max {
+        let left = max - chosen.len();
+        chosen.extend(stride_exact(flat, left));
+    }
+    chosen.sort_unstable();
+    chosen
+}
+
+/// Per eligible point, the smaller eigenvalue of the blend's luma structure tensor (luma per
+/// coarse pixel, squared) around its reference observation, the lesser of the coarse pass's
+/// block and the full-resolution block's; 0 where fewer than a quarter of a block's gradients
+/// are covered. `None` without the blend.
+fn texture_scores(input: &CorrectionInput<'_>, eligible: &[u32], sizes: ResolvedSizes) -> Option<Vec<f64>> {
+    let n = input.points.len();
+    if input.blended.len() != n || input.cameras.is_empty() {
+        return None;
+    }
+    let cell = (1u32 << sizes.top_level) as f64;
+    let dims: Vec<(usize, usize)> = input
+        .cameras
+        .iter()
+        .map(|c| ((c.width as f64 / cell).ceil() as usize, (c.height as f64 / cell).ceil() as usize))
+        .collect();
+    // The blend's mean luma per coarse pixel of every photo, from every observation (in point
+    // order: the sums do not depend on the threads).
+    let mut sums: Vec<Vec<(f32, u32)>> = dims.iter().map(|&(w, h)| vec![(0.0, 0); w * h]).collect();
+    for i in 0..n {
+        let c = input.blended[i];
+        let luma = 0.299 * c[0] + 0.587 * c[1] + 0.114 * c[2];
+        if !luma.is_finite() {
+            continue;
+        }
+        for o in input.observations.of(i) {
+            let k = o.photo as usize;
+            let Some(&(w, h)) = dims.get(k) else { continue };
+            let (x, y) = ((o.pixel[0] as f64 / cell).floor(), (o.pixel[1] as f64 / cell).floor());
+            if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
+                let s = &mut sums[k][y as usize * w + x as usize];
+                s.0 += luma;
+                s.1 += 1;
+            }
+        }
+    }
+    // Per photo, summed-area tables of gx², gy², gx gy and the count of covered gradients.
+    let tables: Vec<Vec<[f64; 4]>> = sums
+        .into_par_iter()
+        .zip(&dims)
+        .map(|(grid, &(w, h))| {
+            let at = |x: usize, y: usize| {
+                let (s, c) = grid[y * w + x];
+                (c > 0).then(|| s as f64 / c as f64)
+            };
+            let mut t = vec![[0.0f64; 4]; (w + 1) * (h + 1)];
+            for y in 0..h {
+                let mut row = [0.0f64; 4];
+                for x in 0..w {
+                    let g = (x > 0 && y > 0 && x + 1 < w && y + 1 < h)
+                        .then(|| {
+                            let gx = (at(x + 1, y)? - at(x - 1, y)?) / 2.0;
+                            let gy = (at(x, y + 1)? - at(x, y - 1)?) / 2.0;
+                            Some([gx * gx, gy * gy, gx * gy, 1.0])
+                        })
+                        .flatten()
+                        .unwrap_or([0.0; 4]);
+                    for (r, v) in row.iter_mut().zip(g) {
+                        *r += v;
+                    }
+                    let (above, here) = ((y * (w + 1) + x + 1), ((y + 1) * (w + 1) + x + 1));
+                    t[here] = std::array::from_fn(|q| t[above][q] + row[q]);
+                }
+            }
+            t
+        })
+        .collect();
+    // The coarse pass's block (half_block coarse pixels each side) and the full-resolution
+    // block, as near as the coarse grid tells it (at least one coarse pixel each side).
+    let coarse_half = sizes.half_block as i64;
+    let fine_half = ((sizes.half_block as f64 / cell).round() as i64).max(1);
+    let scores = eligible
+        .par_iter()
+        .with_min_len(1024)
+        .map(|&i| {
+            let r = input.observations.of(i as usize)[0];
+            let k = r.photo as usize;
+            let (Some(&(w, h)), Some(t)) = (dims.get(k), tables.get(k)) else { return 0.0 };
+            let (cx, cy) = ((r.pixel[0] as f64 / cell).floor() as i64, (r.pixel[1] as f64 / cell).floor() as i64);
+            let smallest = |half: i64| {
+                let side = (2 * half + 1) as f64;
+                let (x0, x1) = ((cx - half).clamp(0, w as i64) as usize, (cx + half + 1).clamp(0, w as i64) as usize);
+                let (y0, y1) = ((cy - half).clamp(0, h as i64) as usize, (cy + half + 1).clamp(0, h as i64) as usize);
+                if x0 >= x1 || y0 >= y1 {
+                    return 0.0;
+                }
+                let s: [f64; 4] = std::array::from_fn(|q| {
+                    t[y1 * (w + 1) + x1][q] - t[y0 * (w + 1) + x1][q] - t[y1 * (w + 1) + x0][q]
+                        + t[y0 * (w + 1) + x0][q]
+                });
+                if s[3] < 0.25 * side * side {
+                    return 0.0;
+                }
+                let (a, c, b) = (s[0] / s[3], s[1] / s[3], s[2] / s[3]);
+                (0.5 * (a + c) - (0.25 * (a - c) * (a - c) + b * b).sqrt()).max(0.0)
+            };
+            // Both passes must find something to match.
+            smallest(coarse_half).min(smallest(fine_half))
+        })
+        .collect();
+    Some(scores)
 }
 
 /// A unit tangent basis of the surface at a point with normal `n`.

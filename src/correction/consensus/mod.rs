@@ -65,7 +65,7 @@ pub(crate) fn correct_consensus(
     let n_photos = input.photos.len();
     let zero: Vec<PhotoField> = input.cameras.iter().map(|c| PhotoField::zero(c.width, c.height)).collect();
     let mut fields = zero.clone();
-    let anchors = pick_anchors(input, params.max_anchors);
+    let anchors = pick_anchors(input, params, sizes);
     let held_out: Vec<bool> = (0..anchors.len()).map(|j| j % HOLD_OUT == HOLD_OUT - 1).collect();
     let (mut silhouette_fit, mut silhouette_check) = (Vec::new(), Vec::new());
     if params.silhouettes {

@@ -1,0 +1,105 @@
+//! Texture-aware anchors (issue 23 part 6): on a seeded scene of the suite with large flat
+//! areas, placing the consensus's blocks where the blend's colours vary in two directions
+//! matches more blocks than the uniform stride, and the fitted fields land nearer the true
+//! displacement; with the exact cameras the correction still gives the blend back.
+
+use photofuse::camera::Camera;
+use photofuse::correction::{AnchorPlacement, CorrectionMode, CorrectionParams};
+use photofuse::fusion::{ColorField, project_colors};
+use photofuse::projection::{Photo, ProjectionParams};
+use photofuse::synthetic::field_error::field_errors;
+use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
+
+fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode, placement: AnchorPlacement) -> ColorField {
+    let params = ProjectionParams {
+        exposure_iterations: 3,
+        correction: CorrectionParams { mode, anchor_placement: placement, ..Default::default() },
+        ..Default::default()
+    };
+    project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
+}
+
+fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
+    let (mut sum, mut n) = (0.0f64, 0usize);
+    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
+        if k > 0 {
+            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
+            n += 3;
+        }
+    }
+    assert!(n > scene.points.len(), "too few points seen");
+    10.0 * (sum / n as f64).recip().log10()
+}
+
+/// Per photo seeing 200 points or more, its fitted field's median error against the true
+/// displacement (px), and the block matches the correction kept, in all.
+fn fields_and_matches(scene: &SuiteScene, f: &ColorField) -> (Vec<f64>, usize) {
+    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let photos = &f.correction.as_ref().expect("a correction summary").photos;
+    let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
+    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
+    let medians = e.iter().filter(|f| f.points >= 200).map(|f| f.median_px).collect();
+    (medians, photos.iter().map(|p| p.matches).sum())
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut v = v.to_vec();
+    v.sort_unstable_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// The suite's scene of `seed` cut to at most 12 photos of 640 × 480 (as
+/// `tests/correction_suite.rs` does), so that it runs in seconds.
+fn small(seed: u64) -> SuiteSpec {
+    let s = SuiteSpec::draw(seed);
+    let (width, height) = if s.width > s.height { (640, 480) } else { (480, 640) };
+    SuiteSpec { photos: s.photos.min(12), width, height, ..s }
+}
+
+/// (matches on a stride, matches texture-aware, field error median on a stride, texture-aware,
+/// photos whose field error fell, photos).
+fn compare(seed: u64) -> (usize, usize, f64, f64, usize, usize) {
+    let scene = suite_scene(&small(seed));
+    let name = format!("seed {seed} ({})", scene.spec.describe());
+    let given = scene.given_photos();
+    let stride = colour(&scene, &given, CorrectionMode::Consensus, AnchorPlacement::Stride);
+    let texture = colour(&scene, &given, CorrectionMode::Consensus, AnchorPlacement::Texture);
+    let (f_stride, m_stride) = fields_and_matches(&scene, &stride);
+    let (f_texture, m_texture) = fields_and_matches(&scene, &texture);
+    let (ps, pt) = (psnr(&scene, &stride), psnr(&scene, &texture));
+    println!(
+        "{name}: matches {m_stride} (stride) -> {m_texture} (texture); field error median {:.2} -> {:.2} px, \
+         per photo {f_stride:.2?} -> {f_texture:.2?}; PSNR {ps:.2} -> {pt:.2} dB",
+        median(&f_stride),
+        median(&f_texture)
+    );
+    let better = f_stride.iter().zip(&f_texture).filter(|(s, t)| t < s).count();
+    (m_stride, m_texture, median(&f_stride), median(&f_texture), better, f_stride.len())
+}
+
+#[test]
+fn texture_aware_anchors_match_more_blocks_and_fit_nearer_the_truth_on_flat_areas() {
+    // Asymmetric open scan with large flat areas (the suite's 11955665, cut to 12 photos).
+    // Measured: 543 -> 1594 matches, field error median 0.72 -> 0.54 px, 11 of 12 photos nearer.
+    let seed = 11955665;
+    let (m_stride, m_texture, f_stride, f_texture, better, photos) = compare(seed);
+    assert!(
+        m_texture >= 2 * m_stride,
+        "seed {seed}: {m_texture} matches with texture-aware anchors against {m_stride} on a stride"
+    );
+    assert!(
+        f_texture <= f_stride - 0.1,
+        "seed {seed}: field error median {f_texture:.2} px against {f_stride:.2} px on a stride"
+    );
+    assert!(better * 4 >= photos * 3, "seed {seed}: the field error fell on only {better} of {photos} photos");
+}
+
+#[test]
+fn with_exact_cameras_texture_aware_anchors_give_the_blend_back() {
+    let scene = suite_scene(&small(11955665));
+    let blend = colour(&scene, &scene.photos, CorrectionMode::Off, AnchorPlacement::Texture);
+    let corrected = colour(&scene, &scene.photos, CorrectionMode::Consensus, AnchorPlacement::Texture);
+    let (b, c) = (psnr(&scene, &blend), psnr(&scene, &corrected));
+    println!("exact cameras: blend {b:.3} dB, corrected {c:.3} dB");
+    assert!((b - c).abs() < 0.01, "exact cameras: corrected {c:.3} dB against the blend's {b:.3} dB");
+}
