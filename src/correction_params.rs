@@ -42,13 +42,17 @@ impl CorrectionMode {
 /// has more of them than `max_anchors`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum AnchorPlacement {
-    /// Where the blend's colours vary in two directions (the structure tensor's smaller
-    /// eigenvalue over the coarse block), spread one per block-sized cell of each reference
-    /// photo before any cell gets a second (default).
+    /// Every ⌈m / max⌉-th of the m eligible points, texture or not (default).
     #[default]
-    Texture,
-    /// Every ⌈m / max⌉-th of the m eligible points, texture or not (before issue 23 part 6).
     Stride,
+    /// Where the blend's colours vary in two directions (the structure tensor's smaller
+    /// eigenvalue over the coarse and the fine block), one per block-sized cell of each
+    /// reference photo before any cell gets a second. It matches 1.2-2.9 times as many blocks
+    /// on the suite's flat and banded scenes, but is not the default: on a relief with cells
+    /// (suite seed 334876) the photos at the ends of the arc lose their partner blocks and
+    /// three fields are refused (-0.47 dB), and on a bowl (11465454) the exact cameras move
+    /// 1.2 dB from their blend (see `BENCHMARKS.md`, issue 23 part 6).
+    Texture,
 }
 
 /// Parameters of the correction. Sizes of 0 follow the photos' resolution.
@@ -97,7 +101,7 @@ impl Default for CorrectionParams {
             silhouettes: true,
             fit_points: 0,
             sfm_support: Vec::new(),
-            anchor_placement: AnchorPlacement::Texture,
+            anchor_placement: AnchorPlacement::Stride,
         }
     }
 }

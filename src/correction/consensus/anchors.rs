@@ -157,7 +157,7 @@ pub(super) fn gauge_rows(
 
 /// The anchors: of the points seen by two or more photos, at most `params.max_anchors`, in
 /// index order. More eligible points than that are placed by `params.anchor_placement`:
-/// [`texture_anchors`] (the default) or every ⌈m / max⌉-th ([`stride_anchors`]).
+/// every ⌈m / max⌉-th ([`stride_anchors`], the default) or [`texture_anchors`].
 pub(super) fn pick_anchors(input: &CorrectionInput<'_>, params: &CorrectionParams, sizes: ResolvedSizes) -> Vec<u32> {
     let max = params.max_anchors.max(1);
     let eligible: Vec<u32> =
