@@ -6,6 +6,12 @@ use super::*;
 use crate::correction::{Observation, Observations, StoredPhoto};
 use crate::synthetic::textured::ring_cameras;
 
+/// `pick_anchors` with the default (stride) placement and at most `max` anchors.
+fn pick_stride(input: &CorrectionInput<'_>, max: usize) -> Vec<u32> {
+    let params = CorrectionParams { max_anchors: max, ..CorrectionParams::default() };
+    pick_anchors(input, &params, params.sizes(1000.0))
+}
+
 #[test]
 fn anchors_are_an_even_sample_of_the_points_two_photos_see() {
     // Point i is seen by (i % 3) photos: 0, 1, 2, 0, 1, 2, ...
@@ -29,14 +35,14 @@ fn anchors_are_an_even_sample_of_the_points_two_photos_see() {
         blended: &[],
     };
     let eligible: Vec<u32> = (0..n as u32).filter(|i| i % 3 == 2).collect();
-    assert_eq!(pick_anchors(&input, 1000), eligible, "all of them when there are fewer than asked");
-    assert_eq!(pick_anchors(&input, eligible.len()), eligible);
+    assert_eq!(pick_stride(&input, 1000), eligible, "all of them when there are fewer than asked");
+    assert_eq!(pick_stride(&input, eligible.len()), eligible);
     // At most `max`, every ⌈100 / 30⌉ = 4th of the 100 eligible, from the first.
-    let some = pick_anchors(&input, 30);
+    let some = pick_stride(&input, 30);
     assert_eq!(some, eligible.iter().copied().step_by(4).collect::<Vec<_>>());
     assert_eq!(some.len(), 25);
-    assert_eq!(pick_anchors(&input, 1), vec![2]);
-    assert_eq!(pick_anchors(&input, 0), vec![2], "a maximum of 0 is read as 1");
+    assert_eq!(pick_stride(&input, 1), vec![2]);
+    assert_eq!(pick_stride(&input, 0), vec![2], "a maximum of 0 is read as 1");
 }
 
 #[test]
@@ -229,7 +235,7 @@ fn copies_holding_only_the_anchor_footprints_give_the_fit_the_whole_photos_give_
     let input = scene.input();
     let footprints = anchor_footprints(&input, &params, sizes);
     assert_eq!(footprints.len(), 3);
-    let anchors = pick_anchors(&input, params.max_anchors);
+    let anchors = pick_anchors(&input, &params, sizes);
     // Each anchor reads its observation in every photo at full resolution, and (textured, not
     // grazing: all here) at the top level.
     for f in &footprints {

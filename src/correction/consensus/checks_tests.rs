@@ -186,3 +186,4 @@ fn collinear_silhouette_normals_see_one_direction_and_matches_add_the_rest() {
     assert!(seen_projection(&outline, &matches, &metric).is_none());
     // Too few samples say nothing.
     assert!(seen_projection(&outline[..MIN_CHECKS - 1], &[], &metric).is_none());
+}
