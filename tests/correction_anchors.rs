@@ -3,57 +3,24 @@
 //! matches more blocks than the uniform stride, and the fitted fields land nearer the true
 //! displacement; with the exact cameras the correction still gives the blend back.
 
-use photofuse::camera::Camera;
 use photofuse::correction::{AnchorPlacement, CorrectionMode, CorrectionParams};
-use photofuse::fusion::{ColorField, project_colors};
-use photofuse::projection::{Photo, ProjectionParams};
-use photofuse::synthetic::field_error::field_errors;
-use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
+use photofuse::fusion::ColorField;
+use photofuse::projection::Photo;
+use photofuse::synthetic::suite::{SuiteScene, suite_scene};
 
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode, placement: AnchorPlacement) -> ColorField {
-    let params = ProjectionParams {
-        exposure_iterations: 3,
-        correction: CorrectionParams { mode, anchor_placement: placement, ..Default::default() },
-        ..Default::default()
-    };
-    project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
+    colour_with(scene, photos, CorrectionParams { mode, anchor_placement: placement, ..Default::default() })
 }
-
-fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
-        if k > 0 {
-            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
-            n += 3;
-        }
-    }
-    assert!(n > scene.points.len(), "too few points seen");
-    10.0 * (sum / n as f64).recip().log10()
-}
+#[path = "support/suite_score.rs"]
+mod suite_score;
+use suite_score::{colour_with, median, photo_errors, psnr, small};
 
 /// Per photo seeing 200 points or more, its fitted field's median error against the true
 /// displacement (px), and the block matches the correction kept, in all.
 fn fields_and_matches(scene: &SuiteScene, f: &ColorField) -> (Vec<f64>, usize) {
-    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
+    let medians = photo_errors(scene, f).iter().map(|e| e.0).collect();
     let photos = &f.correction.as_ref().expect("a correction summary").photos;
-    let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
-    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
-    let medians = e.iter().filter(|f| f.points >= 200).map(|f| f.median_px).collect();
     (medians, photos.iter().map(|p| p.matches).sum())
-}
-
-fn median(v: &[f64]) -> f64 {
-    let mut v = v.to_vec();
-    v.sort_unstable_by(f64::total_cmp);
-    v[v.len() / 2]
-}
-
-/// The suite's scene of `seed` cut to at most 12 photos of 640 × 480 (as
-/// `tests/correction_suite.rs` does), so that it runs in seconds.
-fn small(seed: u64) -> SuiteSpec {
-    let s = SuiteSpec::draw(seed);
-    let (width, height) = if s.width > s.height { (640, 480) } else { (480, 640) };
-    SuiteSpec { photos: s.photos.min(12), width, height, ..s }
 }
 
 /// (matches on a stride, matches texture-aware, field error median on a stride, texture-aware,

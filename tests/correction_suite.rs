@@ -6,54 +6,17 @@
 //! albedo over the points seen, with masks; field errors are the fitted fields' against the true
 //! displacement (each photo's median over its points, then the median over the photos).
 
-use photofuse::camera::Camera;
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::fusion::{ColorField, project_colors};
-use photofuse::projection::{Photo, ProjectionParams};
-use photofuse::synthetic::field_error::field_errors;
-use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
+use photofuse::fusion::ColorField;
+use photofuse::projection::Photo;
+use photofuse::synthetic::suite::{SuiteScene, suite_scene};
 
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorField {
-    let params = ProjectionParams {
-        exposure_iterations: 3,
-        correction: CorrectionParams { mode, ..Default::default() },
-        ..Default::default()
-    };
-    project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
+    colour_with(scene, photos, CorrectionParams { mode, ..Default::default() })
 }
-
-fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
-        if k > 0 {
-            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
-            n += 3;
-        }
-    }
-    assert!(n > scene.points.len(), "too few points seen");
-    10.0 * (sum / n as f64).recip().log10()
-}
-
-/// The median over photos (seeing 200 points or more) of each photo's median field error, px.
-fn field_median(scene: &SuiteScene, f: &ColorField) -> f64 {
-    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let photos = &f.correction.as_ref().expect("a correction summary").photos;
-    let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
-    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
-    let mut m: Vec<f64> = e.iter().filter(|f| f.points >= 200).map(|f| f.median_px).collect();
-    m.sort_unstable_by(f64::total_cmp);
-    m[m.len() / 2]
-}
-
-/// Per photo seeing 200 points or more: (the fitted field's median error, the true displacement's
-/// median), px.
-fn photo_errors(scene: &SuiteScene, f: &ColorField) -> Vec<(f64, f64)> {
-    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let photos = &f.correction.as_ref().expect("a correction summary").photos;
-    let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
-    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
-    e.iter().filter(|f| f.points >= 200).map(|f| (f.median_px, f.truth_median_px)).collect()
-}
+#[path = "support/suite_score.rs"]
+mod suite_score;
+use suite_score::{colour_with, field_median, photo_errors, psnr, small};
 
 /// One scene of the suite and the figures it must reach: the largest gap to the exact-camera
 /// blend (dB) and the largest field error median (px), each measured plus a margin.
@@ -61,14 +24,6 @@ struct Case {
     seed: u64,
     max_gap_db: f64,
     max_field_px: f64,
-}
-
-/// The suite's scene of `seed`, at most 12 photos of at most 640 × 480 so that it runs in
-/// seconds (body, texture, scan, error mix and level, casts, distortion as the suite draws them).
-fn small(seed: u64) -> SuiteSpec {
-    let s = SuiteSpec::draw(seed);
-    let (width, height) = if s.width > s.height { (640, 480) } else { (480, 640) };
-    SuiteSpec { photos: s.photos.min(12), width, height, ..s }
 }
 
 fn check(case: &Case) {

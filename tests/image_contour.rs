@@ -5,43 +5,17 @@
 //! over the points seen; field error = the applied field against the true displacement (median
 //! over the photos seeing 200 points or more of each photo's median), pixels.
 
-use photofuse::camera::Camera;
 use photofuse::correction::{CorrectionMode, CorrectionParams};
-use photofuse::fusion::{ColorField, project_colors};
-use photofuse::projection::{Photo, ProjectionParams};
-use photofuse::synthetic::field_error::field_errors;
+use photofuse::fusion::ColorField;
+use photofuse::projection::Photo;
 use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
 
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode, silhouettes: bool) -> ColorField {
-    let params = ProjectionParams {
-        exposure_iterations: 3,
-        correction: CorrectionParams { mode, silhouettes, ..Default::default() },
-        ..Default::default()
-    };
-    project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
+    colour_with(scene, photos, CorrectionParams { mode, silhouettes, ..Default::default() })
 }
-
-fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
-        if k > 0 {
-            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
-            n += 3;
-        }
-    }
-    assert!(n > scene.points.len(), "too few points seen");
-    10.0 * (sum / n as f64).recip().log10()
-}
-
-fn field_median(scene: &SuiteScene, f: &ColorField) -> f64 {
-    let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let photos = &f.correction.as_ref().expect("a correction summary").photos;
-    let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
-    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
-    let mut m: Vec<f64> = e.iter().filter(|f| f.points >= 200).map(|f| f.median_px).collect();
-    m.sort_unstable_by(f64::total_cmp);
-    m[m.len() / 2]
-}
+#[path = "support/suite_score.rs"]
+mod suite_score;
+use suite_score::{colour_with, field_median, psnr};
 
 fn unmasked(photos: &[Photo]) -> Vec<Photo> {
     photos
