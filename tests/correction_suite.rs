@@ -16,7 +16,7 @@ fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorFi
 }
 #[path = "support/suite_score.rs"]
 mod suite_score;
-use suite_score::{colour_with, field_median, photo_errors, psnr, small};
+use suite_score::{colour_with, field_median, psnr, small};
 
 /// One scene of the suite and the figures it must reach: the largest gap to the exact-camera
 /// blend (dB) and the largest field error median (px), each measured plus a margin.
@@ -70,35 +70,4 @@ fn asymmetric_open_scan_with_cells_and_small_errors() {
 fn relief_panel_with_cells() {
     // measured 6.73 dB, 1.29 px: the relief's gauge is not found, see BENCHMARKS.md
     check(&Case { seed: 334876, max_gap_db: 7.0, max_field_px: 1.45 });
-}
-
-/// A bowl seen from above: its outline fixes the field across the rim's long sides, a handful of
-/// matches (Bands, fine grooves) the rest. The silhouettes must not outvote the matches: the
-/// corrected colours are not below the blend, no field ends further from the truth than no field
-/// by more than half a pixel, and the median photo's field error is below its true displacement.
-#[test]
-fn bowl_with_few_matches_is_not_below_the_blend() {
-    let scene = suite_scene(&small(11465454));
-    let given = scene.given_photos();
-    let exact = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Off));
-    let exact_corr = psnr(&scene, &colour(&scene, &scene.photos, CorrectionMode::Consensus));
-    let blend = psnr(&scene, &colour(&scene, &given, CorrectionMode::Off));
-    let c = colour(&scene, &given, CorrectionMode::Consensus);
-    let corr = psnr(&scene, &c);
-    let errors = photo_errors(&scene, &c);
-    let name = format!("seed 11465454 ({})", scene.spec.describe());
-    println!("{name}: exact {exact:.2}, blend {blend:.2}, corrected {corr:.2}, exact corrected {exact_corr:.2} dB");
-    for (k, (e, t)) in errors.iter().enumerate() {
-        println!("  photo {k}: field error {e:.2} px, truth {t:.2} px");
-    }
-    assert!((exact_corr - exact).abs() < 0.3, "{name}: exact cameras {exact_corr:.2} vs blend {exact:.2} dB");
-    assert!(corr >= blend, "{name}: corrected {corr:.2} below the blend {blend:.2} dB");
-    let mut fitted: Vec<f64> = errors.iter().map(|e| e.0).collect();
-    let mut truth: Vec<f64> = errors.iter().map(|e| e.1).collect();
-    fitted.sort_unstable_by(f64::total_cmp);
-    truth.sort_unstable_by(f64::total_cmp);
-    assert!(fitted[fitted.len() / 2] < truth[truth.len() / 2], "{name}: fields {fitted:?} against truth {truth:?}");
-    for (k, (e, t)) in errors.iter().enumerate() {
-        assert!(*e < t + 0.5, "{name}: photo {k}'s field is {e:.2} px off where no field is {t:.2} px off");
-    }
 }

@@ -47,16 +47,16 @@ fn the_check_keeps_true_fields_and_rejects_a_wrong_one_and_zero_ones() {
     // Photo 2's fitted field has the wrong sign: the held-out matches say so.
     let mut fitted = truth.clone();
     fitted[2].params = truth[2].params.map(|v| -v);
-    let v = check_fields(4, &fitted, &checks, &[], &[]);
+    let v = check_fields(4, &fitted, &checks);
     assert!(v[0].accepted && v[1].accepted && v[3].accepted, "{v:?}");
     assert!(!v[2].accepted, "{:?}", v[2]);
     assert!(v[2].cost[0] > v[2].cost[1], "{:?}", v[2]);
     // Exact cameras: every true field is zero, and a zero field helps nothing.
     let zero = vec![PhotoField::zero(640, 480); 4];
     let checks = held_out_pairs(&zero, &mut rng, 400);
-    assert!(check_fields(4, &zero, &checks, &[], &[]).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
+    assert!(check_fields(4, &zero, &checks).iter().all(|v| !v.accepted && v.checks > MIN_CHECKS));
     // Too few held-out equations cannot vouch for a field.
-    assert!(check_fields(4, &truth, &checks[..6], &[], &[]).iter().all(|v| !v.accepted));
+    assert!(check_fields(4, &truth, &checks[..6]).iter().all(|v| !v.accepted));
 }
 
 #[test]
@@ -66,22 +66,22 @@ fn a_field_needs_min_checks_equations_and_a_gain_of_five_percent_and_two_hundred
     let mut rng = Rng::new(11);
     let checks = held_out_pairs(&truth, &mut rng, 40);
     assert!(checks.len() >= 2 * MIN_CHECKS);
-    let v = check_fields(2, &truth, &checks[..MIN_CHECKS], &[], &[]);
+    let v = check_fields(2, &truth, &checks[..MIN_CHECKS]);
     assert!(v[1].accepted && v[1].checks == MIN_CHECKS, "{:?}", v[1]);
     assert!(v[1].cost[0] < 1e-9 && v[1].cost[1] > 1.0, "{:?}", v[1]);
     assert!(!v[0].accepted, "photo 0's zero field helps nothing: {:?}", v[0]);
-    let v = check_fields(2, &truth, &checks[..MIN_CHECKS - 1], &[], &[]);
+    let v = check_fields(2, &truth, &checks[..MIN_CHECKS - 1]);
     assert!(!v[1].accepted && v[1].checks == MIN_CHECKS - 1, "{:?}", v[1]);
     // A true field 0.015 px from zero explains the checks exactly, but by less than 0.02 px:
     // not worth applying.
     let tiny = [PhotoField::zero(640, 480), shift_field(0.015, 0.0)];
     let checks = held_out_pairs(&tiny, &mut rng, 40);
-    let v = check_fields(2, &tiny, &checks, &[], &[]);
+    let v = check_fields(2, &tiny, &checks);
     assert!(!v[1].accepted && v[1].cost[0] < 1e-9 && v[1].cost[1] > 0.0, "{:?}", v[1]);
     // 0.1 px is: 5 % and 0.02 px below no field.
     let small = [PhotoField::zero(640, 480), shift_field(0.1, 0.0)];
     let checks = held_out_pairs(&small, &mut rng, 40);
-    assert!(check_fields(2, &small, &checks, &[], &[])[1].accepted);
+    assert!(check_fields(2, &small, &checks)[1].accepted);
 }
 
 #[test]
@@ -94,7 +94,7 @@ fn wrong_held_out_equations_cost_the_cap_and_no_more() {
     for e in checks.iter_mut().take(4) {
         e.rhs += 100.0;
     }
-    let v = check_fields(2, &truth, &checks, &[], &[]);
+    let v = check_fields(2, &truth, &checks);
     assert!((v[1].cost[0] - 4.0 * CHECK_CAP_PX / n_true as f64).abs() < 1e-9, "{:?}", v[1]);
     assert!(v[1].accepted, "{:?}", v[1]);
     // Capped per equation, in pixels: no field leaves |rhs| of each true one, capped.
@@ -149,41 +149,4 @@ fn held_out_residuals_vanish_under_the_true_shifts_and_are_capped() {
     assert!(outline_check(&s, 0, &across) < 1e-6);
     assert_eq!(outline_check(&s, 0, &|_, _| [10.0, 10.0]), CHECK_CAP_PX);
     assert_eq!(outline_check(&s, 0, &|_, _| [-10.0, -10.0]), CHECK_CAP_PX);
-}
-
-#[test]
-fn collinear_silhouette_normals_see_one_direction_and_matches_add_the_rest() {
-    let f = PhotoField::zero(640, 480);
-    let mut rng = Rng::new(11);
-    // The metric over pixels spread across the frame.
-    let mut metric = FieldMatrix::zeros();
-    for _ in 0..400 {
-        let b = f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)]);
-        let (r0, r1) = (SVector::<f64, FIELD_PARAMS>::from(b[0]), SVector::<f64, FIELD_PARAMS>::from(b[1]));
-        metric += (r0 * r0.transpose() + r1 * r1.transpose()) / 400.0;
-    }
-    // A wide ellipse's long sides: 900 samples, normals ±y.
-    let outline: Vec<[f64; FIELD_PARAMS]> = (0..900)
-        .map(|j| {
-            let (x, up) = (rng.range(60.0, 580.0), j % 2 == 0);
-            let (y, n) = if up { (120.0, [0.0, -1.0]) } else { (360.0, [0.0, 1.0]) };
-            FieldEquation::silhouette(0, &f.basis([x, y]), n, 0.0).coef[0]
-        })
-        .collect();
-    let p = seen_projection(&outline, &[], &metric).expect("some directions unseen");
-    let (mut sx, mut sy) = ([0.0; FIELD_PARAMS], [0.0; FIELD_PARAMS]);
-    sx[0] = 5.0;
-    sy[3] = 5.0;
-    let (px, py) = (project(&p, &sx), project(&p, &sy));
-    let at = |params: [f64; FIELD_PARAMS]| PhotoField { params, ..f }.eval([320.0, 240.0]);
-    assert!(at(px)[0].abs() < 0.5, "a shift along the outline is not seen: {:?}", at(px));
-    // The shift across it is seen (in part: the G-orthogonal projection shares it with the
-    // outline's other seen patterns).
-    assert!(at(py)[1] > 1.0 && at(py)[0].abs() < 0.5, "the shift across it is: {:?}", at(py));
-    // Matches spread over the frame hold every direction: nothing is taken away.
-    let matches: Vec<[f64; FIELD_PARAMS]> =
-        (0..200).flat_map(|_| f.basis([rng.range(100.0, 540.0), rng.range(100.0, 380.0)])).collect();
-    assert!(seen_projection(&outline, &matches, &metric).is_none());
-    // Too few samples say nothing.
-    assert!(seen_projection(&outline[..MIN_CHECKS - 1], &[], &metric).is_none());
 }

@@ -20,13 +20,8 @@
 //! 4. Coarse to fine: the first pass searches ±3 pixels at the coarsest pyramid level (covering
 //!    the search range), the next at full resolution around the fitted fields, sub-pixel.
 //! 5. Check: on the held-out matches and silhouettes, each photo's field must explain them
-//!    better than no field does, and neither kind may be made worse (both must vouch); where
-//!    the fit saw some directions of the field only (silhouette normals spanning few directions,
-//!    few match rows: `checks::seen_projection`) held-out matches must vouch for the rest. A
-//!    photo whose field does not pass is left as the cameras put it, the others are refitted
-//!    with it fixed, and what was rejected is reported. After the local grids, a last safety
-//!    compares each photo's displacement as applied with none on the held-out data, and a local
-//!    grid needs held-out matches to vouch for it.
+//!    better than no field does; a photo whose field does not help is left as the cameras put
+//!    it, the others are refitted with it fixed, and what was rejected is reported.
 //! 6. Colours: a point whose photos all keep their place keeps the blended colour exactly; the
 //!    others are re-blended from their best photos at the corrected pixels.
 
@@ -127,14 +122,13 @@ pub(crate) fn correct_consensus(
     let mut checks = last.held_out_equations(&held_out, &zero);
     checks.extend_from_slice(&silhouette_check);
     let fitted: Vec<PhotoField> = fields.clone();
-    let metrics = field_metrics(input, &anchors, &zero);
-    let mut fit_eqs = last.fit_equations(&held_out, &zero);
-    fit_eqs.extend_from_slice(&silhouette_fit);
-    let verdicts = check_fields(n_photos, &fitted, &checks, &fit_eqs, &metrics);
+    let verdicts = check_fields(n_photos, &fitted, &checks);
     let rejected: Vec<bool> = verdicts.iter().map(|v| !v.accepted).collect();
     if rejected.iter().any(|&r| r) && !rejected.iter().all(|&r| r) {
         // Refit the others with the rejected photos held where the cameras put them.
-        let (refit, _) = fit_fields(n_photos, &fit_eqs, &gauge, &rejected, HUBER_PX, 5, RIDGE);
+        let mut eqs = last.fit_equations(&held_out, &zero);
+        eqs.extend_from_slice(&silhouette_fit);
+        let (refit, _) = fit_fields(n_photos, &eqs, &gauge, &rejected, HUBER_PX, 5, RIDGE);
         for (f, p) in fields.iter_mut().zip(refit) {
             f.params = p;
         }
@@ -168,29 +162,7 @@ pub(crate) fn correct_consensus(
     locals = chosen;
     // The check: on the last pass's held-out matches (and held-out silhouettes), photo by
     // photo, with its local grid and without it.
-    let (mut locals, mut verdicts_local) = check_locals(input, &held, &fields, locals);
-    // The last safety: each photo's displacement as applied, against none, on what no fit saw.
-    let mut verdicts = verdicts;
-    {
-        let has_field: Vec<bool> = verdicts.iter().map(|v| v.accepted).collect();
-        let has_local: Vec<bool> = verdicts_local.iter().map(|v| v.accepted).collect();
-        let none = LocalField::zero();
-        let shift = |k: usize, u: [f64; 2], with_local: bool| {
-            let local = if with_local { &locals[k] } else { &none };
-            clamped_shift(&fields[k], local, u, limits[k])
-        };
-        let keep = final_safety(input, &held, &shift, &has_field, &has_local);
-        for (k, &(f, l)) in keep.iter().enumerate() {
-            if has_field[k] && !f {
-                fields[k].params = [0.0; FIELD_PARAMS];
-                verdicts[k].accepted = false;
-            }
-            if has_local[k] && !l {
-                locals[k] = LocalField::zero();
-                verdicts_local[k].accepted = false;
-            }
-        }
-    }
+    let (locals, verdicts_local) = check_locals(input, &held, &fields, locals);
     timings.matching += t_local.elapsed().as_secs_f64();
     let t_blend = Instant::now();
     // What is applied: field plus local grid, never beyond the search limit (the fit may
@@ -266,11 +238,7 @@ const MAX_LEVEL: usize = 5;
 /// The displacement applied to observation `o` of a photo with `field` and `local`: their sum,
 /// never beyond the search limit (the fit may extrapolate where no match reached).
 fn applied_shift(field: &PhotoField, local: &LocalField, o: &super::Observation, limit_px: f64) -> [f64; 2] {
-    clamped_shift(field, local, [o.pixel[0] as f64, o.pixel[1] as f64], limit_px)
-}
-
-/// [`applied_shift`] at pixel `u`.
-fn clamped_shift(field: &PhotoField, local: &LocalField, u: [f64; 2], limit_px: f64) -> [f64; 2] {
+    let u = [o.pixel[0] as f64, o.pixel[1] as f64];
     let (a, b) = (field.eval(u), local.eval(u));
     let d = [a[0] + b[0], a[1] + b[1]];
     let norm = d[0].hypot(d[1]);
