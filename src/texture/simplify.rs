@@ -15,7 +15,7 @@ pub struct SimplifiedMesh {
 }
 
 /// Reduces `faces` to at most about `target_faces` (meshoptimizer may stop above it where
-/// locked borders leave nothing to collapse). A target at or above the face count returns the
+/// the outlines leave nothing to collapse). A target at or above the face count returns the
 /// mesh unchanged (unused vertices dropped).
 pub fn simplify(positions: &[[f64; 3]], faces: &[[u32; 3]], target_faces: usize) -> Result<SimplifiedMesh> {
     if faces.is_empty() {
