@@ -300,18 +300,7 @@ mod tests {
         assert!(noise > 0.003 && noise < 0.008, "noise {noise}");
         let sil = contour_samples(&depth, &img, 12.0, 10_000, None);
         assert!(sil.samples.len() > 100, "{} samples", sil.samples.len());
-        let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
-        for s in &sil.samples {
-            let n = [s.normal[0] as f64, s.normal[1] as f64];
-            for i in 0..2 {
-                b[i] += n[i] * s.offset as f64;
-                for j in 0..2 {
-                    a[i][j] += n[i] * n[j];
-                }
-            }
-        }
-        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-        let e = [(a[1][1] * b[0] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det];
+        let e = crate::correction::silhouette::shift_from_samples(&sil.samples);
         assert!((e[0] - 2.5).abs() < 0.2 && (e[1] + 1.5).abs() < 0.2, "{e:?}");
     }
 

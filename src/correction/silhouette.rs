@@ -238,6 +238,23 @@ pub fn consistent_samples(samples: Vec<SilhouetteSample>, field: &PhotoField) ->
     samples.into_iter().zip(&residuals).filter(|(_, r)| r.abs() <= limit).map(|(s, _)| s).collect()
 }
 
+/// Test helper: the least-squares shift e of an outline from its samples' n · e = offset.
+#[cfg(test)]
+pub(crate) fn shift_from_samples(samples: &[SilhouetteSample]) -> [f64; 2] {
+    let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
+    for s in samples {
+        let n = [s.normal[0] as f64, s.normal[1] as f64];
+        for i in 0..2 {
+            b[i] += n[i] * s.offset as f64;
+            for j in 0..2 {
+                a[i][j] += n[i] * n[j];
+            }
+        }
+    }
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    [(a[1][1] * b[0] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,19 +293,7 @@ mod tests {
             disc(w, h, [81.5, 59.3], 40.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
         let samples = silhouette_samples(&depth, &mask, 5.0, 10_000, None).samples;
         assert!(samples.len() > 150, "{}", samples.len());
-        // Least squares for the shift e from n · e = offset.
-        let (mut a, mut b) = ([[0.0f64; 2]; 2], [0.0f64; 2]);
-        for s in &samples {
-            let n = [s.normal[0] as f64, s.normal[1] as f64];
-            for i in 0..2 {
-                b[i] += n[i] * s.offset as f64;
-                for j in 0..2 {
-                    a[i][j] += n[i] * n[j];
-                }
-            }
-        }
-        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-        let e = [(a[1][1] * b[0] - a[0][1] * b[1]) / det, (a[0][0] * b[1] - a[1][0] * b[0]) / det];
+        let e = shift_from_samples(&samples);
         assert!((e[0] - 1.5).abs() < 0.15 && (e[1] + 0.7).abs() < 0.15, "{e:?}");
         let mean: f64 = samples
             .iter()
