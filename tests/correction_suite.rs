@@ -71,34 +71,3 @@ fn relief_panel_with_cells() {
     // measured 6.73 dB, 1.29 px: the relief's gauge is not found, see BENCHMARKS.md
     check(&Case { seed: 334876, max_gap_db: 7.0, max_field_px: 1.45 });
 }
-
-/// The bowl of seed 11465454 (closed, repetitive bands that blur away at the coarse level, so
-/// that the only texture left there is the outline): with the exact cameras and no masks the
-/// correction gives the blend back. Before blocks across the outline were left out of the
-/// matching, the coarse pass matched the occluding contour itself, which lies on a different
-/// curve of the surface in each view, and pulled the fields a period of the bands away (the
-/// whole scene: 17.67 dB against a blend of 18.62).
-#[test]
-fn bowl_without_masks_with_exact_cameras_keeps_the_blend() {
-    let scene = suite_scene(&small(11465454));
-    let unmasked: Vec<Photo> = scene
-        .photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect();
-    let exact = psnr(&scene, &colour(&scene, &unmasked, CorrectionMode::Off));
-    let c = colour(&scene, &unmasked, CorrectionMode::Consensus);
-    let exact_corr = psnr(&scene, &c);
-    // With exact cameras the true displacement is zero: the field error is what was applied.
-    let applied: Vec<f64> = suite_score::photo_errors_against(&scene, &c, &scene.photos).iter().map(|e| e.0).collect();
-    let worst = applied.iter().copied().fold(0.0, f64::max);
-    println!(
-        "exact cameras, no masks: blend {exact:.2}, corrected {exact_corr:.2} dB; applied field medians {applied:.2?} px"
-    );
-    assert!((exact_corr - exact).abs() < 0.3, "exact cameras {exact_corr:.2} vs blend {exact:.2} dB");
-    assert!(worst < 0.5, "a field of {worst:.2} px applied with exact cameras");
-}

@@ -19,7 +19,7 @@ fn anchors_are_an_even_sample_of_the_points_two_photos_see() {
     let mut obs = Observations::new(n, 3);
     for (i, slots) in obs.slots_mut().enumerate() {
         for (k, slot) in slots.iter_mut().enumerate().take(i % 3) {
-            *slot = Observation { photo: k as u16, weight: 1.0, pixel: [10.0, 10.0], edge_px: Observation::FAR };
+            *slot = Observation { photo: k as u16, weight: 1.0, pixel: [10.0, 10.0] };
         }
     }
     obs.finish();
@@ -191,12 +191,7 @@ fn the_gauge_maps_each_photo_s_field_into_the_reference_s_frame() {
     for (slots, p) in obs.slots_mut().zip(&points) {
         for (k, slot) in slots.iter_mut().enumerate() {
             let u = cams[k].project(*p).unwrap();
-            *slot = Observation {
-                photo: k as u16,
-                weight: [1.0, 0.5][k],
-                pixel: [u[0] as f32, u[1] as f32],
-                edge_px: Observation::FAR,
-            };
+            *slot = Observation { photo: k as u16, weight: [1.0, 0.5][k], pixel: [u[0] as f32, u[1] as f32] };
         }
     }
     obs.finish();

@@ -145,13 +145,6 @@ pub(super) fn match_outcomes(
             if !obs[1..].iter().any(|o| asked(o.photo as usize, rp)) {
                 return;
             }
-            // Only the scan's surface in the blocks compared: a block across the outline or a
-            // depth jump compares where the occluding contour lies, a different curve on the
-            // surface in each view, not the texture the two photos share.
-            let half = (spec.half_block as f64 + 0.5) * scale;
-            if !clear_of_edges(r, half, [[1.0, 0.0], [0.0, 1.0]]) {
-                return;
-            }
             let Some(ref_img) = input.photos[rp].level(level) else { return };
             let Some(frame) = anchor_frame(input, i) else { return };
             let p = input.points[i];
@@ -171,9 +164,6 @@ pub(super) fn match_outcomes(
                 let Some(img) = input.photos[k].level(level) else { continue };
                 let Some(j_k) = jacobian(&input.cameras[k], p, frame.tangent, frame.eps) else { continue };
                 let Some(a) = local_map(frame.j_ref, j_k) else { continue };
-                if !clear_of_edges(*o, half, a) {
-                    continue;
-                }
                 let u_k = [o.pixel[0] as f64, o.pixel[1] as f64];
                 let e_k = shift(k, u_k);
                 if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
@@ -209,15 +199,6 @@ pub(super) fn match_outcomes(
         },
     );
     outcomes
-}
-
-/// Whether the block of half-width `half` (level-0 pixels, in the reference's frame) mapped by
-/// `map` into the photo of `o` lies on the scan's surface there: the farthest point of the
-/// mapped square no farther from `o`'s pixel than its nearest depth edge (the outline, or a
-/// jump in depth).
-pub(super) fn clear_of_edges(o: crate::correction::Observation, half: f64, map: [[f64; 2]; 2]) -> bool {
-    let reach = half * (map[0][0].abs() + map[0][1].abs()).hypot(map[1][0].abs() + map[1][1].abs());
-    o.edge_px == crate::correction::Observation::FAR || o.edge_px as f64 >= reach
 }
 
 impl AnchorMatches {
