@@ -9,9 +9,11 @@
 //! `cargo run --release --example correction_suite [seed ...] [--photos]`: no seed runs the
 //! suite's 24 (drawn once, from /dev/urandom, and written down here and in BENCHMARKS.md);
 //! `--photos` prints every photo's field error and verdicts; `--no-masks` runs only the scenes
-//! without masks and `--masks` only those with them (the other columns then read NaN).
+//! without masks and `--masks` only those with them (the other columns then read NaN);
+//! `--placement stride|texture|moved` places the consensus's anchors so (default: the
+//! library's default, [`AnchorPlacement`]).
 use photofuse::camera::Camera;
-use photofuse::correction::{CorrectionMode, CorrectionParams};
+use photofuse::correction::{AnchorPlacement, CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::{Photo, ProjectionParams};
 use photofuse::synthetic::field_error::{FieldError, field_errors};
@@ -23,10 +25,14 @@ pub const SEEDS: [u64; 24] = [
     334876, 11815624, 7095224, 12860455, 10422477, 9205680, 10186584, 11902234, 6877281, 16664324, 12422439, 7056524,
 ];
 
+/// The anchor placement `--placement` asked for.
+static PLACEMENT: std::sync::OnceLock<AnchorPlacement> = std::sync::OnceLock::new();
+
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorField {
+    let anchor_placement = PLACEMENT.get().copied().unwrap_or_default();
     let params = ProjectionParams {
         exposure_iterations: 3,
-        correction: CorrectionParams { mode, ..Default::default() },
+        correction: CorrectionParams { mode, anchor_placement, ..Default::default() },
         ..Default::default()
     };
     project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
@@ -122,6 +128,19 @@ fn main() {
     let only_nm = args.iter().any(|a| a == "--no-masks");
     let only_m = args.iter().any(|a| a == "--masks");
     let (run_m, run_nm) = (!only_nm || only_m, !only_m || only_nm);
+    if let Some(i) = args.iter().position(|a| a == "--placement") {
+        let placement = match args.get(i + 1).map(String::as_str) {
+            Some("stride") => AnchorPlacement::Stride,
+            Some("texture") => AnchorPlacement::Texture,
+            Some("moved") => AnchorPlacement::Moved,
+            other => {
+                eprintln!("--placement: expected stride, texture or moved, got {other:?}");
+                std::process::exit(2);
+            }
+        };
+        PLACEMENT.set(placement).expect("set once");
+        println!("anchor placement: {placement:?}");
+    }
     let chosen: Vec<u64> = args.iter().filter_map(|a| a.parse().ok()).collect();
     let seeds = if chosen.is_empty() { SEEDS.to_vec() } else { chosen };
     println!(

@@ -53,6 +53,15 @@ pub enum AnchorPlacement {
     /// three fields are refused (-0.47 dB), and on a bowl (11465454) the exact cameras move
     /// 1.2 dB from their blend (see `BENCHMARKS.md`, issue 23 part 6).
     Texture,
+    /// The uniform stride, each stride anchor whose block is flat in the blend (its texture
+    /// score, as for `Texture`, below a tenth of the scores' 90th percentile) moved to the
+    /// best point no anchor holds in the nearest block-sized cell of its reference photo where
+    /// the blend's colours vary, within 8 block widths; where the stride lands on texture
+    /// nothing moves, and every photo keeps as many anchors as it references on the stride.
+    /// Not the default: on the suite's bowl 11465454 the exact cameras come back 0.54 dB
+    /// (masks) and 1.80 dB (none) below their blend, and the relief with flat areas it was
+    /// aimed at (10422477) does not gain (see `BENCHMARKS.md`, issue 23 part 6).
+    Moved,
 }
 
 /// Parameters of the correction. Sizes of 0 follow the photos' resolution.

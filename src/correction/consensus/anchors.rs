@@ -157,15 +157,21 @@ pub(super) fn gauge_rows(
 
 /// The anchors: of the points seen by two or more photos, at most `params.max_anchors`, in
 /// index order. More eligible points than that are placed by `params.anchor_placement`:
-/// every ⌈m / max⌉-th ([`stride_anchors`], the default) or [`texture_anchors`].
+/// every ⌈m / max⌉-th ([`stride_anchors`], the default), [`texture_anchors`] or
+/// [`moved_anchors`].
 pub(super) fn pick_anchors(input: &CorrectionInput<'_>, params: &CorrectionParams, sizes: ResolvedSizes) -> Vec<u32> {
     let max = params.max_anchors.max(1);
     let eligible: Vec<u32> =
         (0..input.points.len()).filter(|&i| input.observations.of(i).len() >= 2).map(|i| i as u32).collect();
-    if eligible.len() <= max || params.anchor_placement == crate::correction::AnchorPlacement::Stride {
+    use crate::correction::AnchorPlacement;
+    if eligible.len() <= max {
         return stride_anchors(eligible, max);
     }
-    texture_anchors(input, eligible, max, sizes)
+    match params.anchor_placement {
+        AnchorPlacement::Stride => stride_anchors(eligible, max),
+        AnchorPlacement::Texture => texture_anchors(input, eligible, max, sizes),
+        AnchorPlacement::Moved => moved_anchors(input, eligible, max, sizes),
+    }
 }
 
 /// `take` of `items`, evenly spaced (the j-th at ⌊j m / take⌋).
@@ -183,6 +189,100 @@ fn stride_anchors(eligible: Vec<u32>, max: usize) -> Vec<u32> {
 /// A candidate's texture score below this fraction of the 90th percentile of the scores counts
 /// as flat: a block there is placed only when the textured ones do not fill the budget.
 const TEXTURED_FRACTION: f64 = 0.1;
+
+/// Below this, a texture score counts as flat: [`TEXTURED_FRACTION`] of the positive scores'
+/// 90th percentile; `None` when no score is positive.
+fn textured_threshold(scores: &[f64]) -> Option<f64> {
+    let mut positive: Vec<f64> = scores.iter().copied().filter(|&s| s > 0.0).collect();
+    if positive.is_empty() {
+        return None;
+    }
+    positive.sort_unstable_by(f64::total_cmp);
+    Some(TEXTURED_FRACTION * positive[((positive.len() - 1) as f64 * 0.9).round() as usize])
+}
+
+/// How far [`moved_anchors`] moves a flat anchor, in block-sized cells of its reference photo
+/// (each cell one full-resolution block wide: about 8 % of the photo's diagonal).
+const MOVE_CELLS: i64 = 8;
+
+/// The uniform stride ([`stride_anchors`]), each anchor whose block is flat in the blend moved
+/// to the nearest place of its reference photo where the blend's colours vary.
+///
+/// The scores and the threshold are [`texture_anchors`']: the smaller eigenvalue of the blend's
+/// luma structure tensor over the coarse and the fine block, flat below [`TEXTURED_FRACTION`] of
+/// the scores' 90th percentile. The eligible points at or above it are binned by their reference
+/// photo's pixel into cells one full-resolution block wide. The stride's textured anchors stay
+/// where they are; then, in index order, each flat one goes to the best point that no anchor
+/// holds of the nearest cell (by the distance from its own pixel to that point's) of the same
+/// reference photo, within [`MOVE_CELLS`] cells; with none in reach it stays. So the decision
+/// is per stride anchor and from the blend alone: on a scan textured where the stride lands
+/// nothing moves, every photo references as many anchors as on the stride, and the anchors of
+/// a flat region move to its edges and corners, where the photos can be matched.
+fn moved_anchors(input: &CorrectionInput<'_>, eligible: Vec<u32>, max: usize, sizes: ResolvedSizes) -> Vec<u32> {
+    let stride = eligible.len().div_ceil(max.max(1)).max(1);
+    let Some(scores) = texture_scores(input, &eligible, sizes) else { return stride_anchors(eligible, max) };
+    let Some(threshold) = textured_threshold(&scores) else { return stride_anchors(eligible, max) };
+    let textured = |j: usize| scores[j] >= threshold && scores[j] > 0.0;
+    let size = (2 * sizes.half_block + 1) as f64;
+    let reference = |j: usize| input.observations.of(eligible[j] as usize)[0];
+    let cell_of = |j: usize| {
+        let r = reference(j);
+        (r.photo, (r.pixel[0] as f64 / size).floor() as i64, (r.pixel[1] as f64 / size).floor() as i64)
+    };
+    // Each textured cell's points, best first (ties: the lower index).
+    let mut cells: std::collections::HashMap<(u16, i64, i64), Vec<usize>> = std::collections::HashMap::new();
+    for j in (0..eligible.len()).filter(|&j| textured(j)) {
+        cells.entry(cell_of(j)).or_default().push(j);
+    }
+    for points in cells.values_mut() {
+        points.sort_unstable_by(|a, b| scores[*b].total_cmp(&scores[*a]).then(a.cmp(b)));
+    }
+    let picks: Vec<usize> = (0..eligible.len()).step_by(stride).collect();
+    let mut used: std::collections::HashSet<usize> = picks.iter().copied().filter(|&j| textured(j)).collect();
+    // A cell's best point no anchor holds.
+    let next =
+        |points: &[usize], used: &std::collections::HashSet<usize>| points.iter().copied().find(|j| !used.contains(j));
+    let mut chosen: Vec<u32> = Vec::with_capacity(picks.len());
+    for &j in &picks {
+        if textured(j) {
+            chosen.push(eligible[j]);
+            continue;
+        }
+        let (photo, cx, cy) = cell_of(j);
+        let at = reference(j).pixel;
+        // Ring by ring (Chebyshev radius r in cells), the nearest cell's best free point; the
+        // search stops once no point of a further ring can be nearer.
+        let mut found: Option<(f64, usize)> = None;
+        for r in 0..=MOVE_CELLS {
+            if found.is_some_and(|(d, _)| d <= ((r - 1) as f64 * size).powi(2)) {
+                break;
+            }
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    if dx.abs().max(dy.abs()) != r {
+                        continue;
+                    }
+                    let Some(b) = cells.get(&(photo, cx + dx, cy + dy)).and_then(|p| next(p, &used)) else { continue };
+                    let p = reference(b).pixel;
+                    let d = ((p[0] - at[0]) as f64).powi(2) + ((p[1] - at[1]) as f64).powi(2);
+                    if found.is_none_or(|(fd, fb)| d < fd || (d == fd && b < fb)) {
+                        found = Some((d, b));
+                    }
+                }
+            }
+        }
+        match found {
+            Some((_, b)) => {
+                used.insert(b);
+                chosen.push(eligible[b]);
+            }
+            None => chosen.push(eligible[j]),
+        }
+    }
+    chosen.sort_unstable();
+    chosen.dedup();
+    chosen
+}
 
 /// Anchors where the blend's colours vary in two directions, spread over the surface.
 ///
@@ -202,13 +302,7 @@ const TEXTURED_FRACTION: f64 = 0.1;
 fn texture_anchors(input: &CorrectionInput<'_>, eligible: Vec<u32>, max: usize, sizes: ResolvedSizes) -> Vec<u32> {
     let scores = texture_scores(input, &eligible, sizes);
     let Some(scores) = scores else { return stride_anchors(eligible, max) };
-    let mut positive: Vec<f64> = scores.iter().copied().filter(|&s| s > 0.0).collect();
-    if positive.is_empty() {
-        return stride_anchors(eligible, max);
-    }
-    positive.sort_unstable_by(f64::total_cmp);
-    let p90 = positive[((positive.len() - 1) as f64 * 0.9).round() as usize];
-    let threshold = TEXTURED_FRACTION * p90;
+    let Some(threshold) = textured_threshold(&scores) else { return stride_anchors(eligible, max) };
     // Cells one full-resolution block wide, per reference photo.
     let cell = (2 * sizes.half_block + 1) as f64;
     let mut textured: Vec<(u64, usize)> = Vec::new();

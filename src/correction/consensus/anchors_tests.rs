@@ -3,7 +3,7 @@
 
 use super::super::test_scene::{Scene, constant_field};
 use super::*;
-use crate::correction::{Observation, Observations, StoredPhoto};
+use crate::correction::{AnchorPlacement, Observation, Observations, StoredPhoto};
 use crate::synthetic::textured::ring_cameras;
 
 /// `pick_anchors` with the default (stride) placement and at most `max` anchors.
@@ -43,6 +43,104 @@ fn anchors_are_an_even_sample_of_the_points_two_photos_see() {
     assert_eq!(some.len(), 25);
     assert_eq!(pick_stride(&input, 1), vec![2]);
     assert_eq!(pick_stride(&input, 0), vec![2], "a maximum of 0 is read as 1");
+}
+
+/// A 160 × 120 grid of points, each seen by photos 0 and 1 of 640 × 480 at the same pixel
+/// (4 px apart), blended grey except where `textured` says: a checkerboard of 8 px squares.
+fn grid_input(textured: impl Fn(f32, f32) -> bool) -> (Vec<[f64; 3]>, Observations, Vec<[f32; 3]>) {
+    let (w, h) = (160, 120);
+    let points = vec![[0.0; 3]; w * h];
+    let mut obs = Observations::new(w * h, 2);
+    let mut blended = Vec::with_capacity(w * h);
+    for (i, slots) in obs.slots_mut().enumerate() {
+        let pixel = [(4 * (i % w) + 2) as f32, (4 * (i / w) + 2) as f32];
+        for (k, slot) in slots.iter_mut().enumerate() {
+            *slot = Observation { photo: k as u16, weight: 1.0, pixel };
+        }
+        let checker = ((pixel[0] / 8.0) as i32 + (pixel[1] / 8.0) as i32) % 2 == 0;
+        blended.push(if textured(pixel[0], pixel[1]) && checker { [0.9; 3] } else { [0.4; 3] });
+    }
+    obs.finish();
+    (points, obs, blended)
+}
+
+#[test]
+fn moved_anchors_keep_the_stride_on_texture_and_move_flat_ones_to_the_nearest_texture() {
+    let cameras = ring_cameras(2, 640, 480);
+    let params = |anchor_placement| CorrectionParams {
+        mode: crate::correction::CorrectionMode::Consensus,
+        max_anchors: 2400,
+        anchor_placement,
+        ..Default::default()
+    };
+    let sizes = params(AnchorPlacement::Moved).sizes(800.0);
+    let pick = |input: &CorrectionInput<'_>, placement| pick_anchors(input, &params(placement), sizes);
+    // Textured everywhere: the stride, point for point.
+    let (points, obs, blended) = grid_input(|_, _| true);
+    let input = CorrectionInput {
+        points: &points,
+        normals: &[],
+        cameras: &cameras,
+        photos: &[],
+        observations: &obs,
+        silhouettes: &[],
+        gains: &[],
+        blended: &blended,
+    };
+    let stride = pick(&input, AnchorPlacement::Stride);
+    assert_eq!(stride.len(), 2400, "every 8th of 19 200");
+    // On texture nothing moves, but at the photo's border, where a block's gradients are
+    // not covered (a coarse pixel from the edge).
+    let moved = pick(&input, AnchorPlacement::Moved);
+    assert_eq!(moved.len(), stride.len());
+    let inner = |i: &u32| {
+        let p = obs.of(*i as usize)[0].pixel;
+        let m = (1u32 << sizes.top_level) as f32;
+        p[0] > m && p[1] > m && p[0] < 640.0 - m && p[1] < 480.0 - m
+    };
+    let changed: Vec<u32> = stride.iter().copied().filter(|i| inner(i) && !moved.contains(i)).collect();
+    assert!(
+        changed.is_empty(),
+        "{} anchors inside the photo moved on texture, the first {:?}",
+        changed.len(),
+        changed.first()
+    );
+
+    // Grey everywhere: nothing to move to.
+    let (points, obs, blended) = grid_input(|_, _| false);
+    let input = CorrectionInput { points: &points, observations: &obs, blended: &blended, ..input };
+    assert_eq!(pick(&input, AnchorPlacement::Moved), stride);
+
+    // Textured only in a square patch (x in 240..400 px, y in 160..320): the stride's anchors
+    // on it stay, flat ones near it move onto it, and those beyond reach stay.
+    let patch = |x: f32, y: f32| (240.0..400.0).contains(&x) && (160.0..320.0).contains(&y);
+    let (points, obs, blended) = grid_input(patch);
+    let input = CorrectionInput { points: &points, observations: &obs, blended: &blended, ..input };
+    let moved = pick(&input, AnchorPlacement::Moved);
+    let pixel = |i: u32| obs.of(i as usize)[0].pixel;
+    let on_patch = |i: u32| patch(pixel(i)[0], pixel(i)[1]);
+    let reach = (MOVE_CELLS + 1) as f32 * (2 * sizes.half_block + 1) as f32;
+    let far = |i: u32| {
+        let p = pixel(i);
+        let d = |v: f32, lo: f32, hi: f32| (lo - v).max(v - hi).max(0.0);
+        d(p[0], 240.0, 400.0).max(d(p[1], 160.0, 320.0)) > reach
+    };
+    assert_eq!(moved.len(), stride.len(), "as many anchors as the stride, all different");
+    for &i in stride.iter().filter(|&&i| on_patch(i) || far(i)) {
+        assert!(moved.contains(&i), "anchor {i} at {:?} was moved", pixel(i));
+    }
+    let gone: Vec<u32> = stride.iter().copied().filter(|i| !moved.contains(i)).collect();
+    let arrived: Vec<u32> = moved.iter().copied().filter(|i| !stride.contains(i)).collect();
+    assert_eq!(gone.len(), arrived.len());
+    assert!(gone.len() >= 100, "only {} flat anchors moved", gone.len());
+    assert!(gone.iter().all(|&i| !on_patch(i) && !far(i)), "only flat anchors within reach move");
+    // On the patch, or within two coarse pixels of it, where the fine block reaches it.
+    let margin = 2.0 * (1u32 << sizes.top_level) as f32;
+    let by_patch = |i: u32| {
+        let p = pixel(i);
+        (240.0 - margin..400.0 + margin).contains(&p[0]) && (160.0 - margin..320.0 + margin).contains(&p[1])
+    };
+    assert!(arrived.iter().all(|&i| by_patch(i)), "every moved anchor lies on the patch");
 }
 
 #[test]
