@@ -58,9 +58,10 @@ pub enum AnchorPlacement {
     /// best point no anchor holds in the nearest block-sized cell of its reference photo where
     /// the blend's colours vary, within 8 block widths; where the stride lands on texture
     /// nothing moves, and every photo keeps as many anchors as it references on the stride.
-    /// Not the default: on the suite's bowl 11465454 the exact cameras come back 0.54 dB
-    /// (masks) and 1.80 dB (none) below their blend, and the relief with flat areas it was
-    /// aimed at (10422477) does not gain (see `BENCHMARKS.md`, issue 23 part 6).
+    /// Not the default: on the 24-seed suite it is a wash (median +0.03 dB with masks, -1.60
+    /// to +0.63 dB), the bowl 11465454's exact cameras come back 0.54 dB (masks) and 1.80 dB
+    /// (none) below their blend, and the relief with flat areas it was aimed at (10422477)
+    /// does not gain (see `BENCHMARKS.md`, issue 23 part 6).
     Moved,
 }
 
