@@ -406,10 +406,13 @@ impl Job<'_, '_> {
                 .then(|| correction::silhouette::open_border_band(&photo.camera, b.points, b.edges, OPEN_BORDER_PX))
         };
         let silhouette = match (&photo.image.mask, border) {
-            (Some(mask), Some(b)) => correction::silhouette::silhouette_samples(
+            // Looked for as far as the widest search the photo may get: a photo whose search
+            // widens keeps all its samples, not only those within the first limit.
+            (Some(mask), Some(b)) => correction::silhouette::silhouette_samples_reaching(
                 &maps.depth,
                 mask,
                 sizes.search_px + 2.0,
+                sizes.widened_px.max(sizes.search_px) + 2.0,
                 4000,
                 band(b).as_deref(),
             ),

@@ -16,7 +16,7 @@ fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorFi
 }
 #[path = "support/suite_score.rs"]
 mod suite_score;
-use suite_score::{colour_with, field_median, psnr, small};
+use suite_score::{colour_with, field_median, photo_errors, psnr, small};
 
 /// One scene of the suite and the figures it must reach: the largest gap to the exact-camera
 /// blend (dB) and the largest field error median (px), each measured plus a margin.
@@ -70,4 +70,42 @@ fn asymmetric_open_scan_with_cells_and_small_errors() {
 fn relief_panel_with_cells() {
     // measured 6.73 dB, 1.29 px: the relief's gauge is not found, see BENCHMARKS.md
     check(&Case { seed: 334876, max_gap_db: 7.0, max_field_px: 1.45 });
+}
+
+/// A photo off by more than the search limit keeps all its silhouette samples, not the subset
+/// whose offset happens to lie within it (as photo 28 of the suite's box 16664324, 21.9 px off
+/// with 2 matches, did: its field stayed 11.5 px from the truth). The near-symmetric body with
+/// sparse marks (seed 4349209) cut to 12 photos of 640 x 480, photo 5's given principal point
+/// moved by a further (18, -12) px: it is 23 px off, beyond the 16 px search and the
+/// silhouettes' first reach (16 + 2 px). It keeps about as many samples as the other photos
+/// (measured 1 059 against 1 111-1 140; looked for only within the first reach: 584), widens
+/// its search and its field ends within a fifth of its error (0.68 px; before: 0.99 px).
+#[test]
+fn a_photo_off_beyond_the_search_keeps_all_its_silhouette_samples() {
+    let mut scene = suite_scene(&small(4349209));
+    let far = 5;
+    scene.given[far].intrinsics.cx += 18.0;
+    scene.given[far].intrinsics.cy -= 12.0;
+    let c = colour(&scene, &scene.given_photos(), CorrectionMode::Consensus);
+    let limit =
+        CorrectionParams { mode: CorrectionMode::Consensus, ..Default::default() }.sizes(640f64.hypot(480.0)).search_px;
+    let errors = photo_errors(&scene, &c);
+    let photos = &c.correction.as_ref().expect("a correction summary").photos;
+    for (k, (e, p)) in errors.iter().zip(photos).enumerate() {
+        println!(
+            "photo {k}: field error {:.2} px, truth {:.2} px, search {} px, {} matches, {} silhouette samples",
+            e.0, e.1, p.search_px, p.matches, p.silhouette_used
+        );
+    }
+    assert_eq!(errors.len(), 12, "every photo sees 200 points or more");
+    let (error, truth) = errors[far];
+    assert!(truth > limit + 2.0, "photo {far} is {truth:.2} px off, within the first reach of {limit} + 2 px");
+    assert!(error < 0.2 * truth, "photo {far}, {truth:.2} px off, keeps a field {error:.2} px from the truth");
+    assert!(photos[far].search_px > limit, "photo {far} did not widen its search ({} px)", photos[far].search_px);
+    let mut others: Vec<usize> =
+        photos.iter().enumerate().filter(|(k, _)| *k != far).map(|(_, p)| p.silhouette_used).collect();
+    others.sort_unstable();
+    let typical = others[others.len() / 2];
+    let used = photos[far].silhouette_used;
+    assert!(10 * used >= 9 * typical, "photo {far} kept {used} silhouette samples, the typical photo {typical}");
 }

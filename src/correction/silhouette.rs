@@ -88,6 +88,22 @@ pub fn silhouette_samples(
     max_samples: usize,
     open_border: Option<&[bool]>,
 ) -> Silhouette {
+    silhouette_samples_reaching(depth, mask, max_px, max_px, max_samples, open_border)
+}
+
+/// [`silhouette_samples`], and where the mask's edge is not within `max_px` of an outline
+/// pixel, looked for again up to `reach_px` (the widest search a photo may get): a photo off by
+/// more than `max_px` then keeps all its samples, not only those whose offset happens to lie
+/// within `max_px` (a biased subset, whose held-out part vouches for the same bias). Samples
+/// found within `max_px` are the same whatever `reach_px` is.
+pub fn silhouette_samples_reaching(
+    depth: &DepthBuffer,
+    mask: &[u8],
+    max_px: f64,
+    reach_px: f64,
+    max_samples: usize,
+    open_border: Option<&[bool]>,
+) -> Silhouette {
     let (w, h) = (depth.width as usize, depth.height as usize);
     if mask.len() != w * h || w < 8 || h < 8 || open_border.is_some_and(|b| b.len() != w * h) {
         return Silhouette::default();
@@ -107,25 +123,29 @@ pub fn silhouette_samples(
     for &(c, r) in outline.iter().step_by(stride) {
         let Some([nx, ny]) = outward_normal(depth, c, r) else { continue };
         let (x, y) = (c as f64 + 0.5, r as f64 + 0.5);
-        // March both ways from the pixel for the mask's 0.5 crossing nearest to it.
-        let step = 0.25;
-        let steps = (max_px / step).ceil() as i32;
         let at = |t: f64| mask_at(x + t * nx, y + t * ny) - 0.5;
-        if at(-max_px) <= 0.0 || at(max_px) >= 0.0 {
-            continue;
-        }
-        let mut crossing = None;
-        'search: for k in 0..steps {
-            for sign in [1.0, -1.0] {
-                let (t0, t1) = (sign * k as f64 * step, sign * (k + 1) as f64 * step);
-                let (a, b) = (at(t0), at(t1));
-                if (a > 0.0) != (b > 0.0) {
-                    crossing = Some(t0 + (t1 - t0) * a / (a - b));
-                    break 'search;
+        // March both ways from the pixel for the mask's 0.5 crossing nearest to it, within
+        // `max_px`, else within `reach_px`.
+        let crossing = |reach: f64| {
+            if at(-reach) <= 0.0 || at(reach) >= 0.0 {
+                return None;
+            }
+            let step = 0.25;
+            let steps = (reach / step).ceil() as i32;
+            for k in 0..steps {
+                for sign in [1.0, -1.0] {
+                    let (t0, t1) = (sign * k as f64 * step, sign * (k + 1) as f64 * step);
+                    let (a, b) = (at(t0), at(t1));
+                    if (a > 0.0) != (b > 0.0) {
+                        return Some(t0 + (t1 - t0) * a / (a - b));
+                    }
                 }
             }
-        }
-        let Some(t) = crossing else { continue };
+            None
+        };
+        let Some(t) = crossing(max_px).or_else(|| (reach_px > max_px).then(|| crossing(reach_px)).flatten()) else {
+            continue;
+        };
         // Outline pixels are covered pixels whose centre lies within max(|nx|, |ny|) of the
         // true outline, uniformly: on average half of it inside.
         let offset = t - 0.5 * nx.abs().max(ny.abs());
@@ -301,5 +321,27 @@ mod tests {
             .sum::<f64>()
             / samples.len() as f64;
         assert!(mean.abs() < 0.15, "bias {mean}");
+    }
+
+    #[test]
+    fn an_outline_beyond_the_first_reach_is_found_whole_within_the_second() {
+        let (w, h) = (240, 200);
+        let mut depth = DepthBuffer::new(w, h);
+        for (i, v) in disc(w, h, [120.0, 100.0], 50.0, false).iter().enumerate() {
+            if *v > 0.5 {
+                depth.depth[i] = 1.0;
+            }
+        }
+        // The mask is the disc moved by 22 px: beyond a first reach of 18 px on most of the
+        // outline, within 18 px only where the outline runs nearly along the shift.
+        let mask: Vec<u8> =
+            disc(w, h, [142.0, 100.0], 50.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
+        let near = silhouette_samples(&depth, &mask, 18.0, 10_000, None);
+        let whole = silhouette_samples_reaching(&depth, &mask, 18.0, 34.0, 10_000, None);
+        assert!(whole.samples.len() > near.samples.len() + 50, "{} vs {}", whole.samples.len(), near.samples.len());
+        // Every sample found within the first reach is found again, the same.
+        assert!(near.samples.iter().all(|s| whole.samples.contains(s)));
+        let e = shift_from_samples(&whole.samples);
+        assert!((e[0] - 22.0).abs() < 0.5 && e[1].abs() < 0.5, "{e:?}");
     }
 }

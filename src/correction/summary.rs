@@ -101,7 +101,7 @@ pub fn describe(photos: &[PhotoCorrection], names: &[String], search_px: f64) ->
     if !widened.is_empty() {
         let to = photos.iter().map(|p| p.search_px).fold(0.0, f64::max);
         out.push(format!(
-            "search widened from {search_px:.0} to {to:.0} px (its first searches saturated) for {}",
+            "search widened from {search_px:.0} to {to:.0} px (its first searches saturated, or its outline lay beyond the limit) for {}",
             short(&widened)
         ));
     }

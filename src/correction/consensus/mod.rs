@@ -90,14 +90,15 @@ pub(crate) fn correct_consensus(
     let mut saturated = vec![0usize; n_photos];
     let mut attempted = vec![0usize; n_photos];
     // Each photo's search limit: the automatic one, widened once for a photo whose coarse
-    // searches saturate.
+    // searches saturate or whose outline lies beyond it.
     let mut limits = vec![sizes.search_px; n_photos];
     for (pass, &(level, radius)) in passes.iter().enumerate() {
         let spec = BlockSpec { half_block: sizes.half_block, radius };
         let t0 = Instant::now();
         let current = |k: usize, u: [f64; 2]| fields[k].eval(u);
         last = if pass == 0 {
-            coarse_pass(input, &anchors, &current, sizes, spec, params.flat_std, &mut limits)
+            let outlines = if params.silhouettes { input.silhouettes } else { &[] };
+            coarse_pass(input, &anchors, &current, sizes, spec, params.flat_std, outlines, &mut limits)
         } else {
             match_anchors(input, &anchors, &current, level, spec, params.flat_std, &limits)
         };

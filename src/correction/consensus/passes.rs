@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use super::super::matching::{BlockSpec, MatchScratch};
 use super::super::photo_field::{FieldEquation, PhotoField};
+use super::super::silhouette::{Silhouette, SilhouetteSample};
 use super::super::{CorrectionInput, ResolvedSizes};
 use super::*;
 
@@ -251,7 +252,9 @@ pub(super) fn match_anchors(
 }
 
 /// The coarse pass, and once more, with the search widened to `sizes.widened_px`, for the pairs
-/// of photos whose searches saturated ([`saturates`]): (the merged pass, each photo's limit).
+/// of photos whose searches saturated ([`saturates`]) or whose outline lies beyond the limit
+/// (`silhouettes`, one per photo or none: [`outline_beyond`]): (the merged pass, each photo's
+/// limit).
 #[allow(clippy::too_many_arguments)]
 pub(super) fn coarse_pass(
     input: &CorrectionInput<'_>,
@@ -260,6 +263,7 @@ pub(super) fn coarse_pass(
     sizes: ResolvedSizes,
     spec: BlockSpec,
     flat_std: f32,
+    silhouettes: &[Silhouette],
     limits: &mut [f64],
 ) -> AnchorMatches {
     let level = sizes.top_level;
@@ -267,7 +271,12 @@ pub(super) fn coarse_pass(
     let n_photos = input.photos.len();
     let mut outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
     let first = AnchorMatches::from_outcomes(others, n_photos, outcomes.clone());
-    let widen: Vec<bool> = (0..n_photos).map(|k| saturates(first.attempted[k], first.saturated[k])).collect();
+    let widen: Vec<bool> = (0..n_photos)
+        .map(|k| {
+            saturates(first.attempted[k], first.saturated[k])
+                || silhouettes.get(k).is_some_and(|s| outline_beyond(&s.samples, limits[k]))
+        })
+        .collect();
     if !(sizes.widened_px > sizes.search_px) || !widen.iter().any(|&w| w) {
         return first;
     }
@@ -285,6 +294,13 @@ pub(super) fn coarse_pass(
         }
     }
     AnchorMatches::from_outcomes(others, n_photos, outcomes)
+}
+
+/// A photo's outline lies beyond its search limit `limit_px`: at least 20 silhouette samples
+/// and more than a fifth of them farther than that from the mask's edge (an offset is the
+/// displacement's component along the outline's normal: it never exceeds the displacement).
+pub(super) fn outline_beyond(samples: &[SilhouetteSample], limit_px: f64) -> bool {
+    samples.len() >= 20 && samples.iter().filter(|s| s.offset.abs() as f64 > limit_px).count() * 5 > samples.len()
 }
 
 /// A photo's searches saturate: at least 20 made and more than a fifth of them confident at the
