@@ -111,6 +111,37 @@ fn a_texture_on_the_full_mesh_at_the_vertices_is_the_vertex_colour() {
     assert_eq!(t.depth_renders, 8, "renders");
 }
 
+/// The texels coloured in many small batches (a small memory budget) give the atlas of one
+/// batch, byte for byte, with disturbed cameras and the consensus correction: a texel's colour
+/// is its own. Each batch decodes a photo at most once, and only the photos facing its texels.
+#[test]
+fn the_atlas_does_not_depend_on_the_colour_batches() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = textured_scene(&TexturedSceneSpec { n_theta: 128, n_z: 96, photos: 8, ..Default::default() });
+    let scan = write_scene(dir.path(), &scene, true);
+    let inputs = inputs(dir.path(), read_ply(&scan).unwrap());
+    let params = consensus();
+    let options = TexturedOptions { simplify_faces: Some(scene.faces.len() / 10), ..Default::default() };
+    let one = colorize_textured(&inputs, &params, false, &options, &|_, _| ()).unwrap();
+    assert_eq!(one.stats.colour_batches, 1);
+    assert!(one.texture_photo_decodes <= 8, "{}", one.texture_photo_decodes);
+    let texels = one.stats.chart_texels;
+    let small = TexturedOptions { batch_bytes: texels * 400 / 7, ..options.clone() };
+    let many = colorize_textured(&inputs, &params, false, &small, &|_, _| ()).unwrap();
+    let batches = many.stats.colour_batches;
+    println!(
+        "{texels} texels, {batches} batches, {} decodes ({} for one)",
+        many.texture_photo_decodes, one.texture_photo_decodes
+    );
+    assert!((4..=12).contains(&batches), "{batches} batches");
+    assert_eq!(many.mesh.atlases, one.mesh.atlases);
+    assert_eq!(many.mesh.face_uvs, one.mesh.face_uvs);
+    assert!(many.texture_photo_decodes <= 8 * batches, "{} decodes", many.texture_photo_decodes);
+    // Batches of one side of the vase: photos behind all of a batch's texels are not decoded.
+    assert!(many.texture_photo_decodes < 8 * batches, "{} decodes", many.texture_photo_decodes);
+    assert_eq!(many.depth_renders, many.texture_photo_decodes);
+}
+
 /// A 40x coarser mesh with a texture scores within 1 dB of per-vertex colour on the full scan
 /// and clearly above per-vertex colour on the coarse mesh (exact cameras); with misregistered
 /// cameras and the consensus correction the texture keeps the correction's gain.

@@ -17,7 +17,7 @@ use crate::camera::Camera;
 use crate::correction::{self, CorrectionInput, CorrectionMode, PhotoCorrection, ResolvedSizes, StoredPhoto};
 use crate::error::{Error, Result};
 use crate::projection::{
-    DepthBuffer, PassExtras, Photo, PhotoMaps, PixelBox, ProjectionParams, Scene, blend_pass, check_inputs,
+    DepthBuffer, PassExtras, Photo, PhotoMaps, PixelBox, ProjectionParams, Scene, blend_pass, check_inputs, weights,
 };
 
 /// What a colouring decided once for the whole scan, applied as it is to any batch of its
@@ -122,7 +122,8 @@ pub struct PhotoSource<'a> {
 /// their corrected pixels (the paper's per-point correction runs on the samples as it is).
 ///
 /// Photos stream: as many as there are rayon threads are loaded at once and dropped after
-/// they are added; a photo no sample projects into, or one `fit` leaves out, is not loaded.
+/// they are added; a photo no sample projects into facing it, or one `fit` leaves out, is not
+/// loaded (nor its depth buffer asked for).
 /// With a correction each photo's window around the pixels the samples reach (the search
 /// limit and a block beyond) is kept at full resolution until the end. The result does not
 /// depend on the thread count. [`ColorField::correction`] stays `None` (nothing is fitted).
@@ -139,7 +140,8 @@ pub fn colour_points_with_fit(
     fit.check(n_photos, params)?;
     let scene = Scene::with_stored_depth(points, normals, source.tolerance, source.depth)?;
     let correcting = params.correction.mode != CorrectionMode::Off;
-    let skip: Vec<bool> = cameras.par_iter().enumerate().map(|(k, c)| fit.excluded[k] || !sees(c, points)).collect();
+    let skip: Vec<bool> =
+        cameras.par_iter().enumerate().map(|(k, c)| fit.excluded[k] || !sees(c, points, normals, params)).collect();
     let stored: Vec<Mutex<StoredPhoto>> = (0..n_photos).map(|_| Mutex::new(StoredPhoto::empty())).collect();
     let keep = |k: usize, photo: &Photo, _: &PhotoMaps, pixels: Option<PixelBox>| -> Result<()> {
         if let Some(b) = pixels.filter(|b| b[0] <= b[2]) {
@@ -188,13 +190,21 @@ pub fn colour_points_with_fit(
     Ok(field)
 }
 
-/// Whether any of `points` projects into the camera's image.
-fn sees(camera: &Camera, points: &[[f64; 3]]) -> bool {
+/// Whether any of `points` can take colour from the camera: it projects into the image and,
+/// with the angle factor, faces the camera (a point turned away gets no weight in
+/// [`crate::projection::point_contribution`], which tests the same angle first). A photo behind
+/// every sample of a batch (a batch of one side of the model) is then not loaded at all.
+fn sees(camera: &Camera, points: &[[f64; 3]], normals: &[[f32; 3]], params: &ProjectionParams) -> bool {
     let (w, h) = (camera.width as f64, camera.height as f64);
-    points
-        .par_iter()
+    let centre = camera.centre();
+    let facing = |i: usize| {
+        !params.use_angle
+            || weights::angle_weight(normals[i], points[i], centre, params.angle_exponent, params.angle_two_sided) > 0.0
+    };
+    (0..points.len())
+        .into_par_iter()
         .with_min_len(4096)
-        .any(|&p| camera.project(p).is_some_and(|[u, v]| u >= 0.0 && v >= 0.0 && u < w && v < h))
+        .any(|i| facing(i) && camera.project(points[i]).is_some_and(|[u, v]| u >= 0.0 && v >= 0.0 && u < w && v < h))
 }
 
 /// The window `[x0, y0, x1, y1)` of `photo` the correction may read for samples seen at the

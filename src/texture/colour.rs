@@ -3,26 +3,26 @@
 //! whose texels are coloured by the same engine with that fit: a texel is a surface point like
 //! a vertex, so one at a vertex's position gets that vertex's colour.
 //!
-//! Photos are decoded once per batch of texels that sees them; decoded photos and the texture
-//! mesh's depth buffers are kept between batches while they fit their memory budgets
-//! ([`TexturedOptions::photo_cache_bytes`], [`TexturedOptions::depth_cache_bytes`]), so with
-//! the defaults each photo is decoded once for the vertices and once for the texture and its
-//! depth buffer drawn once.
+//! The texels are coloured in a few large batches, each of one side of the model (the charts
+//! facing the same photos together): a batch is one streaming pass of the engine over its
+//! texels, each photo that faces some of them decoded and its depth buffer drawn once for it.
+//! The batch size follows a memory budget ([`TexturedOptions::batch_bytes`]) over what the
+//! engine holds per texel, so a photo is decoded for the texture at most once per batch (a
+//! handful of batches at 25 M texels), not once per million texels.
 
-use std::sync::OnceLock;
-use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use super::{TextureParams, TextureStats, build, simplify};
-use crate::camera::Camera;
 use crate::colorize::{ColorizeInputs, PhotoFiles, colorize_streaming, params_for};
+use crate::correction::CorrectionMode;
 use crate::error::{Error, Result};
 use crate::fusion::{ColorField, FittedColouring, PhotoSource, SurfaceSamples, colour_points_with_fit};
 use crate::io::ply::PlyData;
 use crate::io::textured_mesh::TexturedMesh;
+use crate::projection::blend::Accumulator;
 use crate::projection::mesh::SpatialMesh;
-use crate::projection::photo::Pixels;
-use crate::projection::{DepthBuffer, Photo, ProjectionParams};
+use crate::projection::{DepthBuffer, Observation, ProjectionParams};
 
 /// How the textured job builds its texture mesh and what it keeps in memory.
 #[derive(Debug, Clone, PartialEq)]
@@ -30,22 +30,16 @@ pub struct TexturedOptions {
     pub texture: TextureParams,
     /// Simplify the scan's mesh to about this many faces first (`None`: the mesh as it is).
     pub simplify_faces: Option<usize>,
-    /// Decoded photos kept between texel batches, at most this many bytes (beyond it a photo is
-    /// decoded again for each batch that sees it).
-    pub photo_cache_bytes: u64,
-    /// Depth buffers of the texture mesh kept between batches, at most this many bytes (beyond
-    /// it a photo's buffer is drawn again for each batch).
-    pub depth_cache_bytes: u64,
+    /// Memory for the texels of one colour batch: their samples and the engine's per-point
+    /// state (accumulator, best photos) and colours. The texels per batch are this over what a
+    /// texel holds (replacing `texture.batch_texels`); each batch decodes the photos that face
+    /// its texels once and draws their depth buffers once.
+    pub batch_bytes: u64,
 }
 
 impl Default for TexturedOptions {
     fn default() -> Self {
-        TexturedOptions {
-            texture: TextureParams::default(),
-            simplify_faces: None,
-            photo_cache_bytes: 1536 << 20,
-            depth_cache_bytes: 1 << 30,
-        }
+        TexturedOptions { texture: TextureParams::default(), simplify_faces: None, batch_bytes: 1536 << 20 }
     }
 }
 
@@ -110,14 +104,20 @@ pub fn colorize_textured(
     let params = params_for(inputs, params);
     let diag = crate::cloud::bounds_of(points).map(|b| b.diagonal()).unwrap_or(0.0);
     let fit = FittedColouring::of_field(&field);
-    let cache = Caches::new(&files.cameras, options);
     let raster = SpatialMesh::is_worthwhile(&positions, &faces).then(|| SpatialMesh::new(&positions, &faces));
     let (rp, rf) = match &raster {
         Some(m) => (m.points.as_slice(), m.faces.as_slice()),
         None => (positions.as_slice(), faces.as_slice()),
     };
-    let load = |k: usize| cache.photo(k, &files);
-    let depth = |k: usize| cache.depth(k, &files.cameras[k], rp, rf);
+    let (decodes, renders) = (AtomicUsize::new(0), AtomicUsize::new(0));
+    let load = |k: usize| {
+        decodes.fetch_add(1, Ordering::Relaxed);
+        files.load(k)
+    };
+    let depth = |k: usize| {
+        renders.fetch_add(1, Ordering::Relaxed);
+        Ok(DepthBuffer::rasterise_mesh(&files.cameras[k], rp, rf))
+    };
     let source = PhotoSource {
         cameras: &files.cameras,
         load: &load,
@@ -127,6 +127,7 @@ pub fn colorize_textured(
     };
     let mut texture_params = options.texture.clone();
     texture_params.depth16 = depth16;
+    texture_params.batch_texels = (options.batch_bytes / texel_bytes(&params)).clamp(1, usize::MAX as u64) as usize;
     let mut colour = |p: &[[f64; 3]], n: &[[f32; 3]]| -> Result<(Vec<[f32; 3]>, Vec<bool>)> {
         let f = colour_points_with_fit(SurfaceSamples { points: p, normals: n }, &source, &fit, &params)?;
         let seen = f.n_photos.iter().map(|&k| k > 0).collect();
@@ -139,77 +140,23 @@ pub fn colorize_textured(
         mesh,
         stats,
         simplify_error,
-        texture_photo_decodes: cache.decodes.load(Ordering::Relaxed),
-        depth_renders: cache.renders.load(Ordering::Relaxed),
+        texture_photo_decodes: decodes.into_inner(),
+        depth_renders: renders.into_inner(),
         vertex_seconds,
         texture_seconds: start.elapsed().as_secs_f64(),
     })
 }
 
-/// Decoded photos and depth buffers kept between texel batches within their byte budgets.
-struct Caches {
-    photos: Vec<OnceLock<Option<Photo>>>,
-    depths: Vec<OnceLock<Option<DepthBuffer>>>,
-    photo_bytes: AtomicU64,
-    depth_bytes: AtomicU64,
-    photo_budget: u64,
-    depth_budget: u64,
-    decodes: AtomicUsize,
-    renders: AtomicUsize,
-}
-
-impl Caches {
-    fn new(cameras: &[Camera], options: &TexturedOptions) -> Caches {
-        Caches {
-            photos: cameras.iter().map(|_| OnceLock::new()).collect(),
-            depths: cameras.iter().map(|_| OnceLock::new()).collect(),
-            photo_bytes: AtomicU64::new(0),
-            depth_bytes: AtomicU64::new(0),
-            photo_budget: options.photo_cache_bytes,
-            depth_budget: options.depth_cache_bytes,
-            decodes: AtomicUsize::new(0),
-            renders: AtomicUsize::new(0),
-        }
-    }
-
-    /// Whether `bytes` more fit in `used` under `budget` (reserving them when they do).
-    fn reserve(used: &AtomicU64, budget: u64, bytes: u64) -> bool {
-        used.fetch_update(Ordering::Relaxed, Ordering::Relaxed, |u| (u + bytes <= budget).then_some(u + bytes)).is_ok()
-    }
-
-    fn photo(&self, k: usize, files: &PhotoFiles) -> Result<Photo> {
-        if let Some(Some(p)) = self.photos[k].get() {
-            return Ok(p.clone());
-        }
-        let photo = files.load(k)?;
-        self.decodes.fetch_add(1, Ordering::Relaxed);
-        if self.photos[k].get().is_none() {
-            let keep = Self::reserve(&self.photo_bytes, self.photo_budget, photo_bytes(&photo));
-            let _ = self.photos[k].set(keep.then(|| photo.clone()));
-        }
-        Ok(photo)
-    }
-
-    fn depth(&self, k: usize, camera: &Camera, points: &[[f64; 3]], faces: &[[u32; 3]]) -> Result<DepthBuffer> {
-        if let Some(Some(d)) = self.depths[k].get() {
-            return Ok(d.clone());
-        }
-        let d = DepthBuffer::rasterise_mesh(camera, points, faces);
-        self.renders.fetch_add(1, Ordering::Relaxed);
-        if self.depths[k].get().is_none() {
-            let keep = Self::reserve(&self.depth_bytes, self.depth_budget, 4 * d.depth.len() as u64);
-            let _ = self.depths[k].set(keep.then(|| d.clone()));
-        }
-        Ok(d)
-    }
-}
-
-/// Bytes a decoded photo holds (pixels and mask).
-fn photo_bytes(photo: &Photo) -> u64 {
-    let pixels = match &photo.image.pixels {
-        Pixels::U8(v) => v.len(),
-        Pixels::U16(v) => 2 * v.len(),
-        Pixels::F32(v) => 4 * v.len(),
+/// Bytes a texel holds while its batch is coloured: its target, position and normal, the blend's
+/// accumulator (with its best `best_k` contributions), the correction's best-photo slots, the
+/// colour field out (colour, weight, count) and the corrected colour and displacement.
+fn texel_bytes(params: &ProjectionParams) -> u64 {
+    let sample = 8 + 24 + 12;
+    let accumulator = std::mem::size_of::<Accumulator>() + params.best_k * 16;
+    let slots = match params.correction.mode {
+        CorrectionMode::Off => 0,
+        _ => params.correction.per_point() * std::mem::size_of::<Observation>(),
     };
-    (pixels + photo.image.mask.as_ref().map_or(0, |m| m.len())) as u64
+    let out = 12 + 4 + 2 + 12 + 4 + 1;
+    (sample + accumulator + slots + out) as u64
 }

@@ -9,6 +9,7 @@ pub mod charts;
 pub mod colour;
 pub mod fill;
 pub mod layout;
+pub mod order;
 pub mod output;
 pub mod pack;
 pub mod sample;
@@ -159,8 +160,10 @@ pub(crate) fn check_face_vertices(positions: &[[f64; 3]], faces: &[[u32; 3]]) ->
 }
 
 /// Builds the textured mesh of `positions` / `faces`: charts, flattening, packing, texel
-/// samples coloured by `colour` (at most `params.batch_texels` per call, chart by chart), and
-/// the fills. `cameras` set the default texel size. Errors: no faces, a face index out of range,
+/// samples coloured by `colour` (at most `params.batch_texels` per call, chart by chart, the
+/// calls of about equal size, the charts facing the same camera together:
+/// [`order::colouring_order`]), and the fills. `cameras` set the default texel size and the
+/// colouring order. Errors: no faces, a face index out of range,
 /// a non-finite vertex, bad parameters, a chart face too large for an atlas, a colour function
 /// that returns the wrong counts or non-finite colours, or no texel seen by any photo.
 pub fn build(
@@ -262,7 +265,14 @@ pub fn build(
         })
         .fold(1.0, f64::max);
 
-    // Texel samples, coloured in batches of whole charts (a chart larger than a batch in parts).
+    // Texel samples, coloured in batches of whole charts (a chart larger than a batch in parts),
+    // the charts that face the same photos together, the batches of about equal size.
+    let order = order::colouring_order(&laid, positions, faces, cameras);
+    let all_chart_texels: u64 = laid.iter().map(|l| l.texels).sum();
+    let n_batches = all_chart_texels.div_ceil(params.batch_texels as u64).max(1);
+    // A sixteenth over the even share: whole charts then fill `n_batches` calls, not one more.
+    let even = all_chart_texels.div_ceil(n_batches);
+    let batch_texels = (even + even / 16).min(params.batch_texels as u64).max(1) as usize;
     let mut colours: Vec<Vec<[f32; 3]>> =
         atlas_sizes.iter().map(|&(w, h)| vec![[0f32; 3]; w as usize * h as usize]).collect();
     let mut states: Vec<Vec<u8>> = atlas_sizes.iter().map(|&(w, h)| vec![EMPTY; w as usize * h as usize]).collect();
@@ -272,14 +282,14 @@ pub fn build(
     let mut start = 0;
     while start < laid.len() {
         let mut end = start + 1;
-        let mut total = laid[start].texels;
-        while end < laid.len() && total + laid[end].texels <= params.batch_texels as u64 {
-            total += laid[end].texels;
+        let mut total = laid[order[start]].texels;
+        while end < laid.len() && total + laid[order[end]].texels <= batch_texels as u64 {
+            total += laid[order[end]].texels;
             end += 1;
         }
-        let group: Vec<ChartPoints> = (start..end)
-            .into_par_iter()
-            .map(|c| {
+        let group: Vec<ChartPoints> = order[start..end]
+            .par_iter()
+            .map(|&c| {
                 surface_points(
                     &laid[c],
                     placements[c],
@@ -295,10 +305,8 @@ pub fn build(
         let points: Vec<[f64; 3]> = group.iter().flat_map(|g| g.1.iter().copied()).collect();
         let normals: Vec<[f32; 3]> = group.iter().flat_map(|g| g.2.iter().copied()).collect();
         drop(group);
-        for ((t, p), n) in targets
-            .chunks(params.batch_texels)
-            .zip(points.chunks(params.batch_texels))
-            .zip(normals.chunks(params.batch_texels))
+        for ((t, p), n) in
+            targets.chunks(batch_texels).zip(points.chunks(batch_texels)).zip(normals.chunks(batch_texels))
         {
             let (rgb, seen) = colour(p, n)?;
             colour_batches += 1;
