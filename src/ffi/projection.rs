@@ -16,7 +16,7 @@ use super::{FfiError, boundary, non_null};
 use crate::camera::Camera;
 use crate::colorize::normals_of_geometry;
 use crate::correction::{CorrectionMode, CorrectionParams};
-use crate::fusion::project_colors_from;
+use crate::fusion::{ColorField, project_colors_from};
 use crate::projection::{Photo, PhotoImage, ProjectionParams};
 
 /// Pixel layout of a `pf_image_view`: 8 bits per channel unless named otherwise.
@@ -710,16 +710,10 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
             None => ProjectionParams::default(),
         };
         let n = view.count;
-        let needed = n
-            .checked_mul(3)
-            .ok_or_else(|| FfiError::Invalid(format!("`points`: count {n} overflows the colour count")))?;
-        if capacity_floats < needed {
-            // SAFETY: checked non-NULL above; the needed size is the one write on this failure.
-            unsafe { written.write(needed) };
-            return Err(FfiError::BufferTooSmall(format!(
-                "`out_rgb`: capacity {capacity_floats} floats, {needed} needed (3 per point, {n} points)"
-            )));
-        }
+        let outputs =
+            ColourOutputs { rgb: out_rgb, capacity_floats, out_weight_sum, out_n_photos, out_displacement_px };
+        // SAFETY: `written` checked non-NULL above.
+        let needed = unsafe { outputs.needed(n, "points", ["point", "points"], written)? };
         // SAFETY: the caller's contract for the point data.
         let world = unsafe { read_points(view, "points")? };
         crate::cloud::validate_finite(&world, "points")?;
@@ -785,43 +779,97 @@ pub unsafe extern "C" fn pf_project_colors_with_progress(
             &params,
         )?;
         if needed > 0 {
-            if out_rgb.is_null() {
-                return Err(FfiError::Null("out_rgb"));
-            }
-            if !out_rgb.is_aligned()
-                || !out_weight_sum.is_aligned()
-                || !out_n_photos.is_aligned()
-                || !out_displacement_px.is_aligned()
-            {
-                return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
-            }
-            // SAFETY: non-NULL, aligned and valid for `needed` floats by the caller's contract.
-            let rgb = unsafe { std::slice::from_raw_parts_mut(out_rgb, needed) };
-            for (dst, c) in rgb.chunks_exact_mut(3).zip(&field.colors) {
-                dst.copy_from_slice(c);
-            }
-            if !out_weight_sum.is_null() {
-                // SAFETY: valid for `n` floats by the caller's contract.
-                unsafe { std::slice::from_raw_parts_mut(out_weight_sum, n) }.copy_from_slice(&field.weight_sum);
-            }
-            if !out_n_photos.is_null() {
-                // SAFETY: valid for `n` values by the caller's contract.
-                unsafe { std::slice::from_raw_parts_mut(out_n_photos, n) }.copy_from_slice(&field.n_photos);
-            }
-            if !out_displacement_px.is_null() {
-                // SAFETY: valid for `n` floats by the caller's contract.
-                let out = unsafe { std::slice::from_raw_parts_mut(out_displacement_px, n) };
-                if field.displacement_px.len() == n {
-                    out.copy_from_slice(&field.displacement_px);
-                } else {
-                    out.fill(0.0);
-                }
-            }
+            outputs.check()?;
+            // SAFETY: checked, and valid for the counts by the caller's contract.
+            unsafe { outputs.deliver(&field) };
         }
         // SAFETY: checked non-NULL above.
         unsafe { written.write(needed) };
         Ok(())
     })
+}
+
+/// The per-point colour outputs of [`pf_project_colors`] and its twins, caller buffers: point i
+/// at 3i..3i+2 of `rgb` (`capacity_floats` floats), one value per point in each nullable one.
+pub(super) struct ColourOutputs {
+    pub rgb: *mut f32,
+    pub capacity_floats: usize,
+    pub out_weight_sum: *mut f32,
+    pub out_n_photos: *mut u16,
+    pub out_displacement_px: *mut f32,
+}
+
+impl ColourOutputs {
+    /// The floats `n` points need (`arg` holds them, `names` says what they are, one and many);
+    /// a capacity below it is PF_STATUS_BUFFER_TOO_SMALL with `*written` = the floats needed.
+    ///
+    /// # Safety
+    /// `written` is not NULL and valid for a write.
+    pub(super) unsafe fn needed(
+        &self,
+        n: usize,
+        arg: &str,
+        names: [&str; 2],
+        written: *mut usize,
+    ) -> Result<usize, FfiError> {
+        let needed = n
+            .checked_mul(3)
+            .ok_or_else(|| FfiError::Invalid(format!("`{arg}`: {n} {} overflow the colour count", names[1])))?;
+        if self.capacity_floats < needed {
+            // SAFETY: the caller's contract; the needed size is the one write on this failure.
+            unsafe { written.write(needed) };
+            return Err(FfiError::BufferTooSmall(format!(
+                "`out_rgb`: capacity {} floats, {needed} needed (3 per {}, {n} {})",
+                self.capacity_floats, names[0], names[1]
+            )));
+        }
+        Ok(needed)
+    }
+
+    /// `rgb` is not NULL and every buffer is aligned for its type.
+    pub(super) fn check(&self) -> Result<(), FfiError> {
+        if self.rgb.is_null() {
+            return Err(FfiError::Null("out_rgb"));
+        }
+        // NULL is aligned: the nullable outputs pass when left out.
+        let aligned = self.rgb.is_aligned()
+            && self.out_weight_sum.is_aligned()
+            && self.out_n_photos.is_aligned()
+            && self.out_displacement_px.is_aligned();
+        if !aligned {
+            return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
+        }
+        Ok(())
+    }
+
+    /// Writes `field`'s colours, weights, photo counts and displacements (zeros without the
+    /// local correction) into the buffers given.
+    ///
+    /// # Safety
+    /// [`ColourOutputs::check`] passed, the capacity holds the field's points (checked by
+    /// [`ColourOutputs::needed`]), and each nullable output is valid for one write per point.
+    pub(super) unsafe fn deliver(&self, field: &ColorField) {
+        let n = field.colors.len();
+        // SAFETY: non-NULL and aligned (checked), valid for 3n floats and each nullable output
+        // for n values by the contract.
+        unsafe {
+            std::slice::from_raw_parts_mut(self.rgb, 3 * n).copy_from_slice(field.colors.as_flattened());
+            if !self.out_weight_sum.is_null() {
+                std::slice::from_raw_parts_mut(self.out_weight_sum, n).copy_from_slice(&field.weight_sum);
+            }
+            if !self.out_n_photos.is_null() {
+                std::slice::from_raw_parts_mut(self.out_n_photos, n).copy_from_slice(&field.n_photos);
+            }
+            if !self.out_displacement_px.is_null() {
+                let d = std::slice::from_raw_parts_mut(self.out_displacement_px, n);
+                if field.displacement_px.len() == n {
+                    d.copy_from_slice(&field.displacement_px);
+                } else {
+                    d.fill(0.0);
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]

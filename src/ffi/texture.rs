@@ -9,7 +9,7 @@ use std::ffi::c_char;
 use super::cameras::{path_arg, pf_camera_set};
 use super::handles::borrow_handle;
 use super::mesh::pf_mesh;
-use super::projection::pf_projection_params;
+use super::projection::{ColourOutputs, pf_projection_params};
 use super::status::pf_status;
 use super::{FfiError, boundary};
 use crate::colorize::ColorizeInputs;
@@ -220,50 +220,19 @@ pub unsafe extern "C" fn pf_colorize_texture_write_colors(
         if written.is_null() {
             return Err(FfiError::Null("written"));
         }
+        let outputs =
+            ColourOutputs { rgb: out_rgb, capacity_floats, out_weight_sum, out_n_photos, out_displacement_px };
         let check = |n: usize| -> Result<(), FfiError> {
-            let needed = n
-                .checked_mul(3)
-                .ok_or_else(|| FfiError::Invalid(format!("`scan`: {n} vertices overflow the colour count")))?;
-            if capacity_floats < needed {
-                // SAFETY: checked non-NULL above.
-                unsafe { written.write(needed) };
-                return Err(FfiError::BufferTooSmall(format!(
-                    "`out_rgb`: capacity {capacity_floats} floats, {needed} needed (3 per vertex, {n} vertices)"
-                )));
-            }
-            if out_rgb.is_null() {
-                return Err(FfiError::Null("out_rgb"));
-            }
-            let aligned = out_rgb.is_aligned()
-                && (out_weight_sum.is_null() || out_weight_sum.is_aligned())
-                && (out_n_photos.is_null() || out_n_photos.is_aligned())
-                && (out_displacement_px.is_null() || out_displacement_px.is_aligned());
-            if !aligned {
-                return Err(FfiError::Invalid("an output buffer is not aligned for its type".into()));
-            }
-            Ok(())
+            // SAFETY: `written` checked non-NULL above.
+            unsafe { outputs.needed(n, "scan", ["vertex", "vertices"], written)? };
+            outputs.check()
         };
         let deliver = |field: &crate::fusion::ColorField| -> Result<(), FfiError> {
-            let n = field.colors.len();
-            // SAFETY: non-NULL and aligned (checked before the colouring), valid for
-            // capacity_floats >= 3n writes, and each nullable output for n, by the contract.
+            // SAFETY: checked before the colouring (`check` of the field's vertex count), and
+            // valid for the counts by the contract.
             unsafe {
-                std::slice::from_raw_parts_mut(out_rgb, 3 * n).copy_from_slice(field.colors.as_flattened());
-                if !out_weight_sum.is_null() {
-                    std::slice::from_raw_parts_mut(out_weight_sum, n).copy_from_slice(&field.weight_sum);
-                }
-                if !out_n_photos.is_null() {
-                    std::slice::from_raw_parts_mut(out_n_photos, n).copy_from_slice(&field.n_photos);
-                }
-                if !out_displacement_px.is_null() {
-                    let d = std::slice::from_raw_parts_mut(out_displacement_px, n);
-                    if field.displacement_px.len() == n {
-                        d.copy_from_slice(&field.displacement_px);
-                    } else {
-                        d.fill(0.0);
-                    }
-                }
-                written.write(3 * n);
+                outputs.deliver(field);
+                written.write(3 * field.colors.len());
             }
             Ok(())
         };
