@@ -255,10 +255,23 @@ impl DepthBuffer {
         let inv = 1.0 / area;
         let (iza, izb, izc) = (1.0 / a[2], 1.0 / b[2], 1.0 / c[2]);
         let width = self.width as usize;
+        // A wide, well-shaped triangle covers about half its box: each row then tests only the
+        // columns within a pixel of its span (the exact test below still decides each pixel,
+        // so the buffer is the same; a small box, or a triangle with a sub-pixel edge or corners
+        // far off the image, where rounding could move an edge's crossing, tests the box row).
+        let len2 = |u: [f64; 3], v: [f64; 3]| (v[0] - u[0]).powi(2) + (v[1] - u[1]).powi(2);
+        let spans = c1 - c0 >= 8
+            && area.abs() >= 1.0
+            && len2(a, b).min(len2(b, c)).min(len2(c, a)) >= 0.25
+            && minx.abs().max(maxx.abs()).max(miny.abs()).max(maxy.abs()) <= 1e6;
         for row in r0 as usize..=r1 as usize {
             let py = row as f64 + 0.5;
+            let (lo, hi) = if spans { row_span(a, b, c, area, py, c0, c1) } else { (c0, c1) };
+            if lo > hi {
+                continue;
+            }
             let line = &mut self.depth[row * width..(row + 1) * width];
-            for col in c0 as usize..=c1 as usize {
+            for col in lo as usize..=hi as usize {
                 let p = [col as f64 + 0.5, py, 0.0];
                 let wa = edge(b, c, p) * inv;
                 let wb = edge(c, a, p) * inv;
@@ -279,6 +292,34 @@ impl DepthBuffer {
             }
         }
     }
+}
+
+/// The columns `[lo, hi]` of `[c0, c1]` whose pixel centres on the line y = `py` lie within a
+/// pixel of the triangle (a, b, c) of twice the signed area `area`: on each edge's inner side
+/// (x = the edge's crossing of the line, ± 1 px), so every pixel the triangle covers is kept.
+/// An edge along the line, or a crossing that is not finite, does not narrow the span.
+#[inline]
+fn row_span(a: [f64; 3], b: [f64; 3], c: [f64; 3], area: f64, py: f64, c0: i64, c1: i64) -> (i64, i64) {
+    let (mut lo, mut hi) = (f64::NEG_INFINITY, f64::INFINITY);
+    for (u, v) in [(b, c), (c, a), (a, b)] {
+        // edge(u, v, p) = k - d (x - u_x) keeps the sign of `area` inside.
+        let d = v[1] - u[1];
+        if d == 0.0 {
+            continue;
+        }
+        let x = u[0] + (v[0] - u[0]) * (py - u[1]) / d;
+        if !x.is_finite() {
+            continue;
+        }
+        if (area > 0.0) == (d > 0.0) {
+            hi = hi.min(x + 1.0);
+        } else {
+            lo = lo.max(x - 1.0);
+        }
+    }
+    let lo = if lo.is_finite() { ceil_to_i64(lo - 0.5).max(c0) } else { c0 };
+    let hi = if hi.is_finite() { floor_to_i64(hi - 0.5).min(c1) } else { c1 };
+    (lo, hi)
 }
 
 /// ⌊x⌋ as an integer without a libm call (x finite or saturating; NaN gives 0).
@@ -366,6 +407,60 @@ mod tests {
             }
         }
         assert!(buf.covered() > 500);
+    }
+
+    #[test]
+    fn row_spans_cover_every_pixel_of_the_box_scan() {
+        // Seeded triangles of every shape (wide, slivers, large, partly off the image) drawn
+        // with the per-row spans against every pixel centre of each box tested the same way.
+        let (w, h) = (160u32, 120u32);
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut fast = DepthBuffer::new(w, h);
+        let mut slow = DepthBuffer::new(w, h);
+        for t in 0..3000 {
+            let scale = [4.0, 40.0, 400.0][t % 3];
+            let centre = [next() * 200.0 - 20.0, next() * 160.0 - 20.0];
+            let mut corner = || [centre[0] + (next() - 0.5) * scale, centre[1] + (next() - 0.5) * scale, 1.0 + next()];
+            let (a, b, mut c) = (corner(), corner(), corner());
+            if t % 7 == 0 {
+                // A sliver: c nearly on the line ab.
+                let s = next();
+                c = [a[0] + s * (b[0] - a[0]) + 0.01, a[1] + s * (b[1] - a[1]), c[2]];
+            }
+            fast.triangle(a, b, c, |_| {});
+            let area = edge(a, b, c);
+            if !(area.abs() > 1e-12) {
+                continue;
+            }
+            let inv = 1.0 / area;
+            let (iza, izb, izc) = (1.0 / a[2], 1.0 / b[2], 1.0 / c[2]);
+            for row in 0..h {
+                for col in 0..w {
+                    let p = [col as f64 + 0.5, row as f64 + 0.5, 0.0];
+                    let wa = edge(b, c, p) * inv;
+                    let wb = edge(c, a, p) * inv;
+                    let wc = 1.0 - wa - wb;
+                    if wa >= 0.0 && wb >= 0.0 && wc >= -1e-12 {
+                        let iz = wa * iza + wb * izb + wc * izc;
+                        let d = &mut slow.depth[(row * w + col) as usize];
+                        if iz * (*d as f64) > 1.0 {
+                            let z = (1.0 / iz) as f32;
+                            if z < *d {
+                                *d = z;
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        assert!(slow.covered() > 1000);
+        assert!(fast.depth.iter().zip(&slow.depth).all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 
     #[test]
