@@ -458,3 +458,74 @@ fn bad_input_is_refused_with_the_figure_and_the_reason() {
     assert_eq!((s.chart_count, s.degenerate_faces), (1, 2));
     m.validate().unwrap();
 }
+
+/// A vase with seeded slivers (a face split into three about a point just off one edge, the
+/// sliver's height from 1e-4 down to 1e-10 of that edge, far below what an `f32` UV in a large
+/// atlas can hold), zero-area faces of three kinds (a repeated index, a corner duplicated at
+/// the same position under a new index, a corner on the midpoint of the opposite edge) and a
+/// patch of duplicated vertices. Returns the mesh and the number of zero-area faces added.
+fn slivered_vase(seed: u64) -> (Mesh, usize) {
+    let (mut p, mut f) = vase(96, 48);
+    let mut rng = Rng(seed);
+    let n = f.len();
+    let mut slivers = 0;
+    for _ in 0..40 {
+        let k = (rng.next() * n as f64) as usize;
+        let [a, b, c] = f[k];
+        let (pa, pb, pc) = (p[a as usize], p[b as usize], p[c as usize]);
+        let mid = [0, 1, 2].map(|d| (pa[d] + pb[d]) / 2.0);
+        // The height off edge ab, towards c, as a fraction of the distance from the midpoint to c.
+        let h = 10f64.powf(-4.0 - 6.0 * rng.next());
+        let m = [0, 1, 2].map(|d| mid[d] + h * (pc[d] - mid[d]));
+        p.push(m);
+        let mi = p.len() as u32 - 1;
+        // abc = amc + mbc + abm (the sliver), edge ab still shared with the neighbour.
+        f[k] = [a, mi, c];
+        f.push([mi, b, c]);
+        f.push([a, b, mi]);
+        slivers += 1;
+    }
+    assert_eq!(slivers, 40);
+    // Zero-area faces.
+    let [a, b, _] = f[2000];
+    p.push(p[a as usize]);
+    let dup = p.len() as u32 - 1;
+    let (pa, pb) = (p[a as usize], p[b as usize]);
+    p.push([0, 1, 2].map(|d| (pa[d] + pb[d]) / 2.0));
+    let on_edge = p.len() as u32 - 1;
+    f.extend([[a, a, b], [a, b, dup], [a, b, on_edge]]);
+    // A patch whose vertices are duplicated (same positions, new indices): it cuts charts.
+    for t in f.iter_mut().skip(3000).take(80) {
+        for v in t.iter_mut() {
+            p.push(p[*v as usize]);
+            *v = p.len() as u32 - 1;
+        }
+    }
+    ((p, f), 3)
+}
+
+#[test]
+fn slivers_keep_the_stretch_bound_and_zero_area_faces_are_counted_apart() {
+    let params = texel(0.002);
+    let cos_cone = params.max_cone_deg.to_radians().cos();
+    let clean = build(&vase(96, 48), &params).1;
+    assert_eq!(clean.degenerate_faces, 0);
+    let mut worst: Vec<f64> = Vec::new();
+    for seed in [3, 11, 29] {
+        let (mesh, zero_area) = slivered_vase(seed);
+        let (m, s) = build(&mesh, &params);
+        m.validate().unwrap();
+        assert!(s.atlas_sizes.iter().any(|&(w, h)| w.max(h) >= 1024), "{:?}", s.atlas_sizes);
+        assert_eq!(s.degenerate_faces, zero_area, "seed {seed}");
+        assert!(
+            s.worst_stretch.is_finite() && s.worst_stretch >= 1.0 && s.worst_stretch <= 1.0 / cos_cone + 1e-3,
+            "seed {seed}: worst stretch {} (clean {})",
+            s.worst_stretch,
+            clean.worst_stretch
+        );
+        // The stored UVs are the layout rounded to f32: within a small fraction of a texel.
+        assert!(s.uv_rounding_texels < 0.01, "seed {seed}: {}", s.uv_rounding_texels);
+        worst.push(s.worst_stretch);
+    }
+    eprintln!("worst stretch clean {:.4}, slivered {worst:.4?}", clean.worst_stretch);
+}

@@ -122,8 +122,12 @@ pub struct TextureStats {
     pub fill_ratio: f64,
     pub chart_texels: u64,
     /// Largest departure from the target texel size over faces: `max(s1, 1 / s2)` for the
-    /// singular values of the 3D -> texel map in target texels (1 = exact).
+    /// singular values of the 3D -> texel map in target texels (1 = exact), over the faces
+    /// with area, measured on the layout before the UVs are rounded to `f32`.
     pub worst_stretch: f64,
+    /// Largest distance, in texels along either axis, between a stored (`f32`) UV and the
+    /// layout it rounds.
+    pub uv_rounding_texels: f64,
     /// Chart texels no photo saw.
     pub unseen_texels: u64,
     /// Of those, filled from seen texels of their own chart (the rest from the atlas around).
@@ -253,17 +257,41 @@ pub fn build(
             face_atlas[f as usize] = p.atlas;
         }
     }
+    // The stretch of the parametrisation as laid out (f64 texel coordinates), over the faces
+    // that have area: a face without a normal carries no texels and is counted apart
+    // (`degenerate_faces`). Measured on the f32 UVs instead, a sliver whose height is below the
+    // UV's rounding step (a few 1e-4 texel in an 8192 atlas) reads as flattened to a line,
+    // though its planar projection keeps its shape; that rounding is reported on its own.
     let worst_stretch = laid
         .iter()
         .filter(|l| !l.chart.collapsed)
-        .flat_map(|l| l.chart.faces.iter())
-        .filter_map(|&f| {
-            let (w, h) = atlas_sizes[face_atlas[f as usize] as usize];
+        .flat_map(|l| l.chart.faces.iter().zip(&l.corners))
+        .filter(|&(&f, _)| face_normals[f as usize].is_some())
+        .map(|(&f, q)| {
             let p3 = faces[f as usize].map(|v| positions[v as usize]);
-            let uv = face_uvs[f as usize].map(|c| [c[0] as f64 * w as f64 * texel, c[1] as f64 * h as f64 * texel]);
-            unwrap::face_stretch(p3, uv)
+            let uv = q.map(|c| [c[0] * texel, c[1] * texel]);
+            // A face with a normal has area by the same test (`face_normals` measures against the
+            // longest edge, `singular_values` against the longer of two), so `None` cannot occur;
+            // were it to, it would show as an infinite stretch, not be dropped.
+            unwrap::face_stretch(p3, uv).unwrap_or(f64::INFINITY)
         })
         .fold(1.0, f64::max);
+    let stored_uvs = &face_uvs;
+    let uv_rounding_texels = laid
+        .iter()
+        .zip(&placements)
+        .flat_map(|(l, p)| {
+            let (w, h) = atlas_sizes[p.atlas as usize];
+            l.chart.faces.iter().zip(&l.corners).flat_map(move |(&f, q)| {
+                let stored = stored_uvs[f as usize];
+                (0..3).map(move |k| {
+                    let du = stored[k][0] as f64 * w as f64 - (q[k][0] + p.x as f64);
+                    let dv = stored[k][1] as f64 * h as f64 - (q[k][1] + p.y as f64);
+                    du.abs().max(dv.abs())
+                })
+            })
+        })
+        .fold(0.0, f64::max);
 
     // Texel samples, coloured in batches of whole charts (a chart larger than a batch in parts),
     // the charts that face the same photos together, the batches of about equal size.
@@ -392,6 +420,7 @@ pub fn build(
         fill_ratio: chart_texels as f64 / all_texels as f64,
         chart_texels,
         worst_stretch,
+        uv_rounding_texels,
         unseen_texels,
         unseen_filled_from_chart,
         colour_batches,
