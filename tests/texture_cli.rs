@@ -396,6 +396,11 @@ fn a_damaged_mesh_is_textured_as_well_as_the_clean_one() {
     // The repeated index at least (the collinear face's area is a rounding error, not zero).
     assert!(figures["degenerate_faces"].as_u64().unwrap() >= 1, "{figures}");
     assert!(figures["non_manifold_edges"].as_u64().unwrap() >= 1, "{figures}");
+    // The near-collinear face (a rounding error's area) keeps the cone's bound: the stretch is
+    // measured on the layout, not on its f32 UVs.
+    let worst = figures["worst_stretch"].as_f64().unwrap();
+    assert!(worst >= 1.0 && worst <= 1.0 / 45f64.to_radians().cos() + 1e-3, "{figures}");
+    assert!(figures["uv_rounding_texels"].as_f64().unwrap() < 0.01, "{figures}");
 
     let score = |path: &Path| {
         let t = colorize_textured(
