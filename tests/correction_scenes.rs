@@ -4,6 +4,8 @@
 //! smooth field no camera model holds, and one photo whose pose is far off. Every scene is
 //! seeded; figures are PSNR of vertex colours against the true albedo over the points seen.
 
+#[path = "support/suite_score.rs"]
+mod suite_score;
 use photofuse::camera::{Camera, Distortion, Pose};
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
@@ -36,16 +38,9 @@ fn colour(scene: &TexturedScene, photos: &[Photo], mode: CorrectionMode) -> Colo
     project_colors(&scene.points, &scene.normals, Some(&scene.faces), photos, &params).expect("projection")
 }
 
+/// PSNR (dB) of the colours against the albedo over the points some photo sees.
 fn psnr(scene: &TexturedScene, f: &ColorField) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
-        if k > 0 {
-            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
-            n += 3;
-        }
-    }
-    assert!(n > scene.points.len(), "too few points seen");
-    10.0 * (sum / n as f64).recip().log10()
+    suite_score::albedo_psnr(f, &scene.albedo)
 }
 
 fn disturbed(scene: &TexturedScene, e: &CameraErrors) -> Vec<Photo> {

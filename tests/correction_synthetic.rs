@@ -4,6 +4,8 @@
 //! 2-13 px of misregistration). Colours are compared with the true albedo (PSNR) and across
 //! the texture's edges (sharpness).
 
+#[path = "support/suite_score.rs"]
+mod suite_score;
 use std::sync::OnceLock;
 
 use photofuse::correction::{CorrectionMode, CorrectionParams};
@@ -45,15 +47,7 @@ fn mode(mode: CorrectionMode) -> CorrectionParams {
 
 /// PSNR (dB) of the colours against the albedo over the points some photo sees.
 fn psnr(scene: &TexturedScene, f: &ColorField) -> f64 {
-    let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
-        if k > 0 {
-            sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
-            n += 3;
-        }
-    }
-    assert!(n > scene.points.len(), "too few points seen");
-    10.0 * (sum / n as f64).recip().log10()
+    suite_score::albedo_psnr(f, &scene.albedo)
 }
 
 /// Mean colour difference across the texture's edges: over mesh edges whose two vertices have

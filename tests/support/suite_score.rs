@@ -18,14 +18,20 @@ pub fn colour_with(scene: &SuiteScene, photos: &[Photo], correction: CorrectionP
 
 /// PSNR (dB) of the vertex colours against the true albedo over the points seen.
 pub fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
+    albedo_psnr(f, &scene.albedo)
+}
+
+/// PSNR (dB) of a colour field against a true albedo (one per point) over the points some photo
+/// sees; more than a third of the points must be seen. Any scene kind (suite or textured).
+pub fn albedo_psnr(f: &ColorField, albedo: &[[f32; 3]]) -> f64 {
     let (mut sum, mut n) = (0.0f64, 0usize);
-    for ((c, a), &k) in f.colors.iter().zip(&scene.albedo).zip(&f.n_photos) {
+    for ((c, a), &k) in f.colors.iter().zip(albedo).zip(&f.n_photos) {
         if k > 0 {
             sum += (0..3).map(|ch| ((c[ch] - a[ch]) as f64).powi(2)).sum::<f64>();
             n += 3;
         }
     }
-    assert!(n > scene.points.len(), "too few points seen");
+    assert!(n > albedo.len(), "too few points seen");
     10.0 * (sum / n as f64).recip().log10()
 }
 
