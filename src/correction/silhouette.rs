@@ -299,18 +299,23 @@ mod tests {
         out
     }
 
-    #[test]
-    fn measures_a_known_outline_offset() {
-        let (w, h) = (160, 120);
+    /// A disc of `radius` at `centre` drawn into a depth buffer, and its mask moved by `shift` px.
+    fn disc_scene(w: u32, h: u32, centre: [f64; 2], radius: f64, shift: [f64; 2]) -> (DepthBuffer, Vec<u8>) {
         let mut depth = DepthBuffer::new(w, h);
-        for (i, v) in disc(w, h, [80.0, 60.0], 40.0, false).iter().enumerate() {
+        for (i, v) in disc(w, h, centre, radius, false).iter().enumerate() {
             if *v > 0.5 {
                 depth.depth[i] = 1.0;
             }
         }
+        let moved = [centre[0] + shift[0], centre[1] + shift[1]];
+        let mask = disc(w, h, moved, radius, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
+        (depth, mask)
+    }
+
+    #[test]
+    fn measures_a_known_outline_offset() {
         // The mask is the same disc moved by (1.5, −0.7) px.
-        let mask: Vec<u8> =
-            disc(w, h, [81.5, 59.3], 40.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
+        let (depth, mask) = disc_scene(160, 120, [80.0, 60.0], 40.0, [1.5, -0.7]);
         let samples = silhouette_samples(&depth, &mask, 5.0, 10_000, None).samples;
         assert!(samples.len() > 150, "{}", samples.len());
         let e = shift_from_samples(&samples);
@@ -325,17 +330,9 @@ mod tests {
 
     #[test]
     fn an_outline_beyond_the_first_reach_is_found_whole_within_the_second() {
-        let (w, h) = (240, 200);
-        let mut depth = DepthBuffer::new(w, h);
-        for (i, v) in disc(w, h, [120.0, 100.0], 50.0, false).iter().enumerate() {
-            if *v > 0.5 {
-                depth.depth[i] = 1.0;
-            }
-        }
         // The mask is the disc moved by 22 px: beyond a first reach of 18 px on most of the
         // outline, within 18 px only where the outline runs nearly along the shift.
-        let mask: Vec<u8> =
-            disc(w, h, [142.0, 100.0], 50.0, true).iter().map(|&v| crate::projection::photo::mask_byte(v)).collect();
+        let (depth, mask) = disc_scene(240, 200, [120.0, 100.0], 50.0, [22.0, 0.0]);
         let near = silhouette_samples(&depth, &mask, 18.0, 10_000, None);
         let whole = silhouette_samples_reaching(&depth, &mask, 18.0, 34.0, 10_000, None);
         assert!(whole.samples.len() > near.samples.len() + 50, "{} vs {}", whole.samples.len(), near.samples.len());
