@@ -71,10 +71,15 @@ impl StoredImage {
         let (w, h) = (size[0].min(img.width - x0), size[1].min(img.height - y0));
         let iw = img.width as usize;
         let (x0u, y0u, wu, hu) = (x0 as usize, y0 as usize, w as usize, h as usize);
-        // Channel c of the window, row by row.
+        // Channel c of the window, row by row (each row a slice of the interleaved pixels).
         fn channel<T: Copy, U>(p: &[T], c: usize, win: [usize; 5], f: impl Fn(T) -> U) -> Vec<U> {
             let [iw, x0, y0, w, h] = win;
-            (y0..y0 + h).flat_map(|r| (x0..x0 + w).map(move |x| 3 * (r * iw + x) + c)).map(|i| f(p[i])).collect()
+            let mut out = Vec::with_capacity(w * h);
+            for r in y0..y0 + h {
+                let row = &p[3 * (r * iw + x0)..3 * (r * iw + x0 + w)];
+                out.extend(row.chunks_exact(3).map(|px| f(px[c])));
+            }
+            out
         }
         let win = [iw, x0u, y0u, wu, hu];
         let planes = match &img.pixels {
@@ -276,14 +281,13 @@ impl StoredPhoto {
         let y1 = window[3].min(img.height).max(y0);
         let mut levels = Vec::with_capacity(top + 1);
         let mut current = StoredImage::from_image_window(img, [x0, y0], [x1 - x0, y1 - y0]);
-        for l in 0..=top {
-            let next = (l < top).then(|| current.half());
-            levels.push((l == 0 || keep.contains(&l)).then(|| current.clone()));
-            match next {
-                Some(n) => current = n,
-                None => break,
-            }
+        // Each level is moved into its slot once the next is made from it (no copy).
+        for l in 0..top {
+            let next = current.half();
+            let level = std::mem::replace(&mut current, next);
+            levels.push((l == 0 || keep.contains(&l)).then_some(level));
         }
+        levels.push((top == 0 || keep.contains(&top)).then_some(current));
         StoredPhoto { levels }
     }
 
