@@ -16,6 +16,7 @@ use super::{ColorField, validated};
 use crate::camera::Camera;
 use crate::correction::{self, CorrectionInput, CorrectionMode, PhotoCorrection, ResolvedSizes, StoredPhoto};
 use crate::error::{Error, Result};
+use crate::projection::facing::FacingTiles;
 use crate::projection::{
     DepthBuffer, PassExtras, Photo, PhotoMaps, PixelBox, ProjectionParams, Scene, blend_pass, check_inputs, weights,
 };
@@ -142,6 +143,8 @@ pub fn colour_points_with_fit(
     let correcting = params.correction.mode != CorrectionMode::Off;
     let skip: Vec<bool> =
         cameras.par_iter().enumerate().map(|(k, c)| fit.excluded[k] || !sees(c, points, normals, params)).collect();
+    // Samples in spatial runs (a texture's charts) skip the runs turned away from a photo.
+    let facing = FacingTiles::new(points, normals, params);
     let stored: Vec<Mutex<StoredPhoto>> = (0..n_photos).map(|_| Mutex::new(StoredPhoto::empty())).collect();
     let keep = |k: usize, photo: &Photo, _: &PhotoMaps, pixels: Option<PixelBox>| -> Result<()> {
         if let Some(b) = pixels.filter(|b| b[0] <= b[2]) {
@@ -157,6 +160,7 @@ pub fn colour_points_with_fit(
         gains: Some(&fit.gains),
         skip: Some((&skip, cameras)),
         progress: source.progress,
+        facing: facing.as_ref(),
     };
     let get = |k: usize| validated(source.load, k);
     let none = vec![false; n_photos];

@@ -10,6 +10,7 @@
 pub mod best_photos;
 pub mod blend;
 pub mod distance_map;
+pub mod facing;
 pub mod mesh;
 pub mod photo;
 pub mod undistort;
@@ -391,6 +392,10 @@ pub struct PassExtras<'a> {
     pub skip: Option<(&'a [bool], &'a [crate::camera::Camera])>,
     /// Called with (photos added, photos to add) as each loaded photo is added.
     pub progress: Option<&'a (dyn Fn(usize, usize) + Sync)>,
+    /// Facing bounds of the scene's points in tiles ([`facing::FacingTiles`], of these very
+    /// points): a tile turned away from a photo is not tested point by point (its points would
+    /// get no weight from it), the same results.
+    pub facing: Option<&'a facing::FacingTiles>,
 }
 
 /// The pixels `[x0, y0, x1, y1]` (inclusive, sub-pixel) at which a photo contributed.
@@ -453,6 +458,11 @@ pub fn blend_pass<'p>(
         }
         None => (0..n_photos).collect(),
     };
+    if let Some(f) = extras.facing
+        && f.len() != n.div_ceil(facing::FacingTiles::TILE)
+    {
+        return Err(Error::invalid_param("facing", format!("{} tiles for {n} points", f.len())));
+    }
     let mut observations = Observations::new(if best { n } else { 0 }, extras.best_photos.max(1));
     let mut mask_warnings = Vec::new();
     let mut added = 0;
@@ -500,7 +510,13 @@ pub fn blend_pass<'p>(
         for (&photo_index, (photo, m, pixel_box)) in group_ids.iter().zip(group.iter_mut()) {
             let photo: &Photo = photo;
             let centre = photo.camera.centre();
+            let facing = extras.facing.map(|f| (f, f.facing(centre)));
             let contribution = |i: usize| {
+                if let Some((f, tiles)) = &facing
+                    && !tiles[f.tile_of(i)]
+                {
+                    return None;
+                }
                 let normal = if params.use_angle { normals[i] } else { [0.0; 3] };
                 point_contribution(photo, m, centre, points[i], normal, scene.tolerance, params)
             };
