@@ -159,9 +159,8 @@ mod tests {
             let n = 1 + (rng.uniform() * 300.0) as usize;
             let points: Vec<[f64; 3]> =
                 (0..n).map(|_| [0, 1, 2].map(|d| centre[d] + size * (rng.uniform() - 0.5))).collect();
-            let normals: Vec<[f32; 3]> = (0..n)
-                .map(|_| [0, 1, 2].map(|d| (axis[d] + spread * (rng.uniform() - 0.5)) as f32))
-                .collect();
+            let normals: Vec<[f32; 3]> =
+                (0..n).map(|_| [0, 1, 2].map(|d| (axis[d] + spread * (rng.uniform() - 0.5)) as f32)).collect();
             let tiles = FacingTiles::new(&points, &normals, &params).unwrap();
             for _ in 0..40 {
                 let dir = [rng.uniform() - 0.5, rng.uniform() - 0.5, rng.uniform() - 0.5];
