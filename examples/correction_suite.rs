@@ -11,12 +11,14 @@
 //! `--photos` prints every photo's field error and verdicts; `--no-masks` runs only the scenes
 //! without masks and `--masks` only those with them (the other columns then read NaN);
 //! `--placement stride|texture|moved` places the consensus's anchors so (default: the
-//! library's default, [`AnchorPlacement`]).
+//! library's default, [`AnchorPlacement`]); `--common` prints, per scene, the motion common to all
+//! photos in the applied fields' errors and in the given cameras' errors
+//! ([`common_motion`]: is the correction's gauge at the cameras' average?).
 use photofuse::camera::Camera;
 use photofuse::correction::{AnchorPlacement, CorrectionMode, CorrectionParams};
 use photofuse::fusion::{ColorField, project_colors};
 use photofuse::projection::{Photo, ProjectionParams};
-use photofuse::synthetic::field_error::{FieldError, field_errors};
+use photofuse::synthetic::field_error::{FieldError, common_motion, field_errors};
 use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
 
 /// The suite's seeds, drawn once.
@@ -27,6 +29,8 @@ pub const SEEDS: [u64; 24] = [
 
 /// The anchor placement `--placement` asked for.
 static PLACEMENT: std::sync::OnceLock<AnchorPlacement> = std::sync::OnceLock::new();
+/// Whether `--common` asked for the common motion.
+static COMMON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
 
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorField {
     let anchor_placement = PLACEMENT.get().copied().unwrap_or_default();
@@ -84,6 +88,30 @@ fn fields(scene: &SuiteScene, f: &ColorField, label: &str, print: bool) -> Vec<F
             );
         }
     }
+    if COMMON.get().copied().unwrap_or(false) {
+        let m = common_motion((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 4);
+        println!(
+            "  {label} common motion ({} samples): error rms {:.2} px, its similarity {:.2} px (scale {:+.3} %), \
+             affine {:.2} px; truth rms {:.2} px, its similarity {:.2} px (scale {:+.3} %), affine {:.2} px; \
+             error + truth's common: similarity {:.2} px, affine {:.2} px; without the scale: error {:.2}, truth {:.2} px; \
+             parametric fields alone: similarity {:.2} px, + truth's {:.2} px",
+            m.samples,
+            m.error_rms_px,
+            m.error_common_px,
+            100.0 * m.error_scale,
+            m.error_affine_px,
+            m.truth_rms_px,
+            m.truth_common_px,
+            100.0 * m.truth_scale,
+            m.truth_affine_px,
+            m.from_average_px,
+            m.from_average_affine_px,
+            m.error_rigid_px,
+            m.truth_rigid_px,
+            m.parametric_common_px,
+            m.parametric_from_average_px
+        );
+    }
     e
 }
 
@@ -125,6 +153,7 @@ fn quantile(v: &[f64], q: f64) -> f64 {
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let print = args.iter().any(|a| a == "--photos");
+    COMMON.set(args.iter().any(|a| a == "--common")).expect("set once");
     let only_nm = args.iter().any(|a| a == "--no-masks");
     let only_m = args.iter().any(|a| a == "--masks");
     let (run_m, run_nm) = (!only_nm || only_m, !only_m || only_nm);
