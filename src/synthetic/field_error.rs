@@ -250,7 +250,7 @@ pub fn common_motion(
         [0, 1].map(|r| (0..3).map(|a| s.jac[r][a] * d[a]).sum())
     };
     let rms = |f: &dyn Fn(&Sample) -> [f64; 2]| {
-        let sum: f64 = samples.iter().map(|s| f(s)).map(|v| v[0] * v[0] + v[1] * v[1]).sum();
+        let sum: f64 = samples.iter().map(f).map(|v| v[0] * v[0] + v[1] * v[1]).sum();
         (sum / samples.len().max(1) as f64).sqrt()
     };
     let (err_s, truth_s) = (fit(&|s| s.err, false), fit(&|s| s.truth, false));
