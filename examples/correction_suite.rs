@@ -167,9 +167,18 @@ fn bound(scene: &SuiteScene, photos: &[Photo], corrected: &ColorField, exact: &C
                 v.sort_unstable_by(f64::total_cmp);
                 v[v.len() / 2]
             };
-            let with = med(&|u, t| { let e = err_of(u, t, true); e[0].hypot(e[1]) });
-            let without = med(&|u, t| { let e = err_of(u, t, false); e[0].hypot(e[1]) });
-            let centred = med(&|u, t| { let e = err_of(u, t, true); (e[0] - mean[0]).hypot(e[1] - mean[1]) });
+            let with = med(&|u, t| {
+                let e = err_of(u, t, true);
+                e[0].hypot(e[1])
+            });
+            let without = med(&|u, t| {
+                let e = err_of(u, t, false);
+                e[0].hypot(e[1])
+            });
+            let centred = med(&|u, t| {
+                let e = err_of(u, t, true);
+                (e[0] - mean[0]).hypot(e[1] - mean[1])
+            });
             println!(
                 "    photo {k:2}: mean error ({:+.3}, {:+.3}) px, median |e| {with:.3} (no local {without:.3}, about the mean {centred:.3}) local {} matches {} sil {}",
                 mean[0], mean[1], pc.local_accepted, pc.matches, pc.silhouette_used
@@ -200,8 +209,13 @@ fn bound(scene: &SuiteScene, photos: &[Photo], corrected: &ColorField, exact: &C
     };
     let load = |k: usize| Ok(photos[k].clone());
     let depth = |k: usize| Ok(DepthBuffer::rasterise_mesh(&cameras[k], &scene.points, &scene.faces));
-    let source =
-        PhotoSource { cameras: &cameras, load: &load, depth: &depth, tolerance: params.depth_tolerance * diag, progress: None };
+    let source = PhotoSource {
+        cameras: &cameras,
+        load: &load,
+        depth: &depth,
+        tolerance: params.depth_tolerance * diag,
+        progress: None,
+    };
     let samples = SurfaceSamples { points: &scene.points, normals: &scene.normals };
     let run = |gains: &[f32]| {
         let fit = FittedColouring {
@@ -238,7 +252,13 @@ fn silhouette_bias(scene: &SuiteScene) {
         let mut all = (0.0f64, 0usize);
         for smp in &sil.samples {
             let (nx, ny) = (smp.normal[0] as f64, smp.normal[1] as f64);
-            let side = if nx.abs() >= ny.abs() { if nx > 0.0 { 0 } else { 1 } } else if ny > 0.0 { 2 } else { 3 };
+            let side = if nx.abs() >= ny.abs() {
+                if nx > 0.0 { 0 } else { 1 }
+            } else if ny > 0.0 {
+                2
+            } else {
+                3
+            };
             sides[side].0 += smp.offset as f64;
             sides[side].1 += 1;
             all.0 += smp.offset as f64;
