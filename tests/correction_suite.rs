@@ -109,3 +109,35 @@ fn a_photo_off_beyond_the_search_keeps_all_its_silhouette_samples() {
     let used = photos[far].silhouette_used;
     assert!(10 * used >= 9 * typical, "photo {far} kept {used} silhouette samples, the typical photo {typical}");
 }
+
+/// The bowl of seed 11465454 (closed, repetitive bands that the coarse pass finds ambiguous,
+/// so that the only distinct texture left there is the outline), cut to 12 photos of 640 x 480:
+/// with the exact cameras and no masks the correction gives the blend back (measured: 18.07
+/// against 18.07 dB, every field 0.00 px). Coarse blocks across the contour compared whole match
+/// the occluding contour, which lies on a different curve of the surface in each view, and pulled
+/// the fields a period of the bands away (the whole scene: 17.67 dB against a blend of 18.62);
+/// now they are compared on the scan's pixels only.
+#[test]
+fn bowl_without_masks_with_exact_cameras_keeps_the_blend() {
+    let scene = suite_scene(&small(11465454));
+    let unmasked: Vec<Photo> = scene
+        .photos
+        .iter()
+        .map(|p| {
+            let mut q = p.clone();
+            q.image.mask = None;
+            q
+        })
+        .collect();
+    let exact = psnr(&scene, &colour(&scene, &unmasked, CorrectionMode::Off));
+    let c = colour(&scene, &unmasked, CorrectionMode::Consensus);
+    let exact_corr = psnr(&scene, &c);
+    // With exact cameras the true displacement is zero: the field error is what was applied.
+    let applied: Vec<f64> = suite_score::photo_errors_against(&scene, &c, &scene.photos).iter().map(|e| e.0).collect();
+    let worst = applied.iter().copied().fold(0.0, f64::max);
+    println!(
+        "exact cameras, no masks: blend {exact:.2}, corrected {exact_corr:.2} dB; applied field medians {applied:.2?} px"
+    );
+    assert!((exact_corr - exact).abs() < 0.3, "exact cameras {exact_corr:.2} vs blend {exact:.2} dB");
+    assert!(worst < 0.5, "a field of {worst:.2} px applied with exact cameras");
+}

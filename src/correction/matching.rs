@@ -175,6 +175,68 @@ impl MatchScratch {
                 self.cost[my * c + mx] = (total * inv).max(0.0) as f32;
             }
         }
+        self.best_of_costs(subpixel, tie_by_centre)
+    }
+
+    /// [`MatchScratch::search`] comparing only the reference block's pixels where `mask` (N², row
+    /// order) is set, the means taken over those too; `None` when fewer than a quarter of them
+    /// are set or what they hold is flat (standard deviation of Y below `flat_std`).
+    pub fn search_masked(&mut self, mask: &[bool], subpixel: bool, flat_std: f32) -> Option<BlockMatch> {
+        let (n, s, r) = (self.spec.n(), self.spec.window(), self.spec.radius);
+        let c = 2 * r + 1;
+        let m = mask.iter().filter(|&&b| b).count();
+        if mask.len() != n * n || 4 * m < n * n {
+            return None;
+        }
+        let mf = m as f64;
+        // Masked reference, re-centred on its own mean, per channel.
+        let mut centred: [Vec<f32>; 3] = std::array::from_fn(|_| vec![0.0; n * n]);
+        let mut energy = [0.0f64; 3];
+        for ch in 0..3 {
+            let rf = &self.reference[ch];
+            let mean = rf.iter().zip(mask).filter(|(_, b)| **b).map(|(v, _)| *v as f64).sum::<f64>() / mf;
+            for ((o, &v), &b) in centred[ch].iter_mut().zip(rf).zip(mask) {
+                if b {
+                    *o = (v as f64 - mean) as f32;
+                    energy[ch] += (*o as f64).powi(2);
+                }
+            }
+        }
+        if !((energy[0] / mf).sqrt() >= flat_std as f64) {
+            return None;
+        }
+        let inv = 1.0 / (3.0 * mf);
+        for my in 0..c {
+            for mx in 0..c {
+                let mut total = 0.0f64;
+                for ch in 0..3 {
+                    let win = &self.window[ch];
+                    let (mut sw, mut sww, mut swr) = (0.0f64, 0.0f64, 0.0f64);
+                    for j in 0..n {
+                        let wrow = &win[(j + my) * s + mx..][..n];
+                        let rrow = &centred[ch][j * n..][..n];
+                        let mrow = &mask[j * n..][..n];
+                        for ((&w, &rv), &b) in wrow.iter().zip(rrow).zip(mrow) {
+                            if b {
+                                let w = w as f64;
+                                sw += w;
+                                sww += w * w;
+                                swr += w * rv as f64;
+                            }
+                        }
+                    }
+                    total += energy[ch] + sww - sw * sw / mf - 2.0 * swr;
+                }
+                self.cost[my * c + mx] = (total * inv).max(0.0) as f32;
+            }
+        }
+        Some(self.best_of_costs(subpixel, false))
+    }
+
+    /// The best offset of the costs computed, its runner-up and its refinement.
+    fn best_of_costs(&self, subpixel: bool, tie_by_centre: bool) -> BlockMatch {
+        let (s, r) = (self.spec.window(), self.spec.radius);
+        let c = 2 * r + 1;
         let mut best = 0;
         for k in 1..c * c {
             if self.cost[k] < self.cost[best] {
@@ -259,6 +321,34 @@ mod tests {
         // Integer search with ties by centre colour lands on the nearest integer.
         let m = s.search(false, true);
         assert_eq!(m.offset, [2.0, -2.0]);
+    }
+
+    #[test]
+    fn a_masked_search_compares_only_the_pixels_it_is_given() {
+        // The reference block's right columns hold a bright bar that the other photo does not
+        // show: the whole block is pulled by it, the masked block (left columns only) is not.
+        let a = texture(64, 64, [0.0, 0.0]);
+        let b = texture(64, 64, [2.3, -1.6]);
+        let mut barred = PhotoImage::new(64, 64);
+        for r in 0..64 {
+            for c in 0..64 {
+                let p = a.sample([c as f64 + 0.5, r as f64 + 0.5]).unwrap();
+                barred.set(c, r, if c >= 34 { [1.0; 3] } else { p });
+            }
+        }
+        let a = StoredImage::from_image(&barred);
+        let spec = BlockSpec { half_block: 5, radius: 4 };
+        let mut s = MatchScratch::new(spec);
+        s.load_reference(&a, [32.0, 32.0]).unwrap();
+        assert!(s.load_window(&b, [32.0, 32.0], [[1.0, 0.0], [0.0, 1.0]]));
+        let n = 11;
+        let mask: Vec<bool> = (0..n * n).map(|q| q % n < 7).collect();
+        let m = s.search_masked(&mask, true, 0.01).unwrap();
+        assert!((m.offset[0] - 2.3).abs() < 0.2 && (m.offset[1] + 1.6).abs() < 0.2, "{m:?}");
+        // Too few pixels, or only flat ones, give no match.
+        assert!(s.search_masked(&vec![false; n * n], true, 0.01).is_none());
+        let bar: Vec<bool> = (0..n * n).map(|q| q % n >= 8).collect();
+        assert!(s.search_masked(&bar, true, 0.01).is_none());
     }
 
     #[test]

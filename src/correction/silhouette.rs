@@ -193,13 +193,17 @@ pub(crate) fn outline_pixels(
     (outline, open)
 }
 
+/// Radius of the disc [`outward_normal`] reads, pixels.
+const NORMAL_RADIUS: isize = 5;
+
 /// The outward unit normal of the outline at pixel (c, r): the mean direction to the uncovered
-/// pixels of its 7 × 7 neighbourhood (`None` where they balance out).
+/// pixels of the disc of radius [`NORMAL_RADIUS`] about it (`None` where they balance out).
 pub(crate) fn outward_normal(depth: &DepthBuffer, c: isize, r: isize) -> Option<[f64; 2]> {
     let (mut nx, mut ny) = (0.0f64, 0.0f64);
-    for dr in -3..=3isize {
-        for dc in -3..=3isize {
-            if !covered(depth, c + dc, r + dr) {
+    let rr = NORMAL_RADIUS;
+    for dr in -rr..=rr {
+        for dc in -rr..=rr {
+            if dc * dc + dr * dr <= rr * rr && !covered(depth, c + dc, r + dr) {
                 nx += dc as f64;
                 ny += dr as f64;
             }

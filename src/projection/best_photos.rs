@@ -9,11 +9,26 @@ pub struct Observation {
     pub weight: f32,
     /// Projected pixel (internal convention) with the cameras as given.
     pub pixel: [f32; 2],
+    /// Distance from `pixel` to the nearest depth edge of the photo (its outline or a jump in
+    /// depth), whole pixels, saturating; [`Observation::FAR`] where the projection kept no
+    /// depth-edge map. A block compared around the pixel sees only the scan's surface within it.
+    pub edge_px: u16,
 }
 
 impl Observation {
     pub const NONE: u16 = u16::MAX;
-    const EMPTY: Observation = Observation { photo: Observation::NONE, weight: 0.0, pixel: [0.0; 2] };
+    /// `edge_px` when the distance is not known (or beyond what a `u16` holds).
+    pub const FAR: u16 = u16::MAX;
+    const EMPTY: Observation =
+        Observation { photo: Observation::NONE, weight: 0.0, pixel: [0.0; 2], edge_px: Observation::FAR };
+
+    /// The distance to the nearest depth edge as [`Observation::edge_px`] holds it.
+    pub fn edge_px_of(distance: Option<f64>) -> u16 {
+        match distance {
+            Some(d) if d.is_finite() => d.max(0.0).floor().min(u16::MAX as f64) as u16,
+            _ => Observation::FAR,
+        }
+    }
 }
 
 /// K slots per point.
@@ -102,7 +117,10 @@ mod tests {
         let weights = [0.5, 0.2, 0.9, 0.2, 0.7];
         for (p, &w) in weights.iter().enumerate() {
             let slots = o.slots_mut().next().unwrap();
-            insert(slots, Observation { photo: p as u16, weight: w, pixel: [p as f32, 0.0] });
+            insert(
+                slots,
+                Observation { photo: p as u16, weight: w, pixel: [p as f32, 0.0], edge_px: Observation::FAR },
+            );
         }
         o.finish();
         let photos: Vec<u16> = o.of(0).iter().map(|x| x.photo).collect();

@@ -524,6 +524,7 @@ pub fn blend_pass<'p>(
                 photo: photo_index as u16,
                 weight: w as f32,
                 pixel: [uv[0] as f32, uv[1] as f32],
+                edge_px: Observation::edge_px_of(m.edge_distance.as_ref().map(|e| e.sample(uv))),
             };
             let gain = fixed_gains.map(|g| g[photo_index]);
             // With gains the weight is kept as f32 and the colour multiplied by the gain, as

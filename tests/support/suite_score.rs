@@ -38,10 +38,21 @@ pub fn albedo_psnr(f: &ColorField, albedo: &[[f32; 3]]) -> f64 {
 /// Per photo seeing 200 points or more: (the fitted field's median error against the true
 /// displacement, the true displacement's median), px.
 pub fn photo_errors(scene: &SuiteScene, f: &ColorField) -> Vec<(f64, f64)> {
+    photo_errors_with(scene, f, &scene.given)
+}
+
+/// [`photo_errors`] for a colouring from `photos` (their cameras as given to the correction,
+/// e.g. the exact ones, where the true displacement is zero).
+pub fn photo_errors_against(scene: &SuiteScene, f: &ColorField, photos: &[Photo]) -> Vec<(f64, f64)> {
+    let given: Vec<Camera> = photos.iter().map(|p| p.camera.clone()).collect();
+    photo_errors_with(scene, f, &given)
+}
+
+fn photo_errors_with(scene: &SuiteScene, f: &ColorField, given: &[Camera]) -> Vec<(f64, f64)> {
     let exact: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
     let photos = &f.correction.as_ref().expect("a correction summary").photos;
     let tol = 0.0075 * photofuse::cloud::bounds_of(&scene.points).unwrap().diagonal();
-    let e = field_errors((&scene.points, &scene.faces), &exact, &scene.given, &scene.warps, photos, tol, 2);
+    let e = field_errors((&scene.points, &scene.faces), &exact, given, &scene.warps, photos, tol, 2);
     e.iter().filter(|f| f.points >= 200).map(|f| (f.median_px, f.truth_median_px)).collect()
 }
 

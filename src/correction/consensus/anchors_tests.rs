@@ -19,7 +19,7 @@ fn anchors_are_an_even_sample_of_the_points_two_photos_see() {
     let mut obs = Observations::new(n, 3);
     for (i, slots) in obs.slots_mut().enumerate() {
         for (k, slot) in slots.iter_mut().enumerate().take(i % 3) {
-            *slot = Observation { photo: k as u16, weight: 1.0, pixel: [10.0, 10.0] };
+            *slot = Observation { photo: k as u16, weight: 1.0, pixel: [10.0, 10.0], edge_px: Observation::FAR };
         }
     }
     obs.finish();
@@ -55,7 +55,7 @@ fn grid_input(textured: impl Fn(f32, f32) -> bool) -> (Vec<[f64; 3]>, Observatio
     for (i, slots) in obs.slots_mut().enumerate() {
         let pixel = [(4 * (i % w) + 2) as f32, (4 * (i / w) + 2) as f32];
         for (k, slot) in slots.iter_mut().enumerate() {
-            *slot = Observation { photo: k as u16, weight: 1.0, pixel };
+            *slot = Observation { photo: k as u16, weight: 1.0, pixel, edge_px: Observation::FAR };
         }
         let checker = ((pixel[0] / 8.0) as i32 + (pixel[1] / 8.0) as i32) % 2 == 0;
         blended.push(if textured(pixel[0], pixel[1]) && checker { [0.9; 3] } else { [0.4; 3] });
@@ -289,7 +289,12 @@ fn the_gauge_maps_each_photo_s_field_into_the_reference_s_frame() {
     for (slots, p) in obs.slots_mut().zip(&points) {
         for (k, slot) in slots.iter_mut().enumerate() {
             let u = cams[k].project(*p).unwrap();
-            *slot = Observation { photo: k as u16, weight: [1.0, 0.5][k], pixel: [u[0] as f32, u[1] as f32] };
+            *slot = Observation {
+                photo: k as u16,
+                weight: [1.0, 0.5][k],
+                pixel: [u[0] as f32, u[1] as f32],
+                edge_px: Observation::FAR,
+            };
         }
     }
     obs.finish();

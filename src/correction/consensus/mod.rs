@@ -79,6 +79,13 @@ pub(crate) fn correct_consensus(
         }
     }
     let gauge = gauge_rows(input, &anchors, &held_out, &zero);
+    // Near each photo's contour (its silhouette samples), the coarse pass compares blocks across
+    // the outline on their pixels surely on the scan only ([`ContourCells`]).
+    let across = if params.silhouettes {
+        ContourCells::new(input, sizes.top_level, sizes.half_block, sizes.search_px)
+    } else {
+        None
+    };
     // Passes: (level, radius in level pixels). The first covers the search limit, no more (a
     // photo whose searches saturate searches once more, twice as wide, [`coarse_pass`]).
     // The global fit leaves a fraction of a top-level pixel: ±3 pixels at full resolution cover
@@ -98,7 +105,7 @@ pub(crate) fn correct_consensus(
         let current = |k: usize, u: [f64; 2]| fields[k].eval(u);
         last = if pass == 0 {
             let outlines = if params.silhouettes { input.silhouettes } else { &[] };
-            coarse_pass(input, &anchors, &current, sizes, spec, params.flat_std, outlines, &mut limits)
+            coarse_pass(input, &anchors, &current, sizes, spec, params.flat_std, outlines, &mut limits, across.as_ref())
         } else {
             match_anchors(input, &anchors, &current, level, spec, params.flat_std, &limits)
         };

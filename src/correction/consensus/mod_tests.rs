@@ -12,7 +12,7 @@ fn shift_field(dx: f64, dy: f64) -> PhotoField {
 }
 
 fn obs(u: f32, v: f32) -> super::super::Observation {
-    super::super::Observation { photo: 0, weight: 1.0, pixel: [u, v] }
+    super::super::Observation { photo: 0, weight: 1.0, pixel: [u, v], edge_px: super::super::Observation::FAR }
 }
 
 #[test]

@@ -126,6 +126,25 @@ pub(super) fn match_outcomes(
     limits: &[f64],
     only: Option<&[bool]>,
 ) -> Vec<(u16, Outcome)> {
+    match_outcomes_across(input, anchors, shift, level, spec, flat_std, limits, only, None)
+}
+
+/// [`match_outcomes`], leaving out the pairs of the anchors marked in `across` (one flag per
+/// anchor) whose block reaches across the outline (or a depth jump) in either photo
+/// ([`clear_of_edges`]): such a block compares where the occluding contour lies, a different
+/// curve of the surface in each view.
+#[allow(clippy::too_many_arguments)]
+pub(super) fn match_outcomes_across(
+    input: &CorrectionInput<'_>,
+    anchors: &[u32],
+    shift: &(dyn Fn(usize, [f64; 2]) -> [f64; 2] + Sync),
+    level: usize,
+    spec: BlockSpec,
+    flat_std: f32,
+    limits: &[f64],
+    only: Option<&[bool]>,
+    across: Option<&ContourCells>,
+) -> Vec<(u16, Outcome)> {
     let scale = (1u32 << level) as f64;
     // One slot per anchor and other photo, filled in parallel, read in order: nothing is
     // allocated per anchor and the order does not depend on the threads.
@@ -146,6 +165,16 @@ pub(super) fn match_outcomes(
             if !obs[1..].iter().any(|o| asked(o.photo as usize, rp)) {
                 return;
             }
+            // A block across the outline or a depth jump compares where the occluding contour
+            // lies, a different curve on the surface in each view, not the texture the two
+            // photos share: left out for the anchors `across` marks.
+            let half = (spec.half_block as f64 + 0.5) * scale;
+            // Blocks across the contour are compared on their pixels surely on the scan only.
+            let contours = across.filter(|c| c.level == level);
+            let across_contour = |o: &crate::correction::Observation, map: [[f64; 2]; 2]| {
+                contours.is_some_and(|c| c.near(o.photo as usize, o.pixel)) && !clear_of_edges(*o, half, map)
+            };
+            let ref_across = across_contour(&r, [[1.0, 0.0], [0.0, 1.0]]);
             let Some(ref_img) = input.photos[rp].level(level) else { return };
             let Some(frame) = anchor_frame(input, i) else { return };
             let p = input.points[i];
@@ -170,7 +199,14 @@ pub(super) fn match_outcomes(
                 if !scratch.load_window(img, [(u_k[0] + e_k[0]) / scale, (u_k[1] + e_k[1]) / scale], a) {
                     continue;
                 }
-                let m = scratch.search(true, false);
+                let m = match contours {
+                    Some(c) if ref_across || across_contour(o, a) => {
+                        let mask = c.block_mask(spec, rp, u_r, k, u_k, a);
+                        let Some(m) = scratch.search_masked(&mask, true, flat_std) else { continue };
+                        m
+                    }
+                    _ => scratch.search(true, false),
+                };
                 // Photo k sees the reference's block at u_k + e_k + A m (level 0 pixels).
                 let am = [
                     (a[0][0] * m.offset[0] + a[0][1] * m.offset[1]) * scale,
@@ -200,6 +236,148 @@ pub(super) fn match_outcomes(
         },
     );
     outcomes
+}
+
+/// Per photo, the coarse pixels (of the top level) near its occluding contour: within
+/// [`CONTOUR_REACH`] blocks of one of its silhouette samples (the outline pixels that are
+/// contours, not the open scan's border). A block there that reaches across the outline compares
+/// where the contour lies, which is a different curve of the surface in each view.
+#[derive(Debug, Clone)]
+pub(super) struct ContourCells {
+    level: usize,
+    cell: f64,
+    dims: Vec<(usize, usize)>,
+    near: Vec<Vec<bool>>,
+    /// Per photo, the coarse pixels surely on the scan: every coarse pixel within `erode` of
+    /// them holds an observation.
+    inside: Vec<Vec<bool>>,
+}
+
+/// How far from a silhouette sample (in coarse blocks) a depth edge counts as the contour.
+pub(super) const CONTOUR_REACH: f64 = 2.0;
+
+impl ContourCells {
+    /// From each photo's silhouette samples (`silhouettes`, one per photo or none), for blocks of
+    /// `half_block` pixels at pyramid level `level`, in photos of the `cameras`' sizes. `None`
+    /// where no photo has a sample.
+    pub(super) fn new(input: &CorrectionInput<'_>, level: usize, half_block: usize, search_px: f64) -> Option<Self> {
+        let (cameras, silhouettes) = (input.cameras, input.silhouettes);
+        if silhouettes.iter().all(|s| s.samples.is_empty()) {
+            return None;
+        }
+        let cell = (1u32 << level) as f64;
+        let dims: Vec<(usize, usize)> = cameras
+            .iter()
+            .map(|c| ((c.width as f64 / cell).ceil() as usize, (c.height as f64 / cell).ceil() as usize))
+            .collect();
+        let r = (CONTOUR_REACH * (half_block as f64 + 0.5)).ceil() as i64;
+        let near = dims
+            .iter()
+            .enumerate()
+            .map(|(k, &(w, h))| {
+                let mut grid = vec![false; w * h];
+                for smp in silhouettes.get(k).map_or(&[][..], |s| &s.samples[..]) {
+                    let (cx, cy) =
+                        ((smp.pixel[0] as f64 / cell).floor() as i64, (smp.pixel[1] as f64 / cell).floor() as i64);
+                    for y in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
+                        for x in (cx - r).max(0)..=(cx + r).min(w as i64 - 1) {
+                            grid[y as usize * w + x as usize] = true;
+                        }
+                    }
+                }
+                grid
+            })
+            .collect();
+        // Covered coarse pixels (from every observation), then eroded by the search limit and
+        // one pixel more: the cameras may put the scan that far from where the photo shows it.
+        let mut covered: Vec<Vec<bool>> = dims.iter().map(|&(w, h)| vec![false; w * h]).collect();
+        for i in 0..input.points.len() {
+            for o in input.observations.of(i) {
+                let k = o.photo as usize;
+                let Some(&(w, h)) = dims.get(k) else { continue };
+                let (x, y) = ((o.pixel[0] as f64 / cell).floor(), (o.pixel[1] as f64 / cell).floor());
+                if x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h {
+                    covered[k][y as usize * w + x as usize] = true;
+                }
+            }
+        }
+        let erode = 1 + (search_px / cell).ceil() as usize;
+        let inside = covered
+            .iter()
+            .zip(&dims)
+            .map(|(cov, &(w, h))| {
+                let mut t = vec![0u32; (w + 1) * (h + 1)];
+                for y in 0..h {
+                    let mut row = 0u32;
+                    for x in 0..w {
+                        row += cov[y * w + x] as u32;
+                        t[(y + 1) * (w + 1) + x + 1] = t[y * (w + 1) + x + 1] + row;
+                    }
+                }
+                (0..w * h)
+                    .map(|q| {
+                        let (x, y) = (q % w, q / w);
+                        if x < erode || y < erode || x + erode >= w || y + erode >= h {
+                            return false;
+                        }
+                        let (x0, x1, y0, y1) = (x - erode, x + erode + 1, y - erode, y + erode + 1);
+                        let n =
+                            t[y1 * (w + 1) + x1] + t[y0 * (w + 1) + x0] - t[y0 * (w + 1) + x1] - t[y1 * (w + 1) + x0];
+                        n as usize == (2 * erode + 1) * (2 * erode + 1)
+                    })
+                    .collect()
+            })
+            .collect();
+        Some(ContourCells { level, cell, dims, near, inside })
+    }
+
+    /// Whether photo `k`'s point at `pixel` (level-0 pixels) lies surely on the scan.
+    fn inside(&self, k: usize, pixel: [f64; 2]) -> bool {
+        let Some(&(w, h)) = self.dims.get(k) else { return false };
+        let (x, y) = ((pixel[0] / self.cell).floor(), (pixel[1] / self.cell).floor());
+        x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h && self.inside[k][y as usize * w + x as usize]
+    }
+
+    /// The reference block's pixels (row order, `spec` at this level) that lie surely on the
+    /// scan in the reference photo `rp` around `u_r` and, through `map`, in photo `k` around
+    /// `u_k` (level-0 pixels, as the cameras project the anchor).
+    fn block_mask(
+        &self,
+        spec: BlockSpec,
+        rp: usize,
+        u_r: [f64; 2],
+        k: usize,
+        u_k: [f64; 2],
+        map: [[f64; 2]; 2],
+    ) -> Vec<bool> {
+        let h = spec.half_block as isize;
+        let mut mask = Vec::with_capacity((2 * spec.half_block + 1).pow(2));
+        for j in -h..=h {
+            for i in -h..=h {
+                let (x, y) = (i as f64 * self.cell, j as f64 * self.cell);
+                let on_ref = self.inside(rp, [u_r[0] + x, u_r[1] + y]);
+                let p = [u_k[0] + map[0][0] * x + map[0][1] * y, u_k[1] + map[1][0] * x + map[1][1] * y];
+                mask.push(on_ref && self.inside(k, p));
+            }
+        }
+        mask
+    }
+
+    /// Whether photo `k`'s pixel lies near its contour.
+    pub(super) fn near(&self, k: usize, pixel: [f32; 2]) -> bool {
+        let Some(&(w, h)) = self.dims.get(k) else { return false };
+        let (x, y) = ((pixel[0] as f64 / self.cell).floor(), (pixel[1] as f64 / self.cell).floor());
+        x >= 0.0 && y >= 0.0 && (x as usize) < w && (y as usize) < h && self.near[k][y as usize * w + x as usize]
+    }
+}
+
+/// Whether the block of half-width `half` (level-0 pixels, in the reference's frame) mapped by
+/// `map` into the photo of `o` lies on the scan's surface there: the farthest point of the
+/// mapped square no farther from `o`'s pixel than its nearest depth edge (the outline, or a
+/// jump in depth).
+pub(super) fn clear_of_edges(o: crate::correction::Observation, half: f64, map: [[f64; 2]; 2]) -> bool {
+    let reach = half * (map[0][0].abs() + map[0][1].abs()).hypot(map[1][0].abs() + map[1][1].abs());
+    o.edge_px == crate::correction::Observation::FAR || o.edge_px as f64 >= reach
 }
 
 impl AnchorMatches {
@@ -265,11 +443,12 @@ pub(super) fn coarse_pass(
     flat_std: f32,
     silhouettes: &[Silhouette],
     limits: &mut [f64],
+    across: Option<&ContourCells>,
 ) -> AnchorMatches {
     let level = sizes.top_level;
     let others = input.observations.per_point().saturating_sub(1).max(1);
     let n_photos = input.photos.len();
-    let mut outcomes = match_outcomes(input, anchors, shift, level, spec, flat_std, limits, None);
+    let mut outcomes = match_outcomes_across(input, anchors, shift, level, spec, flat_std, limits, None, across);
     let first = AnchorMatches::from_outcomes(others, n_photos, outcomes.clone());
     let widen: Vec<bool> = (0..n_photos)
         .map(|k| {
@@ -287,7 +466,7 @@ pub(super) fn coarse_pass(
     }
     let radius = ((sizes.widened_px / (1u32 << level) as f64).ceil() as usize).max(spec.radius);
     let wide = BlockSpec { radius, ..spec };
-    let again = match_outcomes(input, anchors, shift, level, wide, flat_std, limits, Some(&widen));
+    let again = match_outcomes_across(input, anchors, shift, level, wide, flat_std, limits, Some(&widen), across);
     for (slot, new) in outcomes.iter_mut().zip(again) {
         if !matches!(new.1, Outcome::Unasked) {
             *slot = new;

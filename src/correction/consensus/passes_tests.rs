@@ -26,7 +26,7 @@ fn the_coarse_pass_recovers_a_known_shift_and_the_fine_pass_refines_it() {
     assert_eq!(sizes.top_level, 2, "{sizes:?}");
     let spec = BlockSpec { half_block: sizes.half_block, radius: top_radius(sizes) };
     let mut limits = vec![sizes.search_px; 2];
-    let pass = coarse_pass(&input, &anchors, &no_shift, sizes, spec, scene.params.flat_std, &[], &mut limits);
+    let pass = coarse_pass(&input, &anchors, &no_shift, sizes, spec, scene.params.flat_std, &[], &mut limits, None);
     let kept = pass.kept();
     assert!(kept * 10 >= anchors.len() * 8, "seed {seed}: {kept} of {} kept", anchors.len());
     assert_eq!((pass.per_photo[0], pass.per_photo[1], pass.saturated[1]), (0, kept, 0));
@@ -133,7 +133,7 @@ fn the_coarse_pass_widens_the_search_of_a_photo_whose_matches_saturate() {
         match_outcomes(&input, &anchors, &no_shift, sizes.top_level, spec, 0.01, &first, None),
     );
     assert!(saturates(once.attempted[1], once.saturated[1]), "{:?} of {:?}", once.saturated, once.attempted);
-    let pass = coarse_pass(&input, &anchors, &no_shift, sizes, spec, 0.01, &[], &mut first);
+    let pass = coarse_pass(&input, &anchors, &no_shift, sizes, spec, 0.01, &[], &mut first, None);
     // Photo 1 (never a reference here) is widened; photo 0 keeps its limit.
     assert_eq!(first, vec![16.0, 32.0]);
     assert!(pass.kept() * 10 >= anchors.len() * 8, "{} kept", pass.kept());
@@ -142,7 +142,7 @@ fn the_coarse_pass_widens_the_search_of_a_photo_whose_matches_saturate() {
     // An explicit search is not widened.
     let explicit = ResolvedSizes { widened_px: 0.0, ..sizes };
     let mut limits = vec![sizes.search_px; 2];
-    let pass = coarse_pass(&input, &anchors, &no_shift, explicit, spec, 0.01, &[], &mut limits);
+    let pass = coarse_pass(&input, &anchors, &no_shift, explicit, spec, 0.01, &[], &mut limits, None);
     assert_eq!(limits, vec![16.0, 16.0]);
     assert_eq!(pass.per_photo[1], once.per_photo[1]);
 }

@@ -104,8 +104,12 @@ impl Scene {
         let mut observations = Observations::new(points.len(), n);
         for (slots, u) in observations.slots_mut().zip(&pixels) {
             for (k, slot) in slots.iter_mut().enumerate() {
-                *slot =
-                    Observation { photo: k as u16, weight: 1.0 - 0.1 * k as f32, pixel: [u[0] as f32, u[1] as f32] };
+                *slot = Observation {
+                    photo: k as u16,
+                    weight: 1.0 - 0.1 * k as f32,
+                    pixel: [u[0] as f32, u[1] as f32],
+                    edge_px: Observation::FAR,
+                };
             }
         }
         observations.finish();
