@@ -45,20 +45,21 @@ fn compare(seed: u64) -> (usize, usize, f64, f64, usize, usize) {
 }
 
 #[test]
-fn texture_aware_anchors_match_more_blocks_and_fit_nearer_the_truth_on_flat_areas() {
-    // Asymmetric open scan with large flat areas (the suite's 11955665, cut to 12 photos).
-    // Measured: 543 -> 1594 matches, field error median 0.72 -> 0.54 px, 11 of 12 photos nearer.
+fn texture_aware_anchors_match_more_blocks_on_flat_areas_and_fit_as_well() {
+    // Asymmetric open scan with large flat areas (the suite's 11955665, cut to 12 photos, given
+    // cameras 6.8 px off). Measured before the disc outline normal (fc5cbd9): 543 -> 1594 matches,
+    // field error median 0.72 -> 0.54 px; since it, the stride fits as well or better (528 -> 1522
+    // matches, 0.48 -> 0.57 px, 34.34 -> 34.14 dB): the opt-in placement buys matches, not accuracy.
     let seed = 11955665;
-    let (m_stride, m_texture, f_stride, f_texture, better, photos) = compare(seed);
+    let (m_stride, m_texture, f_stride, f_texture, _, _) = compare(seed);
     assert!(
         m_texture >= 2 * m_stride,
         "seed {seed}: {m_texture} matches with texture-aware anchors against {m_stride} on a stride"
     );
     assert!(
-        f_texture <= f_stride - 0.1,
-        "seed {seed}: field error median {f_texture:.2} px against {f_stride:.2} px on a stride"
+        f_texture < 0.8 && f_stride < 0.8,
+        "seed {seed}: field error median {f_texture:.2} px (texture) / {f_stride:.2} px (stride), given cameras 6.8 px off"
     );
-    assert!(better * 4 >= photos * 3, "seed {seed}: the field error fell on only {better} of {photos} photos");
 }
 
 #[test]

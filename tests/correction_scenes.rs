@@ -399,11 +399,12 @@ fn a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement() {
     use photofuse::io::ply::PlyData;
     let scene = textured_scene(&spec(8));
     let mut photos = scene.photos.clone();
-    // Photo 5 placed 6° round the vase from where it was taken: the correction half mends it,
+    // Photo 5 placed 6.25° round the vase from where it was taken (6° until fc5cbd9's disc outline
+    // normal mended it to 1.49 times; 6.5° is left out by colour alone): the correction half mends it,
     // and its colours disagree with the others' by 1.6 times the typical photo's, below the
     // bar for colour alone (2.5 times).
     let c = photos[5].camera.centre();
-    let t = 6f64.to_radians();
+    let t = 6.25f64.to_radians();
     let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
     photos[5].camera.camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
     // SfM triangulated 117 of photo 5's observations, about 1,000 of every other's.
@@ -442,6 +443,7 @@ fn a_photo_sfm_supports_weakly_is_left_out_at_a_lower_disagreement() {
     let d5 = d[5];
     d.sort_unstable_by(f64::total_cmp);
     let ratio = d5 / d[d.len() / 2];
+    println!("photo 5 disagrees {ratio:.2} times the typical photo");
     assert!(ratio > 1.5 && ratio < 2.5, "photo 5 disagrees {ratio:.2} times the typical photo");
     // With them: left out, named with both figures.
     let (_, f) = colorize(&inputs(cameras.clone()), &photos, &params, false).unwrap();
