@@ -793,7 +793,9 @@ fn each_photo_s_sfm_support_reaches_the_wrong_pose_check() {
     });
     let mut cameras: Vec<Camera> = scene.photos.iter().map(|p| p.camera.clone()).collect();
     let c = cameras[5].centre();
-    let t = 6f64.to_radians();
+    // 6.25° (6° until the disc outline normal, fc5cbd9, mended it below the colour ramp), as in
+    // tests/correction_scenes.rs.
+    let t = 6.25f64.to_radians();
     let moved = [c[0] * t.cos() - c[1] * t.sin(), c[0] * t.sin() + c[1] * t.cos(), c[2]];
     cameras[5].camera_from_world = Pose::look_at(moved, [0.0, 0.0, 0.95], [0.0, 0.0, 1.0]);
     let tracks: Vec<Vec<(u32, [f64; 2])>> = (0..cameras.len() as u32)
