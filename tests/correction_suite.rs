@@ -9,7 +9,7 @@
 use photofuse::correction::{CorrectionMode, CorrectionParams};
 use photofuse::fusion::ColorField;
 use photofuse::projection::Photo;
-use photofuse::synthetic::suite::{SuiteScene, suite_scene};
+use photofuse::synthetic::suite::{SuiteScene, SuiteSpec, suite_scene};
 
 fn colour(scene: &SuiteScene, photos: &[Photo], mode: CorrectionMode) -> ColorField {
     colour_with(scene, photos, CorrectionParams { mode, ..Default::default() })
@@ -119,7 +119,9 @@ fn a_photo_off_beyond_the_search_keeps_all_its_silhouette_samples() {
 /// now they are compared on the scan's pixels only.
 #[test]
 fn bowl_without_masks_with_exact_cameras_keeps_the_blend() {
-    let scene = suite_scene(&small(11465454));
+    // The suite's bowl at full size (15 photos of 720 x 540): cut to 12 of 640 x 480 it kept the
+    // blend before the contour rule too; at full size the base (e82dc53) gave 17.67 against 18.62.
+    let scene = suite_scene(&SuiteSpec::draw(11465454));
     let unmasked: Vec<Photo> = scene
         .photos
         .iter()
