@@ -77,15 +77,7 @@ fn main() {
         println!("photo {k:2} image: {} (inconsistent {})", stats(&c.samples), c.inconsistent);
     }
     let exact: Vec<_> = scene.photos.iter().map(|p| p.camera.clone()).collect();
-    let unmasked: Vec<Photo> = scene
-        .photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect();
+    let unmasked: Vec<Photo> = scene.photos.iter().map(Photo::without_mask).collect();
     let only: Vec<&str> = args[1..].iter().map(|s| s.as_str()).collect();
     for (label, photos, sil) in
         [("masks", &scene.photos, true), ("no masks", &unmasked, true), ("no masks, no silhouettes", &unmasked, false)]

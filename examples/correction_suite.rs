@@ -65,14 +65,7 @@ fn psnr(scene: &SuiteScene, f: &ColorField) -> f64 {
 }
 
 fn unmasked(photos: &[Photo]) -> Vec<Photo> {
-    photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect()
+    photos.iter().map(Photo::without_mask).collect()
 }
 
 fn fields(scene: &SuiteScene, f: &ColorField, label: &str, print: bool) -> Vec<FieldError> {

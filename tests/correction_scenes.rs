@@ -52,14 +52,7 @@ fn disturbed(scene: &TexturedScene, e: &CameraErrors) -> Vec<Photo> {
 }
 
 fn without_masks(photos: &[Photo]) -> Vec<Photo> {
-    photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect()
+    photos.iter().map(Photo::without_mask).collect()
 }
 
 /// (exact-camera blend, disturbed blend, disturbed corrected, exact corrected), dB, and the

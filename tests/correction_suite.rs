@@ -122,15 +122,7 @@ fn bowl_without_masks_with_exact_cameras_keeps_the_blend() {
     // The suite's bowl at full size (15 photos of 720 x 540): cut to 12 of 640 x 480 it kept the
     // blend before the contour rule too; at full size the base (e82dc53) gave 17.67 against 18.62.
     let scene = suite_scene(&SuiteSpec::draw(11465454));
-    let unmasked: Vec<Photo> = scene
-        .photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect();
+    let unmasked: Vec<Photo> = scene.photos.iter().map(Photo::without_mask).collect();
     let exact = psnr(&scene, &colour(&scene, &unmasked, CorrectionMode::Off));
     let c = colour(&scene, &unmasked, CorrectionMode::Consensus);
     let exact_corr = psnr(&scene, &c);

@@ -18,14 +18,7 @@ mod suite_score;
 use suite_score::{colour_with, field_median, psnr};
 
 fn unmasked(photos: &[Photo]) -> Vec<Photo> {
-    photos
-        .iter()
-        .map(|p| {
-            let mut q = p.clone();
-            q.image.mask = None;
-            q
-        })
-        .collect()
+    photos.iter().map(Photo::without_mask).collect()
 }
 
 #[test]

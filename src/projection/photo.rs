@@ -354,6 +354,13 @@ impl Photo {
         Ok(p)
     }
 
+    /// The same photo with no mask (for comparing a run with masks against one without).
+    pub fn without_mask(&self) -> Photo {
+        let mut p = self.clone();
+        p.image.mask = None;
+        p
+    }
+
     /// Checks the camera, the image's pixels, and that the sizes agree.
     pub fn validate(&self) -> Result<()> {
         self.camera.validate()?;
